@@ -48,3 +48,15 @@ pub fn filter(_p_i: Vec2, _u_nom: Vec2, _neighbours: &[Vec2], _params: &CbfParam
 pub fn solve_exact(_p_i: Vec2, _u_nom: Vec2, _neighbours: &[Vec2], _params: &CbfParams) -> Option<Vec2> {
     todo!()
 }
+
+/// Counters of the QP filter (placeholder until the CBF module lands).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CbfStats {
+    pub solves: u64,
+}
+
+impl CbfStats {
+    pub fn record(&mut self, _o: &CbfOutput) {
+        self.solves += 1;
+    }
+}

@@ -1,1 +1,495 @@
-//! (in progress)
+//! Typed scenario configuration (YAML), validated before anything runs.
+//!
+//! Units are in the field names. [`Config::load`] parses with unknown fields denied and then
+//! calls [`Config::validate`], whose errors name the offending field by its dotted path.
+
+use crate::cbf::CbfParams;
+use crate::density::{model_maximum, DensityParams};
+use crate::error::{check, positive};
+use crate::geom::{v2, Field, GridCell, Vec2};
+use crate::maco::MacoParams;
+use crate::targets::{clustered_targets, uniform_targets, ClusteredSpec};
+use crate::ConfigError;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashSet};
+use std::path::Path;
+
+/// The whole scenario file (see `config/paper.yaml`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub field: FieldConfig,
+    /// Named targeted-grid sets (H^u, H^c, or explicit lists).
+    pub target_sets: BTreeMap<String, TargetSetConfig>,
+    /// Named robot teams: one sensing radius per robot (Table 1).
+    pub robot_sets: BTreeMap<String, RobotSetConfig>,
+    pub bases: BasesConfig,
+    /// The scenarios to run: a target set and a robot set each.
+    pub scenarios: Vec<ScenarioConfig>,
+    pub allocation: AllocationConfig,
+    pub density: DensityParams,
+    pub control: ControlConfig,
+    pub simulation: SimulationConfig,
+    #[serde(default)]
+    pub experiment: ExperimentConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FieldConfig {
+    /// Lower-left corner of F, `[x, y]`.
+    pub min_m: [f64; 2],
+    /// Upper-right corner of F.
+    pub max_m: [f64; 2],
+    /// D_s, the width of one square grid.
+    pub grid_size_m: f64,
+}
+
+/// Exactly one of `uniform`, `clustered`, `cells`, `centres_m`.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetSetConfig {
+    /// H^u: `count` grids uniformly at random without replacement.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uniform: Option<UniformSpec>,
+    /// H^c: grids clustered toward the four corners.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clustered: Option<ClusteredSpec>,
+    /// Explicit grid indices `[ix, iy]` (0-based from the field's lower-left grid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cells: Option<Vec<[i32; 2]>>,
+    /// Explicit grid centres in metres; each must be the centre of a field grid.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub centres_m: Option<Vec<[f64; 2]>>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UniformSpec {
+    pub count: usize,
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSetConfig {
+    /// R_i per robot; the team size n is its length.
+    pub radii_m: Vec<f64>,
+}
+
+/// Base stations p_ib: either `random` sets inside F from a seed, or `explicit` sets.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BasesConfig {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random: Option<RandomBases>,
+    /// Explicit sets: `explicit[s][i] = [x, y]` of robot i in start s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explicit: Option<Vec<Vec<[f64; 2]>>>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomBases {
+    /// Number of base sets ("starts"); the paper uses 50.
+    pub count: usize,
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioConfig {
+    pub name: String,
+    /// Key into `target_sets`.
+    pub targets: String,
+    /// Key into `robot_sets`.
+    pub robots: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AllocationConfig {
+    /// ℓ, the number of regions for `allocate` and the launch specs.
+    pub regions: usize,
+    /// Seed of K-means' random initial centroids.
+    pub kmeans_seed: u64,
+    pub maco: MacoParams,
+    /// Also compute the exhaustive optimum of ε when n ≤ 8.
+    #[serde(default = "yes")]
+    pub exhaustive_optimum: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    /// γ_p of u = γ_p (c^j − p_i) while the robot is outside its region (not in Table 2).
+    pub approach_gain_per_s: f64,
+    pub cbf: CbfParams,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationConfig {
+    /// Integration step (20 ms in the paper).
+    pub dt_s: f64,
+    /// Run length (120 s in the paper).
+    pub duration_s: f64,
+    /// How often ζ and positions are recorded (a whole number of steps).
+    pub record_interval_s: f64,
+}
+
+impl SimulationConfig {
+    /// Number of steps in a run.
+    pub fn steps(&self) -> u64 {
+        (self.duration_s / self.dt_s).round() as u64
+    }
+    /// Steps between two records.
+    pub fn record_every(&self) -> u64 {
+        ((self.record_interval_s / self.dt_s).round() as u64).max(1)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// The ℓ values swept by `swarm experiment`.
+    pub regions: Vec<usize>,
+}
+
+impl Default for ExperimentConfig {
+    fn default() -> Self {
+        ExperimentConfig { regions: (1..=6).collect() }
+    }
+}
+
+/// A scenario resolved to concrete inputs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResolvedScenario {
+    pub name: String,
+    pub targets: Vec<GridCell>,
+    pub radii: Vec<f64>,
+}
+
+/// Reading or validating a config failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("cannot read {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: {source}")]
+    Parse { path: String, source: serde_yaml::Error },
+    #[error("{path}: invalid config: {source}")]
+    Invalid { path: String, source: ConfigError },
+}
+
+impl Config {
+    /// Reads, parses (unknown fields rejected) and validates a YAML file.
+    pub fn load(path: &Path) -> Result<Config, LoadError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| LoadError::Io { path: p.clone(), source })?;
+        Config::from_yaml(&text).map_err(|e| match e {
+            LoadError::Parse { source, .. } => LoadError::Parse { path: p.clone(), source },
+            LoadError::Invalid { source, .. } => LoadError::Invalid { path: p.clone(), source },
+            other => other,
+        })
+    }
+
+    /// Parses and validates YAML text.
+    pub fn from_yaml(text: &str) -> Result<Config, LoadError> {
+        let c: Config =
+            serde_yaml::from_str(text).map_err(|source| LoadError::Parse { path: "<text>".into(), source })?;
+        c.validate().map_err(|source| LoadError::Invalid { path: "<text>".into(), source })?;
+        Ok(c)
+    }
+
+    /// The field F.
+    pub fn field(&self) -> Field {
+        Field {
+            min: v2(self.field.min_m[0], self.field.min_m[1]),
+            max: v2(self.field.max_m[0], self.field.max_m[1]),
+            grid_size: self.field.grid_size_m,
+        }
+    }
+
+    /// Looks a scenario up by name.
+    pub fn scenario(&self, name: &str) -> Option<&ScenarioConfig> {
+        self.scenarios.iter().find(|s| s.name == name)
+    }
+
+    /// The targeted grids of a target set (generated or explicit). Call after `validate`.
+    pub fn targets(&self, set: &str) -> Result<Vec<GridCell>, ConfigError> {
+        let field = self.field();
+        let t = self
+            .target_sets
+            .get(set)
+            .ok_or_else(|| ConfigError::new("target_sets", format!("no target set named '{set}'")))?;
+        Ok(if let Some(u) = &t.uniform {
+            uniform_targets(&field, u.count, u.seed)
+        } else if let Some(c) = &t.clustered {
+            clustered_targets(&field, c)
+        } else if let Some(cells) = &t.cells {
+            cells.iter().map(|c| GridCell { ix: c[0], iy: c[1] }).collect()
+        } else if let Some(centres) = &t.centres_m {
+            centres.iter().map(|c| centre_to_cell(&field, *c).expect("validated")).collect()
+        } else {
+            Vec::new()
+        })
+    }
+
+    /// Resolves a scenario to its grids and radii.
+    pub fn resolve(&self, scenario: &ScenarioConfig) -> Result<ResolvedScenario, ConfigError> {
+        let radii = self
+            .robot_sets
+            .get(&scenario.robots)
+            .ok_or_else(|| ConfigError::new("scenarios", format!("no robot set named '{}'", scenario.robots)))?
+            .radii_m
+            .clone();
+        Ok(ResolvedScenario { name: scenario.name.clone(), targets: self.targets(&scenario.targets)?, radii })
+    }
+
+    /// Number of base sets (starts) available.
+    pub fn start_count(&self) -> usize {
+        if let Some(r) = &self.bases.random {
+            r.count
+        } else {
+            self.bases.explicit.as_ref().map_or(0, |e| e.len())
+        }
+    }
+
+    /// Base stations of `n` robots for start `s`: uniform in F from `(seed, stream s)`, or explicit.
+    pub fn bases(&self, start: usize, n: usize) -> Vec<Vec2> {
+        if let Some(r) = &self.bases.random {
+            random_bases(&self.field(), r.seed, start, n)
+        } else {
+            let e = self.bases.explicit.as_ref().expect("validated: one of random/explicit");
+            e[start].iter().take(n).map(|b| v2(b[0], b[1])).collect()
+        }
+    }
+
+    /// Checks every field; the error names the first offending one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let f = &self.field;
+        for (i, v) in f.min_m.iter().chain(f.max_m.iter()).enumerate() {
+            let name = if i < 2 { format!("field.min_m[{i}]") } else { format!("field.max_m[{}]", i - 2) };
+            check(v.is_finite(), name, format!("must be a finite number, got {v}"))?;
+        }
+        positive(f.grid_size_m, "field.grid_size_m")?;
+        for a in 0..2 {
+            let side = f.max_m[a] - f.min_m[a];
+            check(side > 0.0, format!("field.max_m[{a}]"), format!("must exceed field.min_m[{a}] ({})", f.min_m[a]))?;
+            let cells = side / f.grid_size_m;
+            check(
+                (cells - cells.round()).abs() < 1e-9 && cells.round() <= 1e6,
+                format!("field.max_m[{a}]"),
+                format!("the side {side} m is not a whole number (≤ 1e6) of grid_size_m {}", f.grid_size_m),
+            )?;
+        }
+        let field = self.field();
+
+        check(!self.target_sets.is_empty(), "target_sets", "at least one target set is needed")?;
+        for (name, t) in &self.target_sets {
+            self.validate_target_set(&field, name, t)?;
+        }
+        check(!self.robot_sets.is_empty(), "robot_sets", "at least one robot set is needed")?;
+        for (name, r) in &self.robot_sets {
+            let p = format!("robot_sets.{name}.radii_m");
+            check(!r.radii_m.is_empty(), &p, "at least one robot is needed")?;
+            for (i, &rad) in r.radii_m.iter().enumerate() {
+                positive(rad, &format!("{p}[{i}]"))?;
+            }
+        }
+
+        match (&self.bases.random, &self.bases.explicit) {
+            (Some(r), None) => check(r.count >= 1, "bases.random.count", "must be >= 1")?,
+            (None, Some(e)) => {
+                check(!e.is_empty(), "bases.explicit", "at least one base set is needed")?;
+                for (s, set) in e.iter().enumerate() {
+                    for (i, b) in set.iter().enumerate() {
+                        let p = format!("bases.explicit[{s}][{i}]");
+                        check(b[0].is_finite() && b[1].is_finite(), &p, "must be finite")?;
+                        check(field.contains(v2(b[0], b[1])), &p, format!("{b:?} lies outside the field"))?;
+                    }
+                }
+            }
+            _ => return Err(ConfigError::new("bases", "give exactly one of 'random' or 'explicit'")),
+        }
+
+        check(!self.scenarios.is_empty(), "scenarios", "at least one scenario is needed")?;
+        let mut names = HashSet::new();
+        let mut max_l = usize::MAX;
+        for (k, s) in self.scenarios.iter().enumerate() {
+            let p = format!("scenarios[{k}]");
+            check(!s.name.trim().is_empty(), format!("{p}.name"), "must not be empty")?;
+            check(
+                s.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'),
+                format!("{p}.name"),
+                format!("'{}' may only hold letters, digits, '-' and '_'", s.name),
+            )?;
+            check(names.insert(&s.name), format!("{p}.name"), format!("duplicate scenario name '{}'", s.name))?;
+            let t = self.target_sets.get(&s.targets).ok_or_else(|| {
+                ConfigError::new(format!("{p}.targets"), format!("no target set named '{}'", s.targets))
+            })?;
+            let r = self
+                .robot_sets
+                .get(&s.robots)
+                .ok_or_else(|| ConfigError::new(format!("{p}.robots"), format!("no robot set named '{}'", s.robots)))?;
+            let n = r.radii_m.len();
+            let m = target_count(t);
+            max_l = max_l.min(n).min(m);
+            if let Some(e) = &self.bases.explicit {
+                for (si, set) in e.iter().enumerate() {
+                    check(
+                        set.len() == n,
+                        format!("bases.explicit[{si}]"),
+                        format!("has {} bases but scenario '{}' has {n} robots", set.len(), s.name),
+                    )?;
+                }
+            }
+        }
+
+        let a = &self.allocation;
+        check(
+            a.regions >= 1 && a.regions <= max_l,
+            "allocation.regions",
+            format!("ℓ = {} must satisfy 1 ≤ ℓ ≤ min(n robots, m grids) = {max_l} for every scenario", a.regions),
+        )?;
+        a.maco.validate("allocation.maco")?;
+        for (i, &l) in self.experiment.regions.iter().enumerate() {
+            check(
+                l >= 1 && l <= max_l,
+                format!("experiment.regions[{i}]"),
+                format!("ℓ = {l} must satisfy 1 ≤ ℓ ≤ {max_l} (robots and grids of every scenario)"),
+            )?;
+        }
+        check(!self.experiment.regions.is_empty(), "experiment.regions", "at least one ℓ is needed")?;
+
+        self.density.validate("density")?;
+        let res_ratio = f.grid_size_m / self.density.resolution_m;
+        check(
+            (res_ratio - res_ratio.round()).abs() < 1e-9 && res_ratio.round() >= 1.0,
+            "density.resolution_m",
+            format!(
+                "must divide field.grid_size_m ({}) into a whole number of cells, got {}",
+                f.grid_size_m, self.density.resolution_m
+            ),
+        )?;
+        for (name, _) in &self.target_sets {
+            let cells = self.targets(name)?;
+            let centres: Vec<Vec2> = cells.iter().map(|c| field.cell_centre(*c)).collect();
+            let max = model_maximum(&self.density, &centres, f.grid_size_m);
+            check(
+                max <= 1.0,
+                "density.gain",
+                format!(
+                    "the density model c_f + k·Σφ_i reaches {max:.6} > 1 on target set '{name}' \
+                     (lower density.gain or density.floor, or narrow density.sigma_m)"
+                ),
+            )?;
+        }
+
+        positive(self.control.approach_gain_per_s, "control.approach_gain_per_s")?;
+        self.control.cbf.validate("control.cbf")?;
+
+        let s = &self.simulation;
+        positive(s.dt_s, "simulation.dt_s")?;
+        positive(s.duration_s, "simulation.duration_s")?;
+        check(s.duration_s >= s.dt_s, "simulation.duration_s", "must be at least one step (dt_s)")?;
+        check(s.duration_s / s.dt_s <= 1e9, "simulation.duration_s", "more than 1e9 steps")?;
+        positive(s.record_interval_s, "simulation.record_interval_s")?;
+        let every = s.record_interval_s / s.dt_s;
+        check(
+            every >= 1.0 - 1e-9 && (every - every.round()).abs() < 1e-6,
+            "simulation.record_interval_s",
+            format!("must be a whole number of steps of dt_s ({}), got {}", s.dt_s, s.record_interval_s),
+        )?;
+        Ok(())
+    }
+
+    fn validate_target_set(&self, field: &Field, name: &str, t: &TargetSetConfig) -> Result<(), ConfigError> {
+        let p = format!("target_sets.{name}");
+        let given = [t.uniform.is_some(), t.clustered.is_some(), t.cells.is_some(), t.centres_m.is_some()]
+            .iter()
+            .filter(|b| **b)
+            .count();
+        check(given == 1, &p, "give exactly one of 'uniform', 'clustered', 'cells', 'centres_m'")?;
+        let (nx, ny) = field.grid_dims();
+        let total = nx as usize * ny as usize;
+        if let Some(u) = &t.uniform {
+            check(u.count >= 1, format!("{p}.uniform.count"), "must be >= 1")?;
+            check(
+                u.count <= total,
+                format!("{p}.uniform.count"),
+                format!("{} exceeds the field's {total} grids", u.count),
+            )?;
+        }
+        if let Some(c) = &t.clustered {
+            c.validate(field, &format!("{p}.clustered"))?;
+        }
+        let mut seen = HashSet::new();
+        if let Some(cells) = &t.cells {
+            check(!cells.is_empty(), format!("{p}.cells"), "at least one grid is needed")?;
+            for (i, c) in cells.iter().enumerate() {
+                let g = GridCell { ix: c[0], iy: c[1] };
+                check(
+                    field.contains_cell(g),
+                    format!("{p}.cells[{i}]"),
+                    format!("{c:?} lies outside the field's {nx}×{ny} grids"),
+                )?;
+                check(seen.insert(g), format!("{p}.cells[{i}]"), format!("duplicate grid {c:?}"))?;
+            }
+        }
+        if let Some(centres) = &t.centres_m {
+            check(!centres.is_empty(), format!("{p}.centres_m"), "at least one grid is needed")?;
+            for (i, c) in centres.iter().enumerate() {
+                let q = format!("{p}.centres_m[{i}]");
+                check(c[0].is_finite() && c[1].is_finite(), &q, "must be finite")?;
+                let g = centre_to_cell(field, *c).map_err(|r| ConfigError::new(&q, r))?;
+                check(seen.insert(g), &q, format!("duplicate grid {c:?}"))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn target_count(t: &TargetSetConfig) -> usize {
+    if let Some(u) = &t.uniform {
+        u.count
+    } else if let Some(c) = &t.clustered {
+        c.count
+    } else if let Some(c) = &t.cells {
+        c.len()
+    } else {
+        t.centres_m.as_ref().map_or(0, |c| c.len())
+    }
+}
+
+/// Maps a grid centre in metres to its grid, or says why it is not one.
+fn centre_to_cell(field: &Field, c: [f64; 2]) -> Result<GridCell, String> {
+    let fx = (c[0] - field.min.x) / field.grid_size - 0.5;
+    let fy = (c[1] - field.min.y) / field.grid_size - 0.5;
+    if (fx - fx.round()).abs() > 1e-6 || (fy - fy.round()).abs() > 1e-6 {
+        return Err(format!("{c:?} is not the centre of a grid of width {}", field.grid_size));
+    }
+    let g = GridCell { ix: fx.round() as i32, iy: fy.round() as i32 };
+    if !field.contains_cell(g) {
+        return Err(format!("{c:?} lies outside the field"));
+    }
+    Ok(g)
+}
+
+/// `n` base stations uniform in F for start `start` of `seed`.
+pub fn random_bases(field: &Field, seed: u64, start: usize, n: usize) -> Vec<Vec2> {
+    use rand::Rng;
+    let mut r = crate::rng::rng(seed, 1_000 + start as u64);
+    (0..n)
+        .map(|_| {
+            v2(
+                field.min.x + r.random::<f64>() * (field.max.x - field.min.x),
+                field.min.y + r.random::<f64>() * (field.max.y - field.min.y),
+            )
+        })
+        .collect()
+}

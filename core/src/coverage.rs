@@ -1,1 +1,283 @@
-//! (in progress)
+//! Voronoi-based coverage control (Section V-B, eqs 7–8) and the per-robot controller.
+//!
+//! S_i = B_i ∩ V_i ∩ Q^j is walked row by row on the region raster: on each row the disc, the
+//! convex hull and every Voronoi half-plane are intervals in x, so their intersection is one
+//! interval of cells and no cell is tested individually. A cell belongs to S_i when its centre
+//! does. Only neighbours within 2R_i matter (a robot farther away can never be nearer to a point
+//! of B_i), and only those are used, as the paper's distributed computation does.
+
+use crate::cbf::{filter, CbfOutput, CbfParams};
+use crate::density::{Patch, RasterGeom};
+use crate::geom::{ConvexPolygon, Vec2};
+
+/// A robot as seen by the sensing-set computation: its teammates are the other robots of its
+/// region within 2R_i (farther ones are ignored).
+#[derive(Clone, Copy, Debug)]
+pub struct Sensor<'a> {
+    pub position: Vec2,
+    pub radius: f64,
+    /// Positions of the other robots of the same region (any distance; filtered to 2R here).
+    pub neighbours: &'a [Vec2],
+}
+
+/// Columns of row `iy` in B_i ∩ Q^j (the patch a robot needs).
+#[inline]
+pub fn disc_region_row(g: &RasterGeom, hull: &ConvexPolygon, p: Vec2, r: f64, iy: i32) -> Option<(i32, i32)> {
+    let (lo, hi) = disc_hull_interval(g, hull, p, r, iy)?;
+    g.cols_in(lo, hi)
+}
+
+#[inline]
+fn disc_hull_interval(g: &RasterGeom, hull: &ConvexPolygon, p: Vec2, r: f64, iy: i32) -> Option<(f64, f64)> {
+    let y = g.cy(iy);
+    let dy = y - p.y;
+    let w2 = r * r - dy * dy;
+    if w2 < 0.0 {
+        return None;
+    }
+    let w = w2.sqrt();
+    let (x0, x1) = hull.x_span_at(y)?;
+    let lo = x0.max(p.x - w);
+    let hi = x1.min(p.x + w);
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// Columns of row `iy` in S_i = B_i ∩ V_i ∩ Q^j.
+#[inline]
+pub fn sensing_row(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, iy: i32) -> Option<(i32, i32)> {
+    let (mut lo, mut hi) = disc_hull_interval(g, hull, s.position, s.radius, iy)?;
+    let dy = g.cy(iy) - s.position.y;
+    let reach2 = 4.0 * s.radius * s.radius;
+    for nb in s.neighbours {
+        // In coordinates relative to p_i: ‖q'‖² ≤ ‖q' − n'‖²  ⇔  2 x' n'_x ≤ ‖n'‖² − 2 dy n'_y.
+        let n = nb - s.position;
+        let n2 = n.norm_squared();
+        if n2 > reach2 {
+            continue;
+        }
+        let c = n2 - 2.0 * dy * n.y;
+        if n.x > 0.0 {
+            hi = hi.min(s.position.x + c / (2.0 * n.x));
+        } else if n.x < 0.0 {
+            lo = lo.max(s.position.x + c / (2.0 * n.x));
+        } else if c < 0.0 {
+            return None;
+        }
+        if lo > hi {
+            return None;
+        }
+    }
+    g.cols_in(lo, hi)
+}
+
+/// Calls `f(iy, first_col, last_col)` for each raster row of S_i, bottom to top.
+#[inline]
+pub fn for_each_sensing_row(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, mut f: impl FnMut(i32, i32, i32)) {
+    let Some((r0, r1)) = g.rows_in(s.position.y - s.radius, s.position.y + s.radius) else { return };
+    for iy in r0..=r1 {
+        if let Some((a, b)) = sensing_row(g, hull, s, iy) {
+            f(iy, a, b);
+        }
+    }
+}
+
+/// mass(S_i) and ∫_{S_i} q φ dq (eq 8), from a patch holding φ on B_i ∩ Q^j.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Integrals {
+    pub mass: f64,
+    pub moment: Vec2,
+    /// Number of raster cells in S_i.
+    pub cells: usize,
+}
+
+impl Integrals {
+    /// cent(S_i), if the mass is positive.
+    pub fn centroid(&self) -> Option<Vec2> {
+        (self.mass > 0.0).then(|| self.moment / self.mass)
+    }
+}
+
+/// Integrates φ over S_i using the values of `patch` (cells the patch lacks count as 0).
+pub fn integrate(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, patch: &Patch) -> Integrals {
+    let mut mass = 0.0;
+    let mut mx = 0.0;
+    let mut my = 0.0;
+    let mut cells = 0;
+    let px0 = patch.ix0;
+    let px1 = patch.ix0 + patch.width as i32 - 1;
+    for_each_sensing_row(g, hull, s, |iy, a, b| {
+        let (a, b) = (a.max(px0), b.min(px1));
+        let Some(row) = patch.row(iy, a, b) else { return };
+        let mut sv = 0.0;
+        let mut skv = 0.0;
+        for (k, v) in row.iter().enumerate() {
+            sv += v;
+            skv += k as f64 * v;
+        }
+        let xa = g.cx(a);
+        mass += sv;
+        mx += xa * sv + g.res * skv;
+        my += g.cy(iy) * sv;
+        cells += row.len();
+    });
+    let area = g.cell_area();
+    Integrals { mass: mass * area, moment: Vec2::new(mx * area, my * area), cells }
+}
+
+/// ∂J/∂p_i = 2 mass (cent − p_i) (eq 7), written to avoid dividing by a small mass.
+#[inline]
+pub fn gradient(i: &Integrals, p: Vec2) -> Vec2 {
+    2.0 * (i.moment - p * i.mass)
+}
+
+/// What a robot knows of its task (from the region assignment).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotTask {
+    pub robot: usize,
+    pub radius: f64,
+    pub region: usize,
+    pub hull: ConvexPolygon,
+    pub centroid: Vec2,
+}
+
+/// Gains of the per-robot controller.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerParams {
+    /// γ_p of the approach law outside the region.
+    pub approach_gain: f64,
+    pub cbf: CbfParams,
+}
+
+/// One robot's inputs at step k.
+#[derive(Clone, Copy, Debug)]
+pub struct ControlInputs<'a> {
+    pub position: Vec2,
+    /// Other robots of the same region (for V_i), in robot-id order.
+    pub teammates: &'a [Vec2],
+    /// Every other robot, any region (for the CBF), in robot-id order.
+    pub others: &'a [Vec2],
+    /// φ on B_i ∩ Q^j at step k.
+    pub patch: &'a Patch,
+    pub geom: &'a RasterGeom,
+}
+
+/// One robot's output at step k.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlOutput {
+    pub u_cov: Vec2,
+    pub inside: bool,
+    pub integrals: Integrals,
+    pub cbf: CbfOutput,
+}
+
+/// u_cov (gradient ascent inside Q^j, proportional approach outside), filtered by the CBF-QP
+/// against every other robot within 2R_i. The same function runs in the headless world and in
+/// the `coverage_controller` node.
+pub fn control(
+    task: &RobotTask,
+    params: &ControllerParams,
+    inp: &ControlInputs<'_>,
+    scratch: &mut Vec<Vec2>,
+) -> ControlOutput {
+    let p = inp.position;
+    let sensor = Sensor { position: p, radius: task.radius, neighbours: inp.teammates };
+    let integrals = integrate(inp.geom, &task.hull, &sensor, inp.patch);
+    let inside = task.hull.contains(p);
+    let u_cov = if inside { gradient(&integrals, p) } else { params.approach_gain * (task.centroid - p) };
+    let reach2 = 4.0 * task.radius * task.radius;
+    scratch.clear();
+    scratch.extend(inp.others.iter().copied().filter(|q| (q - p).norm_squared() <= reach2));
+    let cbf = filter(p, u_cov, scratch, &params.cbf);
+    ControlOutput { u_cov, inside, integrals, cbf }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::density::{DensityModel, DensityParams, DensityState};
+    use crate::geom::v2;
+    use std::sync::Arc;
+
+    fn params() -> DensityParams {
+        DensityParams {
+            floor: 0.3,
+            gain: 0.0, // uniform density c_f: centroids are purely geometric
+            sigma_m: 0.5,
+            sensing_rate_per_s: 2.5,
+            recovery_rate_per_s: 0.06,
+            resolution_m: 0.05,
+        }
+    }
+
+    fn big_square() -> (ConvexPolygon, Arc<DensityModel>) {
+        let hull = ConvexPolygon::hull(&[v2(0., 0.), v2(10., 0.), v2(10., 10.), v2(0., 10.)]);
+        let m = Arc::new(DensityModel::new(&params(), &hull, &[v2(5.0, 5.0)], 1.0, v2(0.0, 0.0), 0.02));
+        (hull, m)
+    }
+
+    #[test]
+    fn lone_robot_disc_mass_and_centroid() {
+        let (hull, m) = big_square();
+        let st = DensityState::new(m.clone());
+        let p = v2(5.0, 5.0);
+        let s = Sensor { position: p, radius: 1.0, neighbours: &[] };
+        let i = integrate(&m.geom, &hull, &s, &st.patch(p, 1.0));
+        // mass = c_f · π R², centroid at the centre by symmetry.
+        assert!((i.mass - 0.3 * std::f64::consts::PI).abs() < 0.3 * 0.02, "{}", i.mass);
+        assert!((i.centroid().unwrap() - p).norm() < 1e-9);
+    }
+
+    #[test]
+    fn two_robots_split_at_the_bisector() {
+        let (hull, m) = big_square();
+        let st = DensityState::new(m.clone());
+        let (a, b) = (v2(4.5, 5.0), v2(5.5, 5.0));
+        let sa = Sensor { position: a, radius: 1.0, neighbours: std::slice::from_ref(&b) };
+        let i = integrate(&m.geom, &hull, &sa, &st.patch(a, 1.0));
+        // V_a ∩ B_a is the disc cut by x ≤ 5 at distance 0.5 from a: a circular segment removed.
+        // Area removed = R² acos(d/R) − d √(R² − d²) with d = 0.5, R = 1.
+        let seg = (0.5f64).acos() - 0.5 * (0.75f64).sqrt();
+        let area = std::f64::consts::PI - seg;
+        assert!((i.mass - 0.3 * area).abs() < 0.3 * 0.02, "{} vs {}", i.mass, 0.3 * area);
+        // Its centroid lies left of a (the removed part is on the right), on the row of a.
+        let c = i.centroid().unwrap();
+        assert!(c.x < a.x && (c.y - a.y).abs() < 1e-9);
+        // Centroid of the segment: 2 (R² − d²)^{3/2} / (3 · seg) from the centre.
+        let seg_cx = 2.0 * 0.75f64.powf(1.5) / (3.0 * seg);
+        let expect_x = a.x - seg * seg_cx / area;
+        assert!((c.x - expect_x).abs() < 5e-3, "{} vs {expect_x}", c.x);
+    }
+
+    #[test]
+    fn symmetric_four_robots_have_symmetric_cells() {
+        let (hull, m) = big_square();
+        let st = DensityState::new(m.clone());
+        let ps = [v2(4.0, 4.0), v2(6.0, 4.0), v2(6.0, 6.0), v2(4.0, 6.0)];
+        let mut masses = Vec::new();
+        for (k, p) in ps.iter().enumerate() {
+            let nbs: Vec<Vec2> = ps.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, q)| *q).collect();
+            let s = Sensor { position: *p, radius: 1.5, neighbours: &nbs };
+            let i = integrate(&m.geom, &hull, &s, &st.patch(*p, 1.5));
+            masses.push(i.mass);
+            // Each cell is a quarter plane cut of the disc: the centroid points away from the middle.
+            let c = i.centroid().unwrap();
+            assert!((c - v2(5.0, 5.0)).norm() > (*p - v2(5.0, 5.0)).norm());
+        }
+        for w in masses.windows(2) {
+            assert!((w[0] - w[1]).abs() < 1e-9, "{masses:?}");
+        }
+    }
+
+    #[test]
+    fn far_neighbour_is_ignored_and_hull_clips() {
+        let (hull, m) = big_square();
+        let st = DensityState::new(m.clone());
+        let p = v2(0.0, 5.0); // on the left edge: half the disc is outside Q
+        let far = [v2(4.5, 5.0)]; // 4.5 > 2R = 2
+        let s = Sensor { position: p, radius: 1.0, neighbours: &far };
+        let i = integrate(&m.geom, &hull, &s, &st.patch(p, 1.0));
+        let half = 0.3 * std::f64::consts::PI / 2.0;
+        assert!((i.mass - half).abs() < 0.3 * 0.03, "{} vs {half}", i.mass);
+        assert!(i.centroid().unwrap().x > 0.0);
+    }
+}

@@ -42,10 +42,7 @@ impl Field {
 
     /// Centre h_i of a grid square.
     pub fn cell_centre(&self, c: GridCell) -> Vec2 {
-        v2(
-            self.min.x + (c.ix as f64 + 0.5) * self.grid_size,
-            self.min.y + (c.iy as f64 + 0.5) * self.grid_size,
-        )
+        v2(self.min.x + (c.ix as f64 + 0.5) * self.grid_size, self.min.y + (c.iy as f64 + 0.5) * self.grid_size)
     }
 
     /// Whether a grid index lies inside the field.
@@ -68,12 +65,7 @@ impl Field {
     pub fn cell_corners(&self, c: GridCell) -> [Vec2; 4] {
         let h = self.cell_centre(c);
         let d = self.grid_size / 2.0;
-        [
-            v2(h.x - d, h.y - d),
-            v2(h.x + d, h.y - d),
-            v2(h.x + d, h.y + d),
-            v2(h.x - d, h.y + d),
-        ]
+        [v2(h.x - d, h.y - d), v2(h.x + d, h.y - d), v2(h.x + d, h.y + d), v2(h.x - d, h.y + d)]
     }
 }
 
@@ -98,9 +90,7 @@ impl ConvexPolygon {
         pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
         pts.dedup_by(|a, b| a.x == b.x && a.y == b.y);
         if pts.len() < 3 {
-            return ConvexPolygon {
-                vertices: pts.iter().map(|p| [p.x, p.y]).collect(),
-            };
+            return ConvexPolygon { vertices: pts.iter().map(|p| [p.x, p.y]).collect() };
         }
         let mut lower: Vec<Vec2> = Vec::with_capacity(pts.len());
         for &p in &pts {
@@ -119,9 +109,7 @@ impl ConvexPolygon {
         lower.pop();
         upper.pop();
         lower.extend(upper);
-        ConvexPolygon {
-            vertices: lower.iter().map(|p| [p.x, p.y]).collect(),
-        }
+        ConvexPolygon { vertices: lower.iter().map(|p| [p.x, p.y]).collect() }
     }
 
     /// Vertex `i` as a [`Vec2`].

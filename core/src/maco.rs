@@ -22,7 +22,16 @@ pub struct MacoParams {
 impl MacoParams {
     /// The paper's Table 2 values (N=10, M=1000, τ0=P=1, ρ=0.2, α=β=1).
     pub fn paper(seed: u64) -> Self {
-        MacoParams { ants: 10, iterations: 1000, initial_pheromone: 1.0, pheromone_strength: 1.0, evaporation: 0.2, alpha: 1.0, beta: 1.0, seed }
+        MacoParams {
+            ants: 10,
+            iterations: 1000,
+            initial_pheromone: 1.0,
+            pheromone_strength: 1.0,
+            evaporation: 0.2,
+            alpha: 1.0,
+            beta: 1.0,
+            seed,
+        }
     }
     pub fn validate(&self, _prefix: &str) -> Result<(), ConfigError> {
         todo!()

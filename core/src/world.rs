@@ -1,1 +1,324 @@
-//! (in progress)
+//! The two layers put together: `plan` (layer 1) and [`World`] (layer 2, one `step` per dt).
+//!
+//! Order of operations in one step k → k+1 (the DDS system follows it exactly, so a lockstep
+//! run over DDS reproduces this one bit for bit):
+//! 1. every robot i, in id order: its region's density server cuts the patch of φ(·, k) on
+//!    B_i ∩ Q^j; the controller integrates S_i from it with its teammates' poses at k,
+//!    forms u_cov and filters it through its CBF-QP against every robot within 2R_i;
+//! 2. every region: φ(·, k) → φ(·, k+1) by eq (6) with the sensing sets S_i at step k;
+//! 3. every robot: p_i ← p_i + u_i·dt (ṗ = u), travel += ‖u_i‖·dt.
+
+use crate::cbf::{CbfOutput, CbfStats};
+use crate::coverage::{control, ControlInputs, ControlOutput, ControllerParams, RobotTask, Sensor};
+use crate::density::{DensityModel, DensityParams, DensityState};
+use crate::geom::{Field, GridCell, Vec2};
+use crate::kmeans::{kmeans, KMeans};
+use crate::maco::{exhaustive_optimum, maco, Allocation, AllocationProblem, MacoParams};
+use crate::region::{build_regions, Region};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// Layer 1's partition of the targeted grids: K-means and the regions' hulls.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Partition {
+    pub kmeans: KMeans,
+    pub regions: Vec<Region>,
+}
+
+/// K-means (fixed seed) and the convex hull of each cluster's squares.
+pub fn partition(field: &Field, targets: &[GridCell], l: usize, kmeans_seed: u64) -> Partition {
+    let centres: Vec<Vec2> = targets.iter().map(|c| field.cell_centre(*c)).collect();
+    let km = kmeans(&centres, l, field, kmeans_seed);
+    let regions = build_regions(field, targets, &km.labels, l);
+    Partition { kmeans: km, regions }
+}
+
+/// Layer 1's allocation of robots to regions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Assignment {
+    pub maco: Allocation,
+    /// The exhaustive optimum of ε (n ≤ 8 and requested), for comparison.
+    pub optimum: Option<Allocation>,
+}
+
+/// The M-ACO inputs for a partition and a team.
+pub fn allocation_problem(regions: &[Region], bases: &[Vec2], radii: &[f64]) -> AllocationProblem {
+    AllocationProblem {
+        region_areas: regions.iter().map(|r| r.area).collect(),
+        region_centroids: regions.iter().map(|r| r.centroid).collect(),
+        robot_bases: bases.to_vec(),
+        robot_areas: radii.iter().map(|r| std::f64::consts::PI * r * r).collect(),
+    }
+}
+
+/// Runs M-ACO (and the exhaustive optimum when asked and n ≤ 8).
+pub fn assign(
+    regions: &[Region],
+    bases: &[Vec2],
+    radii: &[f64],
+    params: &MacoParams,
+    with_optimum: bool,
+) -> Assignment {
+    let problem = allocation_problem(regions, bases, radii);
+    let m = maco(&problem, params);
+    let optimum = if with_optimum { exhaustive_optimum(&problem) } else { None };
+    Assignment { maco: m, optimum }
+}
+
+/// The density model of every region (shared by all runs of one partition).
+pub fn density_models(
+    field: &Field,
+    targets: &[GridCell],
+    regions: &[Region],
+    params: &DensityParams,
+    dt_s: f64,
+) -> Vec<Arc<DensityModel>> {
+    regions
+        .iter()
+        .map(|r| {
+            let centres: Vec<Vec2> = r.grids.iter().map(|&g| field.cell_centre(targets[g])).collect();
+            Arc::new(DensityModel::new(params, &r.hull, &centres, field.grid_size, field.min, dt_s))
+        })
+        .collect()
+}
+
+/// The tasks of every robot from an allocation.
+pub fn robot_tasks(regions: &[Region], radii: &[f64], region_of_robot: &[usize]) -> Vec<RobotTask> {
+    region_of_robot
+        .iter()
+        .enumerate()
+        .map(|(i, &j)| RobotTask {
+            robot: i,
+            radius: radii[i],
+            region: j,
+            hull: regions[j].hull.clone(),
+            centroid: regions[j].centroid,
+        })
+        .collect()
+}
+
+/// Result of one step, per robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepReport {
+    pub outputs: Vec<ControlOutput>,
+}
+
+/// Robots at or above this count use the spatial hash and rayon.
+const LARGE_TEAM: usize = 64;
+
+/// The headless layer-2 engine: robots, per-region densities, controllers.
+pub struct World {
+    dt: f64,
+    step: u64,
+    tasks: Vec<RobotTask>,
+    params: ControllerParams,
+    densities: Vec<DensityState>,
+    /// Robots of each region in id order.
+    region_robots: Vec<Vec<usize>>,
+    pos: Vec<Vec2>,
+    travel: Vec<f64>,
+    stats: Vec<CbfStats>,
+    min_distance: f64,
+    last: Vec<ControlOutput>,
+}
+
+impl World {
+    /// A world at step 0 with the robots at their bases.
+    pub fn new(
+        models: &[Arc<DensityModel>],
+        tasks: Vec<RobotTask>,
+        bases: &[Vec2],
+        params: ControllerParams,
+        dt: f64,
+    ) -> World {
+        let mut region_robots = vec![Vec::new(); models.len()];
+        for t in &tasks {
+            region_robots[t.region].push(t.robot);
+        }
+        let n = tasks.len();
+        let mut w = World {
+            dt,
+            step: 0,
+            tasks,
+            params,
+            densities: models.iter().map(|m| DensityState::new(m.clone())).collect(),
+            region_robots,
+            pos: bases.to_vec(),
+            travel: vec![0.0; n],
+            stats: vec![CbfStats::default(); n],
+            min_distance: f64::INFINITY,
+            last: Vec::new(),
+        };
+        w.min_distance = w.current_min_distance();
+        w
+    }
+
+    pub fn step_index(&self) -> u64 {
+        self.step
+    }
+    pub fn time_s(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+    pub fn positions(&self) -> &[Vec2] {
+        &self.pos
+    }
+    pub fn travel(&self) -> &[f64] {
+        &self.travel
+    }
+    pub fn cbf_stats(&self) -> &[CbfStats] {
+        &self.stats
+    }
+    pub fn tasks(&self) -> &[RobotTask] {
+        &self.tasks
+    }
+    pub fn densities(&self) -> &[DensityState] {
+        &self.densities
+    }
+    /// Outputs of the last step.
+    pub fn last_outputs(&self) -> &[ControlOutput] {
+        &self.last
+    }
+    /// Smallest distance between two robots seen so far (over every step).
+    pub fn min_distance(&self) -> f64 {
+        self.min_distance
+    }
+
+    /// ζ(t) = Σ_j ∫_{H^j} φ^j / Σ_j ∫_{H^j} φ̂^j, and the per-region ratios.
+    pub fn coverage_ratio(&self) -> (f64, Vec<f64>) {
+        let mut num = 0.0;
+        let mut den = 0.0;
+        let mut per = Vec::with_capacity(self.densities.len());
+        for d in &self.densities {
+            let (a, b) = d.coverage_integrals();
+            num += a;
+            den += b;
+            per.push(if b > 0.0 { a / b } else { 0.0 });
+        }
+        (if den > 0.0 { num / den } else { 0.0 }, per)
+    }
+
+    /// One controller evaluation for robot `i` at the current step (step 1 of the order).
+    fn control_one(&self, i: usize, candidates: &[usize], scratch: &mut Vec<Vec2>) -> ControlOutput {
+        let t = &self.tasks[i];
+        let p = self.pos[i];
+        let d = &self.densities[t.region];
+        let patch = d.patch(p, t.radius);
+        let teammates: Vec<Vec2> =
+            self.region_robots[t.region].iter().filter(|&&k| k != i).map(|&k| self.pos[k]).collect();
+        let others: Vec<Vec2> = candidates.iter().filter(|&&k| k != i).map(|&k| self.pos[k]).collect();
+        let inp =
+            ControlInputs { position: p, teammates: &teammates, others: &others, patch: &patch, geom: &d.model().geom };
+        control(t, &self.params, &inp, scratch)
+    }
+
+    /// Advances the world by one step (see the module doc for the order).
+    pub fn step(&mut self) -> &[ControlOutput] {
+        let n = self.pos.len();
+        let outputs: Vec<ControlOutput> = if n < LARGE_TEAM {
+            let all: Vec<usize> = (0..n).collect();
+            let mut scratch = Vec::new();
+            (0..n).map(|i| self.control_one(i, &all, &mut scratch)).collect()
+        } else {
+            use rayon::prelude::*;
+            let reach = self.tasks.iter().map(|t| 2.0 * t.radius).fold(0.0, f64::max);
+            let hash = SpatialHash::new(&self.pos, reach);
+            (0..n)
+                .into_par_iter()
+                .map_init(Vec::new, |scratch, i| {
+                    let cand = hash.near(self.pos[i]);
+                    self.control_one(i, &cand, scratch)
+                })
+                .collect()
+        };
+        // 2. density update with the sensing sets at step k.
+        let pos = &self.pos;
+        let tasks = &self.tasks;
+        let update = |(d, robots): (&mut DensityState, &Vec<usize>)| {
+            let mates: Vec<Vec<Vec2>> =
+                robots.iter().map(|&i| robots.iter().filter(|&&k| k != i).map(|&k| pos[k]).collect()).collect();
+            let sensors: Vec<Sensor<'_>> = robots
+                .iter()
+                .zip(&mates)
+                .map(|(&i, m)| Sensor { position: pos[i], radius: tasks[i].radius, neighbours: m })
+                .collect();
+            d.step(&sensors);
+        };
+        if n < LARGE_TEAM {
+            self.densities.iter_mut().zip(&self.region_robots).for_each(update);
+        } else {
+            use rayon::prelude::*;
+            self.densities.par_iter_mut().zip(self.region_robots.par_iter()).for_each(update);
+        }
+        // 3. kinematics.
+        for (i, o) in outputs.iter().enumerate() {
+            self.apply(i, &o.cbf);
+        }
+        self.step += 1;
+        self.min_distance = self.min_distance.min(self.current_min_distance());
+        self.last = outputs;
+        &self.last
+    }
+
+    fn apply(&mut self, i: usize, c: &CbfOutput) {
+        self.pos[i] += c.u * self.dt;
+        self.travel[i] += c.u.norm() * self.dt;
+        self.stats[i].record(c);
+    }
+
+    /// Smallest pairwise distance now (exact; hashed for large teams, where pairs farther
+    /// apart than the largest 2R are not examined, and ∞ stands for "none that close").
+    pub fn current_min_distance(&self) -> f64 {
+        let n = self.pos.len();
+        let mut best = f64::INFINITY;
+        if n < LARGE_TEAM {
+            for i in 0..n {
+                for j in i + 1..n {
+                    best = best.min((self.pos[i] - self.pos[j]).norm());
+                }
+            }
+        } else {
+            let reach = self.tasks.iter().map(|t| 2.0 * t.radius).fold(0.0, f64::max);
+            let hash = SpatialHash::new(&self.pos, reach);
+            for i in 0..n {
+                for j in hash.near(self.pos[i]) {
+                    if j > i {
+                        best = best.min((self.pos[i] - self.pos[j]).norm());
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
+/// Uniform-grid neighbour lookup: `near(p)` lists every point within `cell` of p (and some
+/// farther), in ascending index order.
+struct SpatialHash {
+    cell: f64,
+    map: HashMap<(i64, i64), Vec<usize>>,
+}
+
+impl SpatialHash {
+    fn new(points: &[Vec2], cell: f64) -> SpatialHash {
+        let cell = if cell > 0.0 { cell } else { 1.0 };
+        let mut map: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+        for (i, p) in points.iter().enumerate() {
+            map.entry(((p.x / cell).floor() as i64, (p.y / cell).floor() as i64)).or_default().push(i);
+        }
+        SpatialHash { cell, map }
+    }
+
+    fn near(&self, p: Vec2) -> Vec<usize> {
+        let (cx, cy) = ((p.x / self.cell).floor() as i64, (p.y / self.cell).floor() as i64);
+        let mut out = Vec::new();
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                if let Some(v) = self.map.get(&(cx + dx, cy + dy)) {
+                    out.extend_from_slice(v);
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+}
