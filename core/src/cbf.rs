@@ -53,6 +53,7 @@ pub fn solve_exact(_p_i: Vec2, _u_nom: Vec2, _neighbours: &[Vec2], _params: &Cbf
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CbfStats {
     pub solves: u64,
+    pub fallbacks: u64,
 }
 
 impl CbfStats {

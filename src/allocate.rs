@@ -1,0 +1,150 @@
+//! `swarm allocate`: layer 1 for one scenario, ℓ and start, printed and optionally as JSON.
+
+use crate::experiment::{allocate_start, prepare};
+use anyhow::Result;
+use coverage_core::config::Config;
+use coverage_core::metrics::{centroid_distances, occupancy_ratios};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// Layer 1's output for one start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AllocationReport {
+    pub scenario: String,
+    pub regions: usize,
+    pub start: usize,
+    pub grid_size_m: f64,
+    pub region_list: Vec<RegionReport>,
+    pub robots: Vec<RobotReport>,
+    pub efficiency_maco: f64,
+    pub efficiency_optimum: Option<f64>,
+    /// The optimum's allocation (region per robot), when computed.
+    pub optimum_region_of_robot: Option<Vec<usize>>,
+    /// Wall time of M-ACO and of the exhaustive search, s.
+    pub maco_time_s: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RegionReport {
+    pub index: usize,
+    /// Grid indices `[ix, iy]` and centres of M^j.
+    pub cells: Vec<[i32; 2]>,
+    pub centres: Vec<[f64; 2]>,
+    pub hull: Vec<[f64; 2]>,
+    pub area_m2: f64,
+    pub centroid: [f64; 2],
+    pub robots: Vec<usize>,
+    /// φ^j.
+    pub occupancy: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotReport {
+    pub id: usize,
+    pub base: [f64; 2],
+    pub radius_m: f64,
+    pub region: usize,
+    pub centroid_distance_m: f64,
+    pub deviation_m: f64,
+}
+
+/// Runs layer 1 for (scenario, ℓ, start).
+pub fn allocation_report(config: &Config, scenario: &str, l: usize, start: usize) -> Result<AllocationReport> {
+    if start >= config.start_count() {
+        anyhow::bail!("--start {start}: the config has base sets 0..{}", config.start_count());
+    }
+    let sc = prepare(config, scenario, &[l])?;
+    let t0 = Instant::now();
+    let (bases, a) = allocate_start(config, &sc, l, start);
+    let maco_time_s = t0.elapsed().as_secs_f64();
+    let field = config.field();
+    let regions = &sc.partitions[&l].partition.regions;
+    let alloc = &a.maco.region_of_robot;
+    let occ = occupancy_ratios(regions, &sc.radii, alloc);
+    let dist = centroid_distances(regions, &bases, alloc);
+    Ok(AllocationReport {
+        scenario: sc.name.clone(),
+        regions: l,
+        start,
+        grid_size_m: field.grid_size,
+        region_list: regions
+            .iter()
+            .enumerate()
+            .map(|(j, r)| RegionReport {
+                index: j,
+                cells: r.grids.iter().map(|&g| [sc.targets[g].ix, sc.targets[g].iy]).collect(),
+                centres: r.grids.iter().map(|&g| field.cell_centre(sc.targets[g])).map(|h| [h.x, h.y]).collect(),
+                hull: r.hull.vertices.clone(),
+                area_m2: r.area,
+                centroid: [r.centroid.x, r.centroid.y],
+                robots: alloc.iter().enumerate().filter(|(_, &k)| k == j).map(|(i, _)| i).collect(),
+                occupancy: occ[j],
+            })
+            .collect(),
+        robots: bases
+            .iter()
+            .enumerate()
+            .map(|(i, b)| RobotReport {
+                id: i,
+                base: [b.x, b.y],
+                radius_m: sc.radii[i],
+                region: alloc[i],
+                centroid_distance_m: dist[i].0,
+                deviation_m: dist[i].1,
+            })
+            .collect(),
+        efficiency_maco: a.maco.efficiency,
+        efficiency_optimum: a.optimum.as_ref().map(|o| o.efficiency),
+        optimum_region_of_robot: a.optimum.as_ref().map(|o| o.region_of_robot.clone()),
+        maco_time_s,
+    })
+}
+
+/// Human-readable text of a report.
+pub fn to_text(r: &AllocationReport) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "scenario {}  ℓ = {}  start {}", r.scenario, r.regions, r.start);
+    let total: f64 = r.region_list.iter().map(|g| g.area_m2).sum();
+    let _ = writeln!(o, "regions (total area {total:.2} m²):");
+    for g in &r.region_list {
+        let hull: Vec<String> = g.hull.iter().map(|v| format!("({:.2}, {:.2})", v[0], v[1])).collect();
+        let _ = writeln!(
+            o,
+            "  Q{}: {} grids, area {:.2} m², centroid ({:.3}, {:.3}), φ = {:.3}, robots {:?}\n      hull {}",
+            g.index,
+            g.cells.len(),
+            g.area_m2,
+            g.centroid[0],
+            g.centroid[1],
+            g.occupancy,
+            g.robots,
+            hull.join(" ")
+        );
+    }
+    let _ = writeln!(o, "robots:");
+    for b in &r.robots {
+        let _ = writeln!(
+            o,
+            "  robot {}: base ({:.3}, {:.3}), R = {:.2} m → Q{}  (‖p − c‖ = {:.3} m, +{:.3} m over the nearest)",
+            b.id, b.base[0], b.base[1], b.radius_m, b.region, b.centroid_distance_m, b.deviation_m
+        );
+    }
+    match (r.efficiency_optimum, &r.optimum_region_of_robot) {
+        (Some(opt), Some(alloc)) => {
+            let _ = writeln!(
+                o,
+                "ε: M-ACO {:.6}, exhaustive optimum {:.6} (ratio {:.4}; optimum allocation {:?})",
+                r.efficiency_maco,
+                opt,
+                r.efficiency_maco / opt,
+                alloc
+            );
+        }
+        _ => {
+            let _ = writeln!(o, "ε: M-ACO {:.6} (optimum not computed: n > 8 or disabled)", r.efficiency_maco);
+        }
+    }
+    let _ = writeln!(o, "allocation took {:.1} ms", r.maco_time_s * 1e3);
+    o
+}

@@ -1,0 +1,9 @@
+//! coverage-swarm: the `swarm` command line — layer-1 allocation, the headless experiment
+//! runner that reproduces the paper's Section VI, its records, summary and figures.
+
+pub mod allocate;
+pub mod cli;
+pub mod experiment;
+pub mod figures;
+pub mod record;
+pub mod summary;
