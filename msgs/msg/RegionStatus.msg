@@ -1,0 +1,12 @@
+# Progress of coverage in one region at one simulation step. ~60 bytes + frame_id.
+
+std_msgs/Header header
+uint64 step
+uint32 region_index
+
+# Fraction of the region currently covered, 0..1.
+float64 coverage_ratio
+# Integral of the density raster over the region.
+float64 density_integral
+# Integral of the model (reference) density over the region.
+float64 model_integral

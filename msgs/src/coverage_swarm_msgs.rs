@@ -1,0 +1,247 @@
+//! `coverage_swarm_msgs`: the project's own interfaces. The `.msg` files (a colcon-buildable rosidl
+//! package) are in this crate's `msg/` folder; these structs match them field for field.
+//!
+//! Expected serialized sizes (CDR payload, measured by the tests in `tests/sizes.rs`):
+//! - [`RegionAssignment`]: ~150 B + 24 B per hull point and grid centre + 36 B per robot
+//!   (20-point hull, 80 grid centres, 6 robots: under 3 KB).
+//! - [`DensityPatch`]: ~90 B + 8 B per cell (48 × 48 window for R = 2.39 m at 0.1 m: ~18.5 KB).
+//!   Keep patches local: Fast DDS drops most ~1 MB samples (see the project's ROS 2 notes); 64 KB is
+//!   the budget, i.e. at most ~8,000 cells (about 89 × 89).
+//! - [`RegionStatus`], [`ControllerStatus`]: under 100 B.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry_msgs::Point;
+use crate::std_msgs::Header;
+use crate::validate::{
+    finite, finite_all, nested, non_negative, positive, same_len, Validate, ValidationError,
+};
+
+/// One coverage region and the robots assigned to it.
+///
+/// Published by the planner, one sample per region on one topic (`region_index` of `region_count`),
+/// meant to be latched (reliable, transient local) so late joiners get every region.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct RegionAssignment {
+    pub header: Header,
+    pub region_index: u32,
+    pub region_count: u32,
+    /// Convex hull of the region, counter-clockwise, without a repeated closing vertex (z = 0).
+    /// `float64` points: `geometry_msgs/Polygon`'s `float32` would lose precision.
+    pub hull: Vec<Point>,
+    pub centroid: Point,
+    pub area_m2: f64,
+    /// Robots assigned to this region; `robot_ids`, `robot_radii_m` and `robot_bases` have equal
+    /// lengths.
+    pub robot_ids: Vec<u32>,
+    /// Sensing radius of each robot, metres.
+    pub robot_radii_m: Vec<f64>,
+    /// Base (start/home) position of each robot.
+    pub robot_bases: Vec<Point>,
+    /// Centres of the region's coverage grid cells (edge `grid_size_m`).
+    pub grid_centres: Vec<Point>,
+    pub grid_size_m: f64,
+    pub maco_efficiency: f64,
+    /// NaN when the optimum was not computed.
+    pub optimum_efficiency: f64,
+}
+
+/// A robot's update of its region's density raster, restricted to a window around the robot.
+///
+/// The raster of region `region_index` has cell (0,0) with its lower-left corner at
+/// (`origin_x`, `origin_y`) (world coordinates) and square cells of `resolution_m`. The patch covers
+/// raster cells `ix0 .. ix0 + width` × `iy0 .. iy0 + height`; `values` is row-major, `height` rows
+/// of `width`: `values[r * width + c]` is raster cell (`ix0 + c`, `iy0 + r`). `float64` because the
+/// lockstep DDS run must equal the headless run to 1e-9.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct DensityPatch {
+    pub header: Header,
+    /// Simulation step the values belong to.
+    pub step: u64,
+    pub robot_id: u32,
+    pub region_index: u32,
+    pub origin_x: f64,
+    pub origin_y: f64,
+    pub resolution_m: f64,
+    pub ix0: i32,
+    pub iy0: i32,
+    pub width: u32,
+    pub height: u32,
+    pub values: Vec<f64>,
+}
+
+/// Coverage progress of one region at one simulation step.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct RegionStatus {
+    pub header: Header,
+    pub step: u64,
+    pub region_index: u32,
+    /// Fraction of the region currently covered (0..1).
+    pub coverage_ratio: f64,
+    /// Integral of the density raster over the region.
+    pub density_integral: f64,
+    /// Integral of the model (reference) density over the region.
+    pub model_integral: f64,
+}
+
+/// Health and bookkeeping of one robot's controller at one simulation step.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct ControllerStatus {
+    pub header: Header,
+    pub robot_id: u32,
+    pub step: u64,
+    /// Whether the robot is inside its assigned region.
+    pub inside_region: bool,
+    /// Density mass the controller works with (see the controller's documentation).
+    pub mass: f64,
+    /// Safety-filter QP solves since start.
+    pub qp_solves: u64,
+    /// Solves that failed and fell back to a safe command.
+    pub qp_fallbacks: u64,
+    /// Times an input was older than allowed.
+    pub stale_events: u64,
+    /// Age of the oldest input used in this step, seconds.
+    pub input_age_s: f64,
+}
+
+crate::ros_message!(RegionAssignment, "coverage_swarm_msgs", "RegionAssignment");
+crate::ros_message!(DensityPatch, "coverage_swarm_msgs", "DensityPatch");
+crate::ros_message!(RegionStatus, "coverage_swarm_msgs", "RegionStatus");
+crate::ros_message!(ControllerStatus, "coverage_swarm_msgs", "ControllerStatus");
+
+fn points_finite(field: &str, points: &[Point]) -> Result<(), ValidationError> {
+    for (i, p) in points.iter().enumerate() {
+        nested(&format!("{field}[{i}]"), p.validate())?;
+    }
+    Ok(())
+}
+
+/// Twice the signed area of a polygon given counter-clockwise (positive when CCW).
+fn twice_signed_area(points: &[Point]) -> f64 {
+    let n = points.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (points[i], points[(i + 1) % n]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum()
+}
+
+impl RegionAssignment {
+    /// Number of robots assigned (length of `robot_ids`).
+    pub fn robot_count(&self) -> usize {
+        self.robot_ids.len()
+    }
+}
+
+impl Validate for RegionAssignment {
+    /// Checks: stamp normalised; `region_index < region_count`; hull of at least 3 finite points
+    /// with positive signed area (counter-clockwise); finite centroid; `area_m2 >= 0`;
+    /// `robot_ids`, `robot_radii_m`, `robot_bases` of equal length; radii > 0; finite bases and grid
+    /// centres; `grid_size_m > 0`; `maco_efficiency` finite; `optimum_efficiency` finite or NaN.
+    fn validate(&self) -> Result<(), ValidationError> {
+        nested("header", self.header.validate())?;
+        if self.region_index >= self.region_count {
+            return Err(ValidationError::OutOfRange {
+                field: "region_index".to_owned(),
+                detail: format!("{} is not below region_count {}", self.region_index, self.region_count),
+            });
+        }
+        if self.hull.len() < 3 {
+            return Err(ValidationError::TooShort {
+                field: "hull".to_owned(),
+                min: 3,
+                actual: self.hull.len(),
+            });
+        }
+        points_finite("hull", &self.hull)?;
+        let area2 = twice_signed_area(&self.hull);
+        if !(area2 > 0.0) {
+            return Err(ValidationError::OutOfRange {
+                field: "hull".to_owned(),
+                detail: format!("signed area {} is not positive (not counter-clockwise)", 0.5 * area2),
+            });
+        }
+        nested("centroid", self.centroid.validate())?;
+        non_negative("area_m2", self.area_m2)?;
+        let n = self.robot_ids.len();
+        same_len("robot_radii_m", n, self.robot_radii_m.len())?;
+        same_len("robot_bases", n, self.robot_bases.len())?;
+        for (i, &r) in self.robot_radii_m.iter().enumerate() {
+            positive(&format!("robot_radii_m[{i}]"), r)?;
+        }
+        points_finite("robot_bases", &self.robot_bases)?;
+        points_finite("grid_centres", &self.grid_centres)?;
+        positive("grid_size_m", self.grid_size_m)?;
+        finite("maco_efficiency", self.maco_efficiency)?;
+        if self.optimum_efficiency.is_infinite() {
+            return Err(ValidationError::NotFinite { field: "optimum_efficiency".to_owned() });
+        }
+        Ok(())
+    }
+}
+
+impl DensityPatch {
+    /// Index into `values` of raster cell (`ix`, `iy`), if the patch covers it.
+    pub fn index_of(&self, ix: i32, iy: i32) -> Option<usize> {
+        let c = i64::from(ix) - i64::from(self.ix0);
+        let r = i64::from(iy) - i64::from(self.iy0);
+        if (0..i64::from(self.width)).contains(&c) && (0..i64::from(self.height)).contains(&r) {
+            Some((r * i64::from(self.width) + c) as usize)
+        } else {
+            None
+        }
+    }
+
+    /// Value at raster cell (`ix`, `iy`), if the patch covers it.
+    pub fn get(&self, ix: i32, iy: i32) -> Option<f64> {
+        self.index_of(ix, iy).and_then(|i| self.values.get(i).copied())
+    }
+
+    /// World coordinates of the centre of raster cell (`ix`, `iy`).
+    pub fn cell_centre(&self, ix: i32, iy: i32) -> (f64, f64) {
+        (
+            self.origin_x + (f64::from(ix) + 0.5) * self.resolution_m,
+            self.origin_y + (f64::from(iy) + 0.5) * self.resolution_m,
+        )
+    }
+}
+
+impl Validate for DensityPatch {
+    /// Checks: stamp normalised; finite origin; `resolution_m > 0`;
+    /// `values.len() == width * height`; every value finite.
+    fn validate(&self) -> Result<(), ValidationError> {
+        nested("header", self.header.validate())?;
+        finite("origin_x", self.origin_x)?;
+        finite("origin_y", self.origin_y)?;
+        positive("resolution_m", self.resolution_m)?;
+        let cells = u64::from(self.width) * u64::from(self.height);
+        if self.values.len() as u64 != cells {
+            return Err(ValidationError::Length {
+                field: "values".to_owned(),
+                expected: usize::try_from(cells).unwrap_or(usize::MAX),
+                actual: self.values.len(),
+            });
+        }
+        finite_all("values", &self.values)
+    }
+}
+
+impl Validate for RegionStatus {
+    /// Checks: stamp normalised; every number finite.
+    fn validate(&self) -> Result<(), ValidationError> {
+        nested("header", self.header.validate())?;
+        finite("coverage_ratio", self.coverage_ratio)?;
+        finite("density_integral", self.density_integral)?;
+        finite("model_integral", self.model_integral)
+    }
+}
+
+impl Validate for ControllerStatus {
+    /// Checks: stamp normalised; `mass` finite; `input_age_s` finite and >= 0.
+    fn validate(&self) -> Result<(), ValidationError> {
+        nested("header", self.header.validate())?;
+        finite("mass", self.mass)?;
+        non_negative("input_age_s", self.input_age_s)
+    }
+}
