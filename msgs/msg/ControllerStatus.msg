@@ -1,4 +1,4 @@
-# Health and bookkeeping of one robot's controller at one simulation step. ~70 bytes + frame_id.
+# Health and bookkeeping of one robot's controller at one simulation step. 84 bytes with a 5-character frame_id.
 
 std_msgs/Header header
 uint32 robot_id
@@ -6,7 +6,7 @@ uint64 step
 
 # Whether the robot is inside its assigned region.
 bool inside_region
-# Density mass in the robot's cell (the quantity its controller drives).
+# Density mass the controller works with (see the controller's documentation).
 float64 mass
 
 # Safety-filter QP statistics since start: solves, and times the solver failed and a fallback

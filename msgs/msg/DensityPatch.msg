@@ -3,7 +3,7 @@
 # (origin_x, origin_y) in world coordinates and square cells of resolution_m; this patch covers
 # raster cells ix0 .. ix0 + width - 1, iy0 .. iy0 + height - 1.
 # values are float64 because the lockstep DDS run must equal the headless run to 1e-9.
-# Serialized size: about 90 + 8 * width * height bytes (48 x 48 window: ~18.5 KB).
+# Serialized size: about 90 + 8 * width * height bytes (48 x 48 window: 18,524 bytes).
 
 std_msgs/Header header
 

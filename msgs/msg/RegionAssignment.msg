@@ -1,7 +1,7 @@
 # One coverage region and the robots assigned to it. Published by the planner, one sample per
 # region on one topic (region_index of region_count), normally latched (reliable, transient local).
-# Serialized size: about 150 + 24 * (hull points + grid centres) + 36 * robots bytes
-# (~2.8 KB for a 20-point hull, 80 grid centres and 6 robots).
+# Serialized size: about 100 + 24 * (hull points + grid centres) + 36 * robots bytes
+# (3,020 bytes for a 32-point hull, 80 grid centres and 6 robots).
 
 std_msgs/Header header
 

@@ -1,4 +1,4 @@
-# Progress of coverage in one region at one simulation step. ~60 bytes + frame_id.
+# Progress of coverage in one region at one simulation step. 68 bytes with a 5-character frame_id.
 
 std_msgs/Header header
 uint64 step

@@ -157,7 +157,7 @@ mod tests {
         assert_eq!(Time::from_secs_f64(-0.5), Time { sec: -1, nanosec: 500_000_000 });
         // 0.1 s is not exact in binary; rounding to the nearest nanosecond must still give 1e8.
         assert_eq!(Duration::from_secs_f64(0.1), Duration { sec: 0, nanosec: 100_000_000 });
-        assert!((Time::new(3, 141_592_654).to_secs_f64() - 3.141592654).abs() < 1e-12);
+        assert!((Time::new(3, 271_828_183).to_secs_f64() - 3.271828183).abs() < 1e-12);
         assert_eq!(Time::new(-1, 500_000_000).to_secs_f64(), -0.5);
     }
 

@@ -1,21 +1,19 @@
 //! `coverage_swarm_msgs`: the project's own interfaces. The `.msg` files (a colcon-buildable rosidl
 //! package) are in this crate's `msg/` folder; these structs match them field for field.
 //!
-//! Expected serialized sizes (CDR payload, measured by the tests in `tests/sizes.rs`):
-//! - [`RegionAssignment`]: ~150 B + 24 B per hull point and grid centre + 36 B per robot
-//!   (20-point hull, 80 grid centres, 6 robots: under 3 KB).
-//! - [`DensityPatch`]: ~90 B + 8 B per cell (48 × 48 window for R = 2.39 m at 0.1 m: ~18.5 KB).
-//!   Keep patches local: Fast DDS drops most ~1 MB samples (see the project's ROS 2 notes); 64 KB is
-//!   the budget, i.e. at most ~8,000 cells (about 89 × 89).
-//! - [`RegionStatus`], [`ControllerStatus`]: under 100 B.
+//! Expected serialized sizes (CDR payload plus 4-byte header, measured by `tests/sizes.rs`):
+//! - [`RegionAssignment`]: ~100 B + 24 B per hull point and grid centre + 36 B per robot
+//!   (32-point hull, 80 grid centres, 6 robots: 3,020 B).
+//! - [`DensityPatch`]: 92 B (with a 5-character frame_id) + 8 B per cell: a 48 × 48 window
+//!   (R = 2.39 m at 0.1 m) is 18,524 B. Keep patches local: Fast DDS drops most ~1 MB samples (see
+//!   the project's ROS 2 notes). 64 KB allows at most ~8,000 cells (about 89 × 89).
+//! - [`RegionStatus`] 68 B, [`ControllerStatus`] 84 B (5-character frame_id).
 
 use serde::{Deserialize, Serialize};
 
 use crate::geometry_msgs::Point;
 use crate::std_msgs::Header;
-use crate::validate::{
-    finite, finite_all, nested, non_negative, positive, same_len, Validate, ValidationError,
-};
+use crate::validate::{finite, finite_all, nested, non_negative, positive, same_len, Validate, ValidationError};
 
 /// One coverage region and the robots assigned to it.
 ///
@@ -148,15 +146,11 @@ impl Validate for RegionAssignment {
             });
         }
         if self.hull.len() < 3 {
-            return Err(ValidationError::TooShort {
-                field: "hull".to_owned(),
-                min: 3,
-                actual: self.hull.len(),
-            });
+            return Err(ValidationError::TooShort { field: "hull".to_owned(), min: 3, actual: self.hull.len() });
         }
         points_finite("hull", &self.hull)?;
         let area2 = twice_signed_area(&self.hull);
-        if !(area2 > 0.0) {
+        if area2.is_nan() || area2 <= 0.0 {
             return Err(ValidationError::OutOfRange {
                 field: "hull".to_owned(),
                 detail: format!("signed area {} is not positive (not counter-clockwise)", 0.5 * area2),

@@ -4,9 +4,7 @@ mod common;
 
 use common::{encode_payload, encode_wire, round_trip, CDR_LE_HEADER};
 use coverage_msgs::builtin_interfaces::{Duration, Time};
-use coverage_msgs::coverage_swarm_msgs::{
-    ControllerStatus, DensityPatch, RegionAssignment, RegionStatus,
-};
+use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment, RegionStatus};
 use coverage_msgs::geometry_msgs::*;
 use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use coverage_msgs::rosgraph_msgs::Clock;

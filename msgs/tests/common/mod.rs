@@ -39,13 +39,9 @@ pub fn encode_wire<T: Serialize>(value: &T) -> Vec<u8> {
 pub fn decode_wire<T: DeserializeOwned>(wire: &[u8]) -> T {
     let sp = SerializedPayload::from_bytes(&Bytes::copy_from_slice(wire)).expect("payload header");
     let rep = sp.representation_identifier;
-    assert!(
-        CDRDeserializerAdapter::<T>::supported_encodings().contains(&rep),
-        "unsupported representation {rep:?}"
-    );
+    assert!(CDRDeserializerAdapter::<T>::supported_encodings().contains(&rep), "unsupported representation {rep:?}");
     let value = CDRDeserializerAdapter::<T>::from_bytes(&sp.value, rep).expect("CDR deserialization");
-    let (_, consumed) =
-        deserialize_from_cdr_with_rep_id::<T>(&sp.value, rep).expect("CDR deserialization");
+    let (_, consumed) = deserialize_from_cdr_with_rep_id::<T>(&sp.value, rep).expect("CDR deserialization");
     assert_eq!(consumed, sp.value.len(), "payload has {} bytes left over", sp.value.len() - consumed);
     value
 }
@@ -65,11 +61,8 @@ pub fn cdr_le() -> RepresentationIdentifier {
 /// Parses hex, ignoring whitespace.
 pub fn from_hex(s: &str) -> Vec<u8> {
     let digits: Vec<u8> = s.bytes().filter(|b| !b.is_ascii_whitespace()).collect();
-    assert!(digits.len() % 2 == 0, "odd number of hex digits");
-    digits
-        .chunks(2)
-        .map(|p| u8::from_str_radix(std::str::from_utf8(p).unwrap(), 16).expect("hex digit"))
-        .collect()
+    assert!(digits.len().is_multiple_of(2), "odd number of hex digits");
+    digits.chunks(2).map(|p| u8::from_str_radix(std::str::from_utf8(p).unwrap(), 16).expect("hex digit")).collect()
 }
 
 /// Concatenates lines of space-separated hex bytes (used for hand-written golden bytes).

@@ -1,0 +1,215 @@
+//! Hand-written golden bytes for the project's own messages (rclpy cannot serialize them without
+//! building the interface package). Derived from the plain CDR (XCDR1) little-endian rules, byte by
+//! byte, not from this crate:
+//! - the payload follows a 4-byte encapsulation header `00 01 00 00` (CDR_LE, no options);
+//! - each primitive is aligned to its size (1, 4 or 8), counted from the start of the payload;
+//! - a string is a u32 length including the NUL, the bytes, and the NUL;
+//! - a sequence is a u32 element count, then the elements (each aligned as usual);
+//! - a nested struct adds no alignment of its own; a bool is one byte.
+//!
+//! Offsets in the comments are payload offsets (after the header).
+
+mod common;
+
+use common::{bytes, decode_wire, encode_wire};
+use coverage_msgs::builtin_interfaces::Time;
+use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment, RegionStatus};
+use coverage_msgs::geometry_msgs::Point;
+use coverage_msgs::std_msgs::Header;
+use coverage_msgs::{RosMessage, Validate};
+
+fn assert_bytes_eq(actual: &[u8], expected: &[u8]) {
+    if let Some(i) = actual.iter().zip(expected).position(|(a, b)| a != b) {
+        panic!(
+            "first difference at wire byte {i} (payload offset {}): {:#04x} vs {:#04x}",
+            i as i64 - 4,
+            actual[i],
+            expected[i]
+        );
+    }
+    assert_eq!(actual.len(), expected.len(), "lengths differ");
+}
+
+#[test]
+fn region_assignment_bytes() {
+    let msg = RegionAssignment {
+        header: Header::new(Time::new(1, 2), "map"),
+        region_index: 1,
+        region_count: 3,
+        hull: vec![Point::xy(0.0, 0.0), Point::xy(2.0, 0.0), Point::xy(0.0, 1.0)],
+        centroid: Point::xy(0.5, 0.25),
+        area_m2: 1.0,
+        robot_ids: vec![7],
+        robot_radii_m: vec![2.5],
+        robot_bases: vec![Point::xy(-1.0, 0.5)],
+        grid_centres: vec![],
+        grid_size_m: 0.5,
+        maco_efficiency: 0.75,
+        optimum_efficiency: f64::NAN,
+    };
+    let expected = bytes(&[
+        "00 01 00 00",             // encapsulation: CDR_LE, options 0
+        "01 00 00 00",             // 0: header.stamp.sec = 1 (int32)
+        "02 00 00 00",             // 4: header.stamp.nanosec = 2 (uint32)
+        "04 00 00 00",             // 8: header.frame_id length = 3 + NUL
+        "6d 61 70 00",             // 12: "map" NUL
+        "01 00 00 00",             // 16: region_index = 1
+        "03 00 00 00",             // 20: region_count = 3
+        "03 00 00 00",             // 24: hull: 3 points
+        "00 00 00 00",             // 28: padding to 8 for float64
+        "00 00 00 00 00 00 00 00", // 32: hull[0].x = 0.0
+        "00 00 00 00 00 00 00 00", // 40: hull[0].y = 0.0
+        "00 00 00 00 00 00 00 00", // 48: hull[0].z = 0.0
+        "00 00 00 00 00 00 00 40", // 56: hull[1].x = 2.0 (0x4000000000000000)
+        "00 00 00 00 00 00 00 00", // 64: hull[1].y
+        "00 00 00 00 00 00 00 00", // 72: hull[1].z
+        "00 00 00 00 00 00 00 00", // 80: hull[2].x
+        "00 00 00 00 00 00 f0 3f", // 88: hull[2].y = 1.0 (0x3ff0000000000000)
+        "00 00 00 00 00 00 00 00", // 96: hull[2].z
+        "00 00 00 00 00 00 e0 3f", // 104: centroid.x = 0.5
+        "00 00 00 00 00 00 d0 3f", // 112: centroid.y = 0.25
+        "00 00 00 00 00 00 00 00", // 120: centroid.z
+        "00 00 00 00 00 00 f0 3f", // 128: area_m2 = 1.0
+        "01 00 00 00",             // 136: robot_ids: 1 element
+        "07 00 00 00",             // 140: robot_ids[0] = 7
+        "01 00 00 00",             // 144: robot_radii_m: 1 element
+        "00 00 00 00",             // 148: padding to 8
+        "00 00 00 00 00 00 04 40", // 152: robot_radii_m[0] = 2.5 (0x4004000000000000)
+        "01 00 00 00",             // 160: robot_bases: 1 point
+        "00 00 00 00",             // 164: padding to 8
+        "00 00 00 00 00 00 f0 bf", // 168: robot_bases[0].x = -1.0
+        "00 00 00 00 00 00 e0 3f", // 176: robot_bases[0].y = 0.5
+        "00 00 00 00 00 00 00 00", // 184: robot_bases[0].z
+        "00 00 00 00",             // 192: grid_centres: 0 points
+        "00 00 00 00",             // 196: padding to 8 (even after an empty sequence)
+        "00 00 00 00 00 00 e0 3f", // 200: grid_size_m = 0.5
+        "00 00 00 00 00 00 e8 3f", // 208: maco_efficiency = 0.75 (0x3fe8000000000000)
+        "00 00 00 00 00 00 f8 7f", // 216: optimum_efficiency = NaN (0x7ff8000000000000)
+    ]); // 224 bytes of payload
+    assert_eq!(expected.len(), 4 + 224);
+    assert_bytes_eq(&encode_wire(&msg), &expected);
+
+    let mut back: RegionAssignment = decode_wire(&expected);
+    assert!(back.optimum_efficiency.is_nan());
+    assert!(back.validate().is_ok(), "{:?}", back.validate());
+    // NaN != NaN: compare the rest.
+    let mut msg = msg;
+    back.optimum_efficiency = 0.0;
+    msg.optimum_efficiency = 0.0;
+    assert_eq!(back, msg);
+    assert_eq!(RegionAssignment::TYPE_NAME, "coverage_swarm_msgs/msg/RegionAssignment");
+}
+
+#[test]
+fn density_patch_bytes() {
+    let msg = DensityPatch {
+        header: Header::new(Time::new(-1, 500_000_000), ""),
+        step: 42,
+        robot_id: 5,
+        region_index: 2,
+        origin_x: -10.0,
+        origin_y: 2.5,
+        resolution_m: 0.125,
+        ix0: -3,
+        iy0: 4,
+        width: 3,
+        height: 2,
+        values: vec![0.0, 1.0, -0.5, 0.25, 2.0, -0.125],
+    };
+    let expected = bytes(&[
+        "00 01 00 00",             // encapsulation: CDR_LE, options 0
+        "ff ff ff ff",             // 0: header.stamp.sec = -1
+        "00 65 cd 1d",             // 4: header.stamp.nanosec = 500000000 (0x1dcd6500)
+        "01 00 00 00",             // 8: header.frame_id length = 0 + NUL
+        "00",                      // 12: "" NUL
+        "00 00 00",                // 13: padding to 8 for uint64
+        "2a 00 00 00 00 00 00 00", // 16: step = 42
+        "05 00 00 00",             // 24: robot_id = 5
+        "02 00 00 00",             // 28: region_index = 2
+        "00 00 00 00 00 00 24 c0", // 32: origin_x = -10.0 (0xc024000000000000)
+        "00 00 00 00 00 00 04 40", // 40: origin_y = 2.5
+        "00 00 00 00 00 00 c0 3f", // 48: resolution_m = 0.125 (0x3fc0000000000000)
+        "fd ff ff ff",             // 56: ix0 = -3
+        "04 00 00 00",             // 60: iy0 = 4
+        "03 00 00 00",             // 64: width = 3
+        "02 00 00 00",             // 68: height = 2
+        "06 00 00 00",             // 72: values: 6 elements
+        "00 00 00 00",             // 76: padding to 8
+        "00 00 00 00 00 00 00 00", // 80: values[0] = 0.0   cell (-3, 4)
+        "00 00 00 00 00 00 f0 3f", // 88: values[1] = 1.0   cell (-2, 4)
+        "00 00 00 00 00 00 e0 bf", // 96: values[2] = -0.5  cell (-1, 4)
+        "00 00 00 00 00 00 d0 3f", // 104: values[3] = 0.25 cell (-3, 5)
+        "00 00 00 00 00 00 00 40", // 112: values[4] = 2.0  cell (-2, 5)
+        "00 00 00 00 00 00 c0 bf", // 120: values[5] = -0.125 cell (-1, 5)
+    ]); // 128 bytes of payload
+    assert_eq!(expected.len(), 4 + 128);
+    assert_bytes_eq(&encode_wire(&msg), &expected);
+    let back: DensityPatch = decode_wire(&expected);
+    assert_eq!(back, msg);
+    assert!(back.validate().is_ok());
+    assert_eq!(back.get(-1, 5), Some(-0.125));
+    assert_eq!(back.get(-2, 4), Some(1.0));
+    assert_eq!(back.get(0, 4), None);
+}
+
+#[test]
+fn region_status_bytes() {
+    let msg = RegionStatus {
+        header: Header::new(Time::new(3, 0), "ab"),
+        step: 1000,
+        region_index: 0,
+        coverage_ratio: 0.5,
+        density_integral: 12.0,
+        model_integral: 16.0,
+    };
+    let expected = bytes(&[
+        "00 01 00 00",             // encapsulation
+        "03 00 00 00",             // 0: stamp.sec = 3
+        "00 00 00 00",             // 4: stamp.nanosec = 0
+        "03 00 00 00",             // 8: frame_id length = 2 + NUL
+        "61 62 00",                // 12: "ab" NUL
+        "00",                      // 15: padding to 8 for uint64
+        "e8 03 00 00 00 00 00 00", // 16: step = 1000
+        "00 00 00 00",             // 24: region_index = 0
+        "00 00 00 00",             // 28: padding to 8
+        "00 00 00 00 00 00 e0 3f", // 32: coverage_ratio = 0.5
+        "00 00 00 00 00 00 28 40", // 40: density_integral = 12.0 (0x4028000000000000)
+        "00 00 00 00 00 00 30 40", // 48: model_integral = 16.0 (0x4030000000000000)
+    ]);
+    assert_bytes_eq(&encode_wire(&msg), &expected);
+    assert_eq!(decode_wire::<RegionStatus>(&expected), msg);
+}
+
+#[test]
+fn controller_status_bytes() {
+    let msg = ControllerStatus {
+        header: Header::new(Time::new(0, 0), "r"),
+        robot_id: 3,
+        step: 9,
+        inside_region: true,
+        mass: 1.5,
+        qp_solves: 100,
+        qp_fallbacks: 2,
+        stale_events: 0,
+        input_age_s: 0.25,
+    };
+    let expected = bytes(&[
+        "00 01 00 00",             // encapsulation
+        "00 00 00 00 00 00 00 00", // 0: stamp = 0 s, 0 ns
+        "02 00 00 00",             // 8: frame_id length = 1 + NUL
+        "72 00",                   // 12: "r" NUL
+        "00 00",                   // 14: padding to 4
+        "03 00 00 00",             // 16: robot_id = 3
+        "00 00 00 00",             // 20: padding to 8
+        "09 00 00 00 00 00 00 00", // 24: step = 9
+        "01",                      // 32: inside_region = true
+        "00 00 00 00 00 00 00",    // 33: padding to 8
+        "00 00 00 00 00 00 f8 3f", // 40: mass = 1.5
+        "64 00 00 00 00 00 00 00", // 48: qp_solves = 100
+        "02 00 00 00 00 00 00 00", // 56: qp_fallbacks = 2
+        "00 00 00 00 00 00 00 00", // 64: stale_events = 0
+        "00 00 00 00 00 00 d0 3f", // 72: input_age_s = 0.25
+    ]);
+    assert_bytes_eq(&encode_wire(&msg), &expected);
+    assert_eq!(decode_wire::<ControllerStatus>(&expected), msg);
+}

@@ -1,0 +1,137 @@
+//! `validate()` on messages as they would arrive from the network.
+
+use coverage_msgs::builtin_interfaces::Time;
+use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment, RegionStatus};
+use coverage_msgs::geometry_msgs::Point;
+use coverage_msgs::std_msgs::Header;
+use coverage_msgs::{Validate, ValidationError};
+
+fn assignment() -> RegionAssignment {
+    RegionAssignment {
+        header: Header::new(Time::new(1, 0), "world"),
+        region_index: 0,
+        region_count: 2,
+        hull: vec![Point::xy(0.0, 0.0), Point::xy(4.0, 0.0), Point::xy(4.0, 3.0), Point::xy(0.0, 3.0)],
+        centroid: Point::xy(2.0, 1.5),
+        area_m2: 12.0,
+        robot_ids: vec![1, 2],
+        robot_radii_m: vec![2.1, 2.39],
+        robot_bases: vec![Point::xy(0.5, 0.5), Point::xy(3.5, 0.5)],
+        grid_centres: vec![Point::xy(0.5, 0.5), Point::xy(1.5, 0.5)],
+        grid_size_m: 1.0,
+        maco_efficiency: 0.9,
+        optimum_efficiency: f64::NAN,
+    }
+}
+
+fn patch() -> DensityPatch {
+    DensityPatch {
+        header: Header::new(Time::new(1, 0), "world"),
+        step: 3,
+        robot_id: 1,
+        region_index: 0,
+        origin_x: -1.0,
+        origin_y: -2.0,
+        resolution_m: 0.1,
+        ix0: 0,
+        iy0: 0,
+        width: 3,
+        height: 2,
+        values: vec![0.0; 6],
+    }
+}
+
+fn field_of<T: Validate>(m: &T) -> String {
+    m.validate().expect_err("must be rejected").field().to_owned()
+}
+
+#[test]
+fn region_assignment_accepts_valid_and_nan_optimum() {
+    let mut a = assignment();
+    assert_eq!(a.validate(), Ok(()));
+    a.optimum_efficiency = 0.95;
+    assert_eq!(a.validate(), Ok(()));
+    assert_eq!(a.robot_count(), 2);
+}
+
+#[test]
+fn region_assignment_rejections_name_the_field() {
+    type Mutation = Box<dyn Fn(&mut RegionAssignment)>;
+    let cases: Vec<(&str, Mutation)> = vec![
+        ("region_index", Box::new(|a| a.region_index = 2)),
+        ("hull", Box::new(|a| a.hull.truncate(2))),
+        ("hull", Box::new(|a| a.hull.reverse())), // clockwise
+        ("hull[1].y", Box::new(|a| a.hull[1].y = f64::NAN)),
+        ("centroid.x", Box::new(|a| a.centroid.x = f64::INFINITY)),
+        ("area_m2", Box::new(|a| a.area_m2 = -1.0)),
+        ("robot_radii_m", Box::new(|a| a.robot_radii_m.pop().map(|_| ()).unwrap())),
+        ("robot_bases", Box::new(|a| a.robot_bases.push(Point::default()))),
+        ("robot_radii_m[0]", Box::new(|a| a.robot_radii_m[0] = 0.0)),
+        ("robot_bases[1].x", Box::new(|a| a.robot_bases[1].x = f64::NAN)),
+        ("grid_centres[0].z", Box::new(|a| a.grid_centres[0].z = f64::NEG_INFINITY)),
+        ("grid_size_m", Box::new(|a| a.grid_size_m = f64::NAN)),
+        ("maco_efficiency", Box::new(|a| a.maco_efficiency = f64::NAN)),
+        ("optimum_efficiency", Box::new(|a| a.optimum_efficiency = f64::INFINITY)),
+        ("header.stamp.nanosec", Box::new(|a| a.header.stamp.nanosec = 1_000_000_000)),
+    ];
+    for (field, mutate) in cases {
+        let mut a = assignment();
+        mutate(&mut a);
+        assert_eq!(field_of(&a), field);
+    }
+}
+
+#[test]
+fn density_patch_checks() {
+    assert_eq!(patch().validate(), Ok(()));
+    let mut p = patch();
+    p.values.push(1.0);
+    assert_eq!(p.validate(), Err(ValidationError::Length { field: "values".into(), expected: 6, actual: 7 }));
+    let mut p = patch();
+    p.values[4] = f64::NAN;
+    assert_eq!(field_of(&p), "values[4]");
+    let mut p = patch();
+    p.resolution_m = 0.0;
+    assert_eq!(field_of(&p), "resolution_m");
+    let mut p = patch();
+    p.origin_y = f64::INFINITY;
+    assert_eq!(field_of(&p), "origin_y");
+    // width * height must not overflow into a match.
+    let mut p = patch();
+    p.width = u32::MAX;
+    p.height = u32::MAX;
+    assert_eq!(field_of(&p), "values");
+    // Empty patch is consistent.
+    let mut p = patch();
+    p.width = 0;
+    p.values.clear();
+    assert_eq!(p.validate(), Ok(()));
+}
+
+#[test]
+fn status_checks() {
+    let s = RegionStatus { coverage_ratio: 0.5, ..Default::default() };
+    assert_eq!(s.validate(), Ok(()));
+    let s = RegionStatus { model_integral: f64::NAN, ..Default::default() };
+    assert_eq!(field_of(&s), "model_integral");
+    let c = ControllerStatus { mass: 2.0, input_age_s: 0.1, ..Default::default() };
+    assert_eq!(c.validate(), Ok(()));
+    let c = ControllerStatus { mass: f64::NAN, ..Default::default() };
+    assert_eq!(field_of(&c), "mass");
+    let c = ControllerStatus { input_age_s: -0.1, ..Default::default() };
+    assert_eq!(field_of(&c), "input_age_s");
+}
+
+#[test]
+fn error_is_a_std_error_with_a_readable_message() {
+    let e: Box<dyn std::error::Error> = Box::new(patch_with_nan());
+    assert_eq!(e.to_string(), "values[0]: not a finite number");
+    let e = ValidationError::Length { field: "values".into(), expected: 6, actual: 7 };
+    assert_eq!(e.to_string(), "values: length 7, expected 6");
+}
+
+fn patch_with_nan() -> ValidationError {
+    let mut p = patch();
+    p.values[0] = f64::NAN;
+    p.validate().unwrap_err()
+}
