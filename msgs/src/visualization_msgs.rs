@@ -24,7 +24,8 @@ pub struct MeshFile {
 
 /// `visualization_msgs/msg/Marker`: one RViz marker.
 ///
-/// Size: about 250 bytes + `ns`, `text` and the frame ids, + 24 bytes per point and 16 per colour.
+/// Size: about 220 bytes + `ns`, `text` and the frame ids, + 24 bytes per point and 16 per colour
+/// (the golden TEXT_VIEW_FACING marker is 249 bytes).
 /// A LINE_STRIP hull of 60 points is ~1.7 KB.
 ///
 /// `Default` is all zero / empty like rclpy's `Marker()` (ARROW, ADD, identity orientation).
