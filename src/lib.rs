@@ -3,7 +3,7 @@
 
 pub mod allocate;
 pub mod cli;
-pub mod experiment;
 pub mod figures;
-pub mod record;
 pub mod summary;
+
+pub use coverage_core::{experiment, record};

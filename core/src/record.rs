@@ -1,7 +1,7 @@
 //! The machine-readable record of one run (one JSON object per line of `runs/<scenario>.jsonl`).
 //! The same record is written by the headless runner and by the DDS system.
 
-use coverage_core::cbf::CbfStats;
+use crate::cbf::CbfStats;
 use serde::{Deserialize, Serialize};
 
 /// Everything needed to re-plot or re-check one run.

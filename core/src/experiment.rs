@@ -1,14 +1,29 @@
-//! The headless experiment: scenarios × ℓ × starts, each a full run of both layers.
+//! The headless experiment: scenarios × ℓ × starts, each a full run of both layers, and the
+//! pieces (prepare, allocate, record) that the DDS nodes reuse so both produce the same record.
 
+use crate::config::Config;
+use crate::coverage::ControllerParams;
+use crate::density::DensityModel;
+use crate::geom::{Field, GridCell, Vec2};
+use crate::metrics::{centroid_distances, occupancy_ratios};
 use crate::record::{um, RegionRecord, RobotRecord, RunRecord, Samples, Seeds};
-use anyhow::{bail, Context, Result};
-use coverage_core::config::Config;
-use coverage_core::coverage::ControllerParams;
-use coverage_core::density::DensityModel;
-use coverage_core::geom::{Field, GridCell, Vec2};
-use coverage_core::metrics::{centroid_distances, occupancy_ratios};
-use coverage_core::world::{assign, density_models, partition, robot_tasks, Assignment, Partition, World};
+use crate::world::{assign, density_models, partition, robot_tasks, Assignment, Partition, World};
 use rayon::prelude::*;
+
+/// An experiment could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error("{0}")]
+    Invalid(String),
+    #[error(transparent)]
+    Config(#[from] crate::ConfigError),
+}
+
+type Result<T> = std::result::Result<T, ExperimentError>;
+
+macro_rules! bail {
+    ($($t:tt)*) => { return Err(ExperimentError::Invalid(format!($($t)*))) };
+}
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Instant;
@@ -30,10 +45,10 @@ pub struct PreparedScenario {
 
 /// Resolves a scenario and builds its partitions (K-means, hulls, density models) for each ℓ.
 pub fn prepare(config: &Config, name: &str, ls: &[usize]) -> Result<PreparedScenario> {
-    let sc = config.scenario(name).with_context(|| {
+    let Some(sc) = config.scenario(name) else {
         let names: Vec<&str> = config.scenarios.iter().map(|s| s.name.as_str()).collect();
-        format!("no scenario named '{name}' (the config has: {})", names.join(", "))
-    })?;
+        bail!("no scenario named '{name}' (the config has: {})", names.join(", "));
+    };
     let r = config.resolve(sc)?;
     let n = r.radii.len();
     for &l in ls {
@@ -257,7 +272,7 @@ pub struct Fig8Data {
     pub hulls: Vec<Vec<[f64; 2]>>,
     pub centroids: Vec<[f64; 2]>,
     /// Raster geometry of each region.
-    pub geoms: Vec<coverage_core::density::RasterGeom>,
+    pub geoms: Vec<crate::density::RasterGeom>,
     /// φ of every cell of every region at the snapshot times.
     pub snapshots: Vec<(f64, Vec<Vec<f64>>)>,
     /// Positions per robot, every record interval, from t = 0.
