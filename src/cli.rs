@@ -278,3 +278,19 @@ fn experiment(cfg: &Config, plan: &ExperimentPlan, out: &Path, figures: bool) ->
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::parse_regions;
+
+    #[test]
+    fn region_lists() {
+        assert_eq!(parse_regions("1..6").unwrap(), vec![1, 2, 3, 4, 5, 6]);
+        assert_eq!(parse_regions("2..=3").unwrap(), vec![2, 3]);
+        assert_eq!(parse_regions("1,3,6").unwrap(), vec![1, 3, 6]);
+        assert_eq!(parse_regions("4").unwrap(), vec![4]);
+        for bad in ["", "0", "a", "3..1", "1,,2", "1..x"] {
+            assert!(parse_regions(bad).is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,126 @@
+//! The `swarm` binary end to end: allocate, a small experiment, and bad arguments.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn swarm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("run swarm")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("swarm-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn text(o: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn allocate_prints_and_writes_json() {
+    let d = tmp("alloc");
+    let json = d.join("a.json");
+    let o = swarm(&[
+        "allocate",
+        "--config",
+        "config/paper.yaml",
+        "--scenario",
+        "clustered-heterogeneous",
+        "--regions",
+        "3",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("Q0") && out.contains("Q2") && !out.contains("Q3"), "{out}");
+    assert!(out.contains("exhaustive optimum"), "{out}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let regions = v["region_list"].as_array().unwrap();
+    assert_eq!(regions.len(), 3);
+    let mut robots: Vec<u64> =
+        regions.iter().flat_map(|r| r["robots"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap())).collect();
+    assert!(regions.iter().all(|r| !r["robots"].as_array().unwrap().is_empty()), "every region has a robot");
+    robots.sort();
+    assert_eq!(robots, vec![0, 1, 2, 3, 4, 5], "every robot allocated exactly once");
+    let total: usize = regions.iter().map(|r| r["cells"].as_array().unwrap().len()).sum();
+    assert_eq!(total, 80);
+    let (m, o) = (v["efficiency_maco"].as_f64().unwrap(), v["efficiency_optimum"].as_f64().unwrap());
+    assert!(m > 0.0 && m <= o + 1e-12, "ε M-ACO {m} vs optimum {o}");
+}
+
+#[test]
+fn bad_arguments_are_named() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["allocate", "--regions", "7"], "ℓ"),
+        (&["allocate", "--config", "nope.yaml"], "nope.yaml"),
+        (&["allocate", "--scenario", "moon"], "uniform-homogeneous"),
+        (&["allocate", "--start", "50"], "--start 50"),
+        (&["experiment", "--regions", "3..1"], "empty"),
+        (&["experiment", "--regions", "x"], "--regions 'x'"),
+        (&["experiment", "--starts", "0"], "--starts 0"),
+        (&["experiment", "--duration", "-1"], "--duration"),
+        (&["experiment", "--threads", "0"], "--threads 0"),
+        (&["allocate", "--config", "tests/fixtures/invalid/zero_radius.yaml"], "robot_sets.trio.radii_m[0]"),
+        (&["frobnicate"], "frobnicate"),
+    ];
+    for (args, want) in cases {
+        let o = swarm(args);
+        let (out, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {out}\n{err}");
+        assert!(err.contains(want), "{args:?}: stderr does not name '{want}':\n{err}");
+    }
+}
+
+#[test]
+fn small_experiment_writes_records_summary_and_figures() {
+    let d = tmp("exp");
+    let o = swarm(&[
+        "experiment",
+        "--config",
+        "tests/fixtures/valid/small.yaml",
+        "--regions",
+        "1..2",
+        "--starts",
+        "2",
+        "--duration",
+        "1",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    for sc in ["corners-trio", "centre-trio"] {
+        let p = d.join("runs").join(format!("{sc}.jsonl"));
+        let lines: Vec<serde_json::Value> = std::fs::read_to_string(&p)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(lines.len(), 4, "{sc}: 2 ℓ × 2 starts");
+        for r in &lines {
+            assert_eq!(r["scenario"], sc);
+            assert_eq!(r["samples"]["t_s"].as_array().unwrap().len(), 11, "1 s sampled every 0.1 s");
+            assert_eq!(r["samples"]["x"].as_array().unwrap().len(), 3);
+            assert_eq!(r["travel_m"].as_array().unwrap().len(), 3);
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["runs"], 8);
+    let md = std::fs::read_to_string(d.join("summary.md")).unwrap();
+    assert!(md.contains("Table 3") && md.contains("corners-trio"));
+    let figs: Vec<_> = std::fs::read_dir(d.join("figures")).unwrap().filter_map(|e| e.ok()).collect();
+    assert!(figs.len() >= 6, "figures: {figs:?}");
+    // `swarm figures` re-draws them from the records.
+    let o = swarm(&["figures", "--config", "tests/fixtures/valid/small.yaml", "--dir", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(Path::new(&d.join("summary.md")).exists());
+}
