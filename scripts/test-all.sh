@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The README's test command: formatting, lints, and every test of the workspace
+# (unit, property, integration over DDS, CLI and launcher tests).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+echo "== cargo fmt --check"
+cargo fmt --all --check
+echo "== cargo clippy (-D warnings)"
+cargo clippy --workspace --all-targets -- -D warnings
+echo "== cargo test"
+cargo test --workspace --all-targets
+echo "== doc tests"
+cargo test --workspace --doc
