@@ -359,3 +359,306 @@ impl CbfStats {
         self.max_iterations = self.max_iterations.max(other.max_iterations);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::v2;
+    use proptest::prelude::*;
+    use rand::Rng as _;
+
+    fn params() -> CbfParams {
+        CbfParams::default()
+    }
+
+    /// Barrier residuals of `u` in the caller's (unnormalised) form: 2dᵀu + γ(‖d‖² − D²).
+    fn raw_residuals(p_i: Vec2, u: Vec2, nbrs: &[Vec2], prm: &CbfParams) -> Vec<f64> {
+        let d2 = prm.collision_distance_m.powi(2);
+        nbrs.iter()
+            .map(|p_j| {
+                let d = p_i - p_j;
+                2.0 * d.dot(&u) + prm.barrier_gain * (d.norm_squared() - d2)
+            })
+            .collect()
+    }
+
+    fn in_box(u: Vec2, u_max: f64) -> bool {
+        u.x.abs() <= u_max && u.y.abs() <= u_max
+    }
+
+    #[test]
+    fn validate_names_each_field() {
+        assert!(params().validate("control.cbf").is_ok());
+        let bad = [f64::NAN, f64::INFINITY, 0.0, -1.0];
+        for v in bad {
+            let mut p = params();
+            p.collision_distance_m = v;
+            assert_eq!(p.validate("c").unwrap_err().field, "c.collision_distance_m");
+            let mut p = params();
+            p.barrier_gain = v;
+            assert_eq!(p.validate("c").unwrap_err().field, "c.barrier_gain");
+            let mut p = params();
+            p.max_speed_mps = v;
+            assert_eq!(p.validate("c").unwrap_err().field, "c.max_speed_mps");
+        }
+    }
+
+    #[test]
+    fn no_neighbours_is_the_clamp() {
+        let out = filter(v2(5.0, 5.0), v2(3.0, -0.5), &[], &params());
+        assert_eq!(out.kind, SolveKind::Clamped);
+        assert_eq!(out.u, v2(1.0, -0.5));
+        assert_eq!((out.binding, out.iterations), (0, 0));
+        assert_eq!(solve_exact(v2(5.0, 5.0), v2(3.0, -0.5), &[], &params()), Some(v2(1.0, -0.5)));
+    }
+
+    #[test]
+    fn far_neighbour_leaves_nominal_unchanged() {
+        // d = 2 m: the row allows approach speed γ(d² − D²)/(2d) ≈ 9.9 m/s, beyond the box.
+        let out = filter(v2(0.0, 0.0), v2(0.7, 0.2), &[v2(2.0, 0.0)], &params());
+        assert_eq!((out.kind, out.u), (SolveKind::Clamped, v2(0.7, 0.2)));
+    }
+
+    /// Head-on at distance d along x: the row is −2d·u_x ≥ −γ(d² − D²), i.e.
+    /// u_x ≤ γ(d² − D²)/(2d); the constraints are then axis-aligned, so the optimum is the
+    /// per-axis clamp of u_nom to [−u_max, min(u_max, that bound)] × [−u_max, u_max].
+    #[test]
+    fn head_on_matches_hand_solution() {
+        let prm = params();
+        let (dd, g, u_max) = (prm.collision_distance_m, prm.barrier_gain, prm.max_speed_mps);
+        for (d, u_nom) in [(0.2, v2(0.8, 0.3)), (0.2, v2(0.8, 1.7)), (0.25, v2(2.5, -0.4)), (0.16, v2(1.0, 0.0))] {
+            let bound = g * (d * d - dd * dd) / (2.0 * d);
+            assert!(bound < u_nom.x.min(u_max), "case must bind");
+            let expected = v2(u_nom.x.min(bound).clamp(-u_max, u_max), u_nom.y.clamp(-u_max, u_max));
+            let nbrs = [v2(d, 0.0)];
+            let exact = solve_exact(v2(0.0, 0.0), u_nom, &nbrs, &prm).unwrap();
+            assert!((exact - expected).norm() < 1e-12, "{exact:?} vs {expected:?}");
+            let out = filter(v2(0.0, 0.0), u_nom, &nbrs, &prm);
+            assert_eq!(out.kind, SolveKind::Solved);
+            assert!((out.u - expected).norm() < 1e-7, "{:?} vs {expected:?}", out.u);
+            assert_eq!(out.binding, 1);
+            assert!(out.iterations > 0);
+        }
+        // d = 0.2 gives the bound 10·(0.04 − 0.0225)/0.4 = 0.4375 exactly.
+        let out = filter(v2(0.0, 0.0), v2(0.8, 0.3), &[v2(0.2, 0.0)], &prm);
+        assert!((out.u - v2(0.4375, 0.3)).norm() < 1e-7);
+    }
+
+    /// A diagonal approach whose half-plane projection stays inside the box: the optimum is
+    /// u_nom − min(0, aᵀu_nom − b)·a/‖a‖².
+    #[test]
+    fn diagonal_projection_matches_hand_solution() {
+        let prm = params();
+        let (p_i, p_j) = (v2(1.0, 1.0), v2(1.15, 1.12));
+        let u_nom = v2(0.6, 0.1);
+        let d = p_i - p_j;
+        let (a, b) = (2.0 * d, -prm.barrier_gain * (d.norm_squared() - prm.collision_distance_m.powi(2)));
+        let viol = a.dot(&u_nom) - b;
+        assert!(viol < 0.0, "case must bind");
+        let expected = u_nom - viol * a / a.norm_squared();
+        assert!(in_box(expected, prm.max_speed_mps));
+        let exact = solve_exact(p_i, u_nom, &[p_j], &prm).unwrap();
+        assert!((exact - expected).norm() < 1e-12);
+        let out = filter(p_i, u_nom, &[p_j], &prm);
+        assert_eq!((out.kind, out.binding), (SolveKind::Solved, 1));
+        assert!((out.u - expected).norm() < 1e-7);
+    }
+
+    /// Already closer than D on one side (h < 0): the row forces moving away at
+    /// u_x ≤ −γ(D² − d²)/(2d) = −10·(0.0225 − 0.01)/0.2 = −0.625, so from u_nom = 0 the optimum is (−0.625, 0).
+    #[test]
+    fn too_close_on_one_side_moves_away() {
+        let out = filter(v2(0.0, 0.0), v2(0.0, 0.0), &[v2(0.1, 0.0)], &params());
+        assert_eq!(out.kind, SolveKind::Solved);
+        assert!((out.u - v2(-0.625, 0.0)).norm() < 1e-7, "{:?}", out.u);
+        assert_eq!(out.binding, 1);
+    }
+
+    #[test]
+    fn infeasible_problems_fall_back_to_hover() {
+        let prm = params();
+        let cases: [(&str, Vec<Vec2>); 3] = [
+            // Closer than D on both sides: u_x ≤ −0.625 and u_x ≥ 0.625.
+            ("both sides", vec![v2(0.1, 0.0), v2(-0.1, 0.0)]),
+            // d = 0.01: must move away at ≥ 10·(0.0225 − 0.0001)/0.02 = 11.2 m/s, outside the box.
+            ("too fast", vec![v2(0.01, 0.0)]),
+            // Coincident: the row is 0ᵀu ≥ γD², unsatisfiable.
+            ("coincident", vec![v2(0.0, 0.0), v2(1.0, 1.0)]),
+        ];
+        for (name, nbrs) in cases {
+            assert_eq!(solve_exact(v2(0.0, 0.0), v2(0.3, 0.2), &nbrs, &prm), None, "{name}");
+            let out = filter(v2(0.0, 0.0), v2(0.3, 0.2), &nbrs, &prm);
+            assert_eq!((out.kind, out.u), (SolveKind::Fallback, Vec2::zeros()), "{name}");
+            assert_ne!(out.status, "Solved", "{name}");
+        }
+        let out = filter(v2(0.0, 0.0), v2(0.3, 0.2), &[v2(0.0, 0.0)], &prm);
+        assert_eq!(out.status, "CoincidentNeighbour");
+    }
+
+    #[test]
+    fn non_finite_inputs_fall_back_without_panicking() {
+        let prm = params();
+        let good = (v2(0.0, 0.0), v2(0.5, 0.5), vec![v2(0.2, 0.0)]);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let cases = [
+                (v2(bad, 0.0), good.1, good.2.clone()),
+                (good.0, v2(0.0, bad), good.2.clone()),
+                (good.0, good.1, vec![v2(0.2, 0.0), v2(bad, 1.0)]),
+            ];
+            for (p, u, n) in cases {
+                let out = filter(p, u, &n, &prm);
+                assert_eq!((out.kind, out.u, out.status), (SolveKind::Fallback, Vec2::zeros(), "NonFiniteInput"));
+                assert_eq!(solve_exact(p, u, &n, &prm), None);
+            }
+            let mut p = prm.clone();
+            p.barrier_gain = bad;
+            let out = filter(good.0, good.1, &good.2, &p);
+            assert_eq!((out.kind, out.status), (SolveKind::Fallback, "InvalidParams"));
+        }
+    }
+
+    #[test]
+    fn status_policy() {
+        let rows = barrier_rows(v2(0.0, 0.0), &[v2(0.2, 0.0)], &params()).unwrap(); // u_x ≤ 0.4375
+        let ok = Some(v2(0.4375, 0.3));
+        assert_eq!(accept(SolverStatus::Solved, ok, &rows, 1.0), Ok(v2(0.4375, 0.3)));
+        assert_eq!(accept(SolverStatus::AlmostSolved, ok, &rows, 1.0), Ok(v2(0.4375, 0.3)));
+        // Interior-point overshoot of the box is clamped away.
+        assert_eq!(accept(SolverStatus::Solved, Some(v2(0.1, 1.0 + 1e-9)), &rows, 1.0), Ok(v2(0.1, 1.0)));
+        let bad = Some(v2(0.4376, 0.3));
+        assert_eq!(accept(SolverStatus::Solved, bad, &rows, 1.0), Err("VerificationFailed(Solved)"));
+        assert_eq!(accept(SolverStatus::AlmostSolved, bad, &rows, 1.0), Err("VerificationFailed(AlmostSolved)"));
+        assert_eq!(accept(SolverStatus::Solved, None, &rows, 1.0), Err("NonFiniteSolution"));
+        for s in [
+            SolverStatus::PrimalInfeasible,
+            SolverStatus::DualInfeasible,
+            SolverStatus::AlmostPrimalInfeasible,
+            SolverStatus::MaxIterations,
+            SolverStatus::NumericalError,
+            SolverStatus::InsufficientProgress,
+            SolverStatus::Unsolved,
+        ] {
+            // Rejected even when x happens to be feasible.
+            assert_eq!(accept(s, ok, &rows, 1.0), Err(status_name(s)));
+        }
+    }
+
+    /// Random instance: p_i in the field, 0–6 neighbours within 2R = 4.22 m (40 % of them at
+    /// 0.08–0.4 m, where barriers can bind inside the box and some are closer than D), u_nom per
+    /// axis in ±3 m/s, half the time aimed at the first neighbour.
+    fn instance(rng: &mut crate::rng::Rng) -> (Vec2, Vec2, Vec<Vec2>) {
+        let p_i = v2(rng.random_range(0.0..20.0), rng.random_range(0.0..20.0));
+        let k = rng.random_range(0..=6usize);
+        let nbrs: Vec<Vec2> = (0..k)
+            .map(|_| {
+                let r = if rng.random_bool(0.4) { rng.random_range(0.08..0.4) } else { rng.random_range(0.4..4.22) };
+                let th: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                p_i + r * v2(th.cos(), th.sin())
+            })
+            .collect();
+        let mut u_nom = v2(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+        if k > 0 && rng.random_bool(0.5) {
+            let dir = (nbrs[0] - p_i).normalize();
+            u_nom = rng.random_range(0.2..3.0) * dir + 0.3 * u_nom;
+        }
+        (p_i, u_nom, nbrs)
+    }
+
+    /// Filter vs exact on 5000 seeded instances. Tolerance 1e-5: over 200k instances (62k
+    /// binding) at SOLVER_TOL = 1e-11 the worst error measured was 6.7e-7, median 1e-12; the
+    /// largest errors sit along a binding line next to a nearly-active box edge.
+    #[test]
+    fn filter_agrees_with_exact_on_random_instances() {
+        let prm = params();
+        let mut rng = crate::rng::rng(2024, 0);
+        let mut errs = Vec::new();
+        let mut stats = CbfStats::default();
+        for _ in 0..5000 {
+            let (p, u_nom, nbrs) = instance(&mut rng);
+            let exact = solve_exact(p, u_nom, &nbrs, &prm);
+            let out = filter(p, u_nom, &nbrs, &prm);
+            stats.record(&out);
+            assert!(in_box(out.u, prm.max_speed_mps) && out.u.iter().all(|v| v.is_finite()));
+            let all_safe = raw_residuals(p, Vec2::zeros(), &nbrs, &prm).iter().all(|&r| r >= 0.0);
+            match exact {
+                Some(e) => {
+                    assert_ne!(out.kind, SolveKind::Fallback, "feasible instance fell back: {out:?}");
+                    let err = (out.u - e).norm();
+                    assert!(err <= 1e-5, "error {err:e}: {out:?} vs {e:?}");
+                    if out.kind == SolveKind::Clamped {
+                        assert!(err <= 1e-12);
+                    } else {
+                        // The clamp violated a row, so some row must be active at the optimum.
+                        assert!(out.binding >= 1);
+                        errs.push(err);
+                    }
+                    let rows = barrier_rows(p, &nbrs, &prm).unwrap();
+                    assert!(rows.iter().all(|r| r.residual(&out.u) >= -VERIFY_TOL));
+                }
+                None => {
+                    assert!(!all_safe, "u = 0 is feasible whenever every h ≥ 0");
+                    assert_eq!((out.kind, out.u), (SolveKind::Fallback, Vec2::zeros()));
+                }
+            }
+        }
+        errs.sort_by(f64::total_cmp);
+        eprintln!(
+            "filter vs exact over {} solved: max {:e}, median {:e}; {stats:?}",
+            errs.len(),
+            errs[errs.len() - 1],
+            errs[errs.len() / 2]
+        );
+        // The set must exercise every path.
+        assert!(stats.solved > 1000 && stats.clamped > 1000 && stats.fallbacks > 50, "{stats:?}");
+        assert_eq!(stats.solves, 5000);
+        assert_eq!(stats.almost_solved, 0);
+    }
+
+    #[test]
+    fn stats_record_merge_and_round_trip() {
+        let prm = params();
+        let mut a = CbfStats::default();
+        a.record(&filter(v2(0.0, 0.0), v2(3.0, 0.0), &[], &prm));
+        a.record(&filter(v2(0.0, 0.0), v2(0.8, 0.3), &[v2(0.2, 0.0)], &prm));
+        let mut b = CbfStats::default();
+        b.record(&filter(v2(0.0, 0.0), v2(0.3, 0.2), &[v2(0.1, 0.0), v2(-0.1, 0.0)], &prm));
+        assert_eq!((a.solves, a.clamped, a.solved, a.fallbacks, a.binding_rows_total), (2, 1, 1, 0, 1));
+        assert!(a.max_iterations > 0);
+        let mut m = a.clone();
+        m.merge(&b);
+        assert_eq!((m.solves, m.clamped, m.solved, m.fallbacks), (3, 1, 1, 1));
+        assert_eq!(m.max_iterations, a.max_iterations.max(b.max_iterations));
+        let back: CbfStats = serde_yaml::from_str(&serde_yaml::to_string(&m).unwrap()).unwrap();
+        assert_eq!(back, m);
+    }
+
+    proptest! {
+        /// Whatever the (finite, possibly extreme) input: u in the box, finite; hover on fallback;
+        /// accepted solutions satisfy every row.
+        #[test]
+        fn output_always_in_box_and_finite(
+            px in -50.0..50.0f64, py in -50.0..50.0f64,
+            ux in -1e3..1e3f64, uy in -1e3..1e3f64,
+            offs in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64, 0.0..4.22f64), 0..8),
+            u_max in 0.05..5.0f64, gamma in 0.1..100.0f64, dd in 0.01..1.0f64,
+        ) {
+            let prm = CbfParams { collision_distance_m: dd, barrier_gain: gamma, max_speed_mps: u_max };
+            let p = v2(px, py);
+            let nbrs: Vec<Vec2> = offs.iter().map(|&(x, y, r)| p + r * v2(x, y)).collect();
+            let out = filter(p, v2(ux, uy), &nbrs, &prm);
+            prop_assert!(out.u.iter().all(|v| v.is_finite()));
+            prop_assert!(in_box(out.u, u_max));
+            match out.kind {
+                SolveKind::Fallback => prop_assert_eq!(out.u, Vec2::zeros()),
+                _ => {
+                    let rows = barrier_rows(p, &nbrs, &prm).unwrap();
+                    prop_assert!(rows.iter().all(|r| r.residual(&out.u) >= -VERIFY_TOL));
+                    prop_assert!(out.binding <= nbrs.len());
+                }
+            }
+            if let Some(e) = solve_exact(p, v2(ux, uy), &nbrs, &prm) {
+                prop_assert!(in_box(e, u_max * (1.0 + 1e-12)) && e.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+}
