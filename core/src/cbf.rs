@@ -38,8 +38,9 @@ impl CbfParams {
         positive(self.max_speed_mps, &format!("{prefix}.max_speed_mps"))
     }
 
+    /// Same test as [`Self::validate`] without building error strings (hot path).
     fn is_valid(&self) -> bool {
-        self.validate("").is_ok()
+        [self.collision_distance_m, self.barrier_gain, self.max_speed_mps].iter().all(|v| v.is_finite() && *v > 0.0)
     }
 }
 
