@@ -376,7 +376,7 @@ impl Config {
                 f.grid_size_m, self.density.resolution_m
             ),
         )?;
-        for (name, _) in &self.target_sets {
+        for name in self.target_sets.keys() {
             let cells = self.targets(name)?;
             let centres: Vec<Vec2> = cells.iter().map(|c| field.cell_centre(*c)).collect();
             let max = model_maximum(&self.density, &centres, f.grid_size_m);

@@ -170,7 +170,7 @@ impl RasterGeom {
     pub fn cols_in(&self, x0: f64, x1: f64) -> Option<(i32, i32)> {
         let lo = ((x0 - self.origin[0]) / self.res - 0.5).ceil().max(0.0);
         let hi = ((x1 - self.origin[0]) / self.res - 0.5).floor().min(self.nx as f64 - 1.0);
-        (lo <= hi).then(|| (lo as i32, hi as i32))
+        (lo <= hi).then_some((lo as i32, hi as i32))
     }
 
     /// Rows whose centres lie in `[y0, y1]`, clipped to the raster; `None` if none.
@@ -178,7 +178,7 @@ impl RasterGeom {
     pub fn rows_in(&self, y0: f64, y1: f64) -> Option<(i32, i32)> {
         let lo = ((y0 - self.origin[1]) / self.res - 0.5).ceil().max(0.0);
         let hi = ((y1 - self.origin[1]) / self.res - 0.5).floor().min(self.ny as f64 - 1.0);
-        (lo <= hi).then(|| (lo as i32, hi as i32))
+        (lo <= hi).then_some((lo as i32, hi as i32))
     }
 
     /// Area of one cell.
