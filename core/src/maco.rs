@@ -227,23 +227,26 @@ pub fn try_maco(problem: &AllocationProblem, params: &MacoParams) -> Result<Allo
     params.validate("maco").map_err(AllocationError::Params)?;
     problem.validate()?;
     let mut colony = Colony::new(problem, params);
-    let mut best: Option<(f64, Vec<usize>)> = None;
-    let mut tours: Vec<(Vec<usize>, f64)> = Vec::with_capacity(params.ants);
+    let n = problem.robots();
+    let mut best: Option<f64> = None;
+    let mut best_labels = vec![0; n];
+    // The N tours of one iteration, flat (ant k's labels at k·n..), and their ε.
+    let mut labels = vec![0; params.ants * n];
+    let mut eps = vec![0.0; params.ants];
     for _ in 0..params.iterations {
         colony.prepare_iteration();
-        tours.clear();
-        for _ in 0..params.ants {
-            let labels = colony.tour();
-            let eps = colony.efficiency(&labels);
-            if best.as_ref().is_none_or(|(b, _)| eps > *b) {
-                best = Some((eps, labels.clone()));
+        for (tour, e) in labels.chunks_exact_mut(n).zip(eps.iter_mut()) {
+            colony.partial_tour_into(n, tour);
+            *e = colony.efficiency(tour);
+            if best.is_none_or(|b| *e > b) {
+                best = Some(*e);
+                best_labels.copy_from_slice(tour);
             }
-            tours.push((labels, eps));
         }
-        colony.update_pheromone(&tours);
+        colony.update_pheromone(&labels, &eps);
     }
-    let (efficiency, region_of_robot) = best.expect("at least one ant and one iteration");
-    Ok(Allocation { region_of_robot, efficiency })
+    let efficiency = best.expect("at least one ant and one iteration");
+    Ok(Allocation { region_of_robot: best_labels, efficiency })
 }
 
 /// M-ACO state: problem data laid out row-major (robot i, region j at `i*ℓ + j`).
@@ -353,17 +356,27 @@ impl<'a> Colony<'a> {
     }
 
     /// One ant's tour: a complete allocation (see the module docs for the leftover rule).
+    #[cfg(test)]
     fn tour(&mut self) -> Vec<usize> {
         self.partial_tour(self.n)
     }
 
     /// The first `picks` picks of a tour; unallocated robots are labelled `usize::MAX`.
-    #[allow(clippy::needless_range_loop)] // j indexes five parallel per-region arrays
+    #[cfg(test)]
     fn partial_tour(&mut self, picks: usize) -> Vec<usize> {
+        let mut labels = vec![0; self.n];
+        self.partial_tour_into(picks, &mut labels);
+        labels
+    }
+
+    /// The first `picks` picks of a tour written into `labels` (length n; unallocated robots
+    /// are labelled `usize::MAX`).
+    #[allow(clippy::needless_range_loop)] // j indexes five parallel per-region arrays
+    fn partial_tour_into(&mut self, picks: usize, labels: &mut [usize]) {
         let (n, l) = (self.n, self.l);
         let beta = self.params.beta;
         let areas = &self.p.region_areas;
-        let mut labels = vec![usize::MAX; n];
+        labels.iter_mut().for_each(|x| *x = usize::MAX);
         self.remaining.clear();
         self.remaining.extend(0..n);
         self.t.copy_from_slice(&self.u_col);
@@ -425,16 +438,17 @@ impl<'a> Colony<'a> {
             if was_open && areas[j] - self.covered[j] <= 0.0 {
                 open -= 1;
             }
-            if self.remaining.len() <= recompute_at {
+            if self.remaining.is_empty() {
+                break;
+            } else if self.remaining.len() <= recompute_at {
                 self.recompute_t();
                 recompute_at = self.remaining.len() / 2;
             } else {
-                for jj in 0..l {
-                    self.t[jj] -= self.u[i * l + jj];
+                for (t, u) in self.t.iter_mut().zip(&self.u[i * l..(i + 1) * l]) {
+                    *t -= u;
                 }
             }
         }
-        labels
     }
 
     fn efficiency(&mut self, labels: &[usize]) -> f64 {
@@ -443,12 +457,13 @@ impl<'a> Colony<'a> {
     }
 
     /// Eq (4) and evaporation: τ ← max(0, (1−ρ)τ + Σ_ants Δτ).
-    fn update_pheromone(&mut self, tours: &[(Vec<usize>, f64)]) {
+    /// `labels` holds the N tours back to back, `eps` their ε.
+    fn update_pheromone(&mut self, labels: &[usize], eps: &[f64]) {
         let deposit = self.params.pheromone_strength;
         self.delta.iter_mut().for_each(|d| *d = 0.0);
-        for (labels, eps) in tours {
-            for (i, &j) in labels.iter().enumerate() {
-                self.delta[i * self.l + j] += deposit * eps;
+        for (tour, e) in labels.chunks_exact(self.n).zip(eps) {
+            for (i, &j) in tour.iter().enumerate() {
+                self.delta[i * self.l + j] += deposit * e;
             }
         }
         let keep = 1.0 - self.params.evaporation;

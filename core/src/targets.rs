@@ -13,13 +13,18 @@ const STREAM_UNIFORM: u64 = 11;
 /// RNG stream of [`clustered_targets`].
 const STREAM_CLUSTERED: u64 = 12;
 
-/// Default seed of H^u (80 grids of the paper's field); chosen so that the Table 3 totals
-/// with [`PAPER_KMEANS_SEED`] land near the paper's.
-pub const PAPER_UNIFORM_SEED: u64 = 0;
-/// Default seed of H^c (see [`ClusteredSpec::paper`]).
-pub const PAPER_CLUSTERED_SEED: u64 = 0;
+/// Default seed of H^u (80 grids of the paper's field). The paper publishes no seeds: this
+/// one, [`PAPER_CLUSTERED_SEED`] and [`PAPER_KMEANS_SEED`] were picked by a search
+/// (`cargo run --release --example table3 -- search`: H^u seeds 0..200, H^c seeds 0..100,
+/// K-means seeds 0..32) minimising Σ_ℓ squared relative error of the Table 3 totals. They give
+/// H^u: 372.5, 349.5, 327, 311.5, 283.5, 269 and H^c: 393, 257.5, 197.5, 152, 150, 139.5 m²
+/// for ℓ = 1..6 (paper: 377, 352.5, 324, 314, 284.5, 276.5 and 372, 261.5, 191.5, 152.5,
+/// 151.5, 138).
+pub const PAPER_UNIFORM_SEED: u64 = 178;
+/// Default seed of H^c (see [`ClusteredSpec::paper`] and [`PAPER_UNIFORM_SEED`]).
+pub const PAPER_CLUSTERED_SEED: u64 = 12;
 /// Default K-means seed used with the two sets above for Table 3.
-pub const PAPER_KMEANS_SEED: u64 = 0;
+pub const PAPER_KMEANS_SEED: u64 = 28;
 
 /// Recipe for H^c: `count` grids clustered toward the field's four corners.
 /// The paper gives no recipe; the one chosen is documented on [`clustered_targets`].
@@ -36,9 +41,12 @@ pub struct ClusteredSpec {
 }
 
 impl ClusteredSpec {
-    /// The defaults used for the paper's H^c (80 of the 400 grids).
+    /// The defaults used for the paper's H^c (80 of the 400 grids): blobs centred 2 m inside
+    /// each corner with σ = 2 m. Among σ ∈ 1.5..3 m and insets 0..3.5 m this pair had one of
+    /// the lowest median Table 3 errors over 50 seeds × 8 K-means seeds, i.e. it matches the
+    /// paper's shape without relying on a lucky seed.
     pub fn paper() -> Self {
-        ClusteredSpec { count: 80, seed: PAPER_CLUSTERED_SEED, spread_m: 3.0, corner_inset_m: 1.0 }
+        ClusteredSpec { count: 80, seed: PAPER_CLUSTERED_SEED, spread_m: 2.0, corner_inset_m: 2.0 }
     }
 
     /// Validates the recipe against the field; errors name `prefix.field`.
@@ -99,8 +107,9 @@ pub fn uniform_targets(field: &Field, count: usize, seed: u64) -> Vec<GridCell> 
 /// never loops. Randomness is `rng(seed, 12)`; the result is sorted ascending. A `count`
 /// above the number of grids is clamped to it (config rejects it).
 ///
-/// With [`ClusteredSpec::paper`] on the paper's field this gives four corner blobs whose
-/// K-means hull areas track Table 3's H^c column (see the `table3` example).
+/// With [`ClusteredSpec::paper`] on the paper's field this gives four corner blobs of about
+/// 20 grids (hulls ≈ 36–42 m² at ℓ = 4) whose K-means hull areas track Table 3's H^c column
+/// (see [`PAPER_UNIFORM_SEED`] and the `table3` example).
 pub fn clustered_targets(field: &Field, spec: &ClusteredSpec) -> Vec<GridCell> {
     use rand::Rng;
     let cells = all_cells(field);
