@@ -548,6 +548,7 @@ mod tests {
     use super::*;
     use crate::v2;
     use proptest::prelude::*;
+    use proptest::test_runner::RngSeed;
 
     fn quick(seed: u64) -> MacoParams {
         MacoParams { iterations: 30, ..MacoParams::paper(seed) }
@@ -901,7 +902,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: 200, rng_seed: RngSeed::Fixed(1), ..ProptestConfig::default() })]
 
         #[test]
         fn maco_allocations_are_complete_consistent_and_bounded(p in problem_strategy(), seed in 0u64..1000) {
@@ -919,6 +920,27 @@ mod tests {
                 prop_assert!(opt.region_of_robot.contains(&j));
             }
             prop_assert_eq!(&a, &maco(&p, &params));
+        }
+
+        #[test]
+        fn exhaustive_matches_naive_enumeration(p in problem_strategy()) {
+            // Every ℓ^n labeling in lexicographic order via base-ℓ counting, keep the first
+            // strict maximum among those using every region.
+            let (n, l) = (p.robots(), p.regions());
+            let mut best: Option<(f64, Vec<usize>)> = None;
+            for code in 0..l.pow(n as u32) {
+                let labels: Vec<usize> = (0..n).rev().map(|k| code / l.pow(k as u32) % l).collect();
+                if (0..l).all(|j| labels.contains(&j)) {
+                    let e = efficiency(&p, &labels);
+                    if best.as_ref().is_none_or(|(b, _)| e > *b) {
+                        best = Some((e, labels));
+                    }
+                }
+            }
+            let (e, labels) = best.unwrap();
+            let opt = exhaustive_optimum(&p).unwrap();
+            prop_assert_eq!(opt.region_of_robot, labels);
+            prop_assert_eq!(opt.efficiency, e);
         }
     }
 }

@@ -9,6 +9,7 @@ use coverage_core::targets::{
 };
 use coverage_core::{v2, Field, GridCell, Vec2};
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 /// The paper's Table 3 totals, ℓ = 1..6.
 const PAPER_U: [f64; 6] = [377.0, 352.5, 324.0, 314.0, 284.5, 276.5];
@@ -122,7 +123,7 @@ fn permute(v: &mut Vec<usize>, k: usize, f: &mut impl FnMut(&[usize])) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 48, rng_seed: RngSeed::Fixed(2), ..ProptestConfig::default() })]
 
     #[test]
     fn kmeans_and_regions_invariants(seed in 0u64..10_000, count in 1usize..120, l in 1usize..10) {
