@@ -6,9 +6,9 @@ field:
 
 target_sets:
   uniform:                  # H^u: 80 of the 400 grids, uniformly at random
-    uniform: { count: 80, seed: 1 }
+    uniform: { count: 80, seed: 178 }
   clustered:                # H^c: 80 grids clustered toward the four corners
-    clustered: { count: 80, seed: 1 }
+    clustered: { count: 80, seed: 12, spread_m: 2.0, corner_inset_m: 2.0 }
 
 robot_sets:                 # Table 1 (A = πR²: 14 m² each; 18 15 10 9 14 13 m²)
   homogeneous:   { radii_m: [2.11, 2.11, 2.11, 2.11, 2.11, 2.11] }
@@ -24,7 +24,7 @@ scenarios:
 
 allocation:
   regions: 3                # ℓ for `swarm allocate` and the launch specs
-  kmeans_seed: 1
+  kmeans_seed: 28
   exhaustive_optimum: true  # report the exact optimum of ε beside M-ACO (n ≤ 8)
   maco:                     # Table 2
     ants: 10

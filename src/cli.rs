@@ -104,14 +104,8 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    let cli = Cli::try_parse_from(args).map_err(|e| {
-        // Help and version are not errors.
-        if matches!(e.kind(), clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion) {
-            let _ = e.print();
-            std::process::exit(0);
-        }
-        anyhow::anyhow!("{e}")
-    })?;
+    // clap prints its own usage errors (exit code 2) and help/version (exit code 0).
+    let cli = Cli::try_parse_from(args).unwrap_or_else(|e| e.exit());
     match cli.command {
         Command::Allocate { config, scenario, regions, start, json } => {
             let cfg = load(&config)?;

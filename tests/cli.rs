@@ -66,7 +66,7 @@ fn bad_arguments_are_named() {
         (&["experiment", "--regions", "3..1"], "empty"),
         (&["experiment", "--regions", "x"], "--regions 'x'"),
         (&["experiment", "--starts", "0"], "--starts 0"),
-        (&["experiment", "--duration", "-1"], "--duration"),
+        (&["experiment", "--duration=-1"], "--duration"),
         (&["experiment", "--threads", "0"], "--threads 0"),
         (&["allocate", "--config", "tests/fixtures/invalid/zero_radius.yaml"], "robot_sets.trio.radii_m[0]"),
         (&["frobnicate"], "frobnicate"),
@@ -99,11 +99,8 @@ fn small_experiment_writes_records_summary_and_figures() {
     assert!(o.status.success(), "{out}\n{err}");
     for sc in ["corners-trio", "centre-trio"] {
         let p = d.join("runs").join(format!("{sc}.jsonl"));
-        let lines: Vec<serde_json::Value> = std::fs::read_to_string(&p)
-            .unwrap()
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
-            .collect();
+        let lines: Vec<serde_json::Value> =
+            std::fs::read_to_string(&p).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
         assert_eq!(lines.len(), 4, "{sc}: 2 ℓ × 2 starts");
         for r in &lines {
             assert_eq!(r["scenario"], sc);
