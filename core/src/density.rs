@@ -336,6 +336,17 @@ impl DensityModel {
         }
     }
 
+    /// φ now of a cell that held `v` at step `last` and recovers toward `hat`.
+    #[inline]
+    fn lazy(&self, v: f64, last: u32, hat: f64, now: u64) -> f64 {
+        let n = now - last as u64;
+        if n == 0 {
+            v
+        } else {
+            hat + (v - hat) * self.recovery_factor(n)
+        }
+    }
+
     pub fn params(&self) -> &DensityParams {
         &self.params
     }
@@ -383,12 +394,7 @@ impl DensityState {
     /// φ of cell `i` now.
     #[inline]
     pub fn value(&self, i: usize) -> f64 {
-        let n = self.step - self.last[i] as u64;
-        if n == 0 {
-            return self.value[i];
-        }
-        let hat = self.model.phi_hat[i];
-        hat + (self.value[i] - hat) * self.model.recovery_factor(n)
+        self.model.lazy(self.value[i], self.last[i], self.model.phi_hat[i], self.step)
     }
 
     /// The window of φ a robot at `p` with radius `r` needs (cells of its disc ∩ region).
@@ -400,11 +406,16 @@ impl DensityState {
         let width = (c1 - c0 + 1) as u32;
         let height = (r1 - r0 + 1) as u32;
         let mut values = vec![0.0; width as usize * height as usize];
+        let m = &*self.model;
+        let now = self.step;
         for iy in r0..=r1 {
-            if let Some((a, b)) = disc_region_row(g, &self.model.hull, p, r, iy) {
-                let base = (iy - r0) as usize * width as usize;
-                for ix in a..=b {
-                    values[base + (ix - c0) as usize] = self.value(g.index(ix, iy));
+            if let Some((a, b)) = disc_region_row(g, &m.hull, p, r, iy) {
+                let (i0, i1) = (g.index(a, iy), g.index(b, iy) + 1);
+                let base = (iy - r0) as usize * width as usize + (a - c0) as usize;
+                let out = &mut values[base..base + (i1 - i0)];
+                let cells = self.value[i0..i1].iter().zip(&self.last[i0..i1]).zip(&m.phi_hat[i0..i1]);
+                for (o, ((v, l), h)) in out.iter_mut().zip(cells) {
+                    *o = m.lazy(*v, *l, *h, now);
                 }
             }
         }
@@ -412,21 +423,39 @@ impl DensityState {
     }
 
     /// Advances one step of eq (6): cells in ∪S_i decay, all others recover (lazily).
-    pub fn step(&mut self, sensors: &[Sensor<'_>]) {
+    /// `patches[k]` is sensor k's patch of this step (it holds φ(·, k) on its disc, so the
+    /// decay need not re-evaluate the lazy recovery); a cell a patch lacks is evaluated here.
+    pub fn step(&mut self, sensors: &[Sensor<'_>], patches: &[&Patch]) {
         let next = (self.step + 1) as u32;
         let model = self.model.clone();
         let g = model.geom;
         let s = model.sense_factor;
-        for sensor in sensors {
+        for (k, sensor) in sensors.iter().enumerate() {
+            let patch = patches.get(k).copied();
             for_each_sensing_row(&g, &model.hull, sensor, |iy, a, b| {
-                for ix in a..=b {
-                    let i = g.index(ix, iy);
-                    if self.last[i] == next {
-                        continue; // on a shared Voronoi edge: already decayed this step
+                let (i0, i1) = (g.index(a, iy), g.index(b, iy) + 1);
+                let from_patch = patch.and_then(|p| p.row(iy, a, b));
+                let now = self.step;
+                let vals = &mut self.value[i0..i1];
+                let last = &mut self.last[i0..i1];
+                let hat = &model.phi_hat[i0..i1];
+                match from_patch {
+                    Some(src) => {
+                        for (((v, l), _), cur) in vals.iter_mut().zip(last.iter_mut()).zip(hat).zip(src) {
+                            if *l != next {
+                                *v = cur * s;
+                                *l = next;
+                            }
+                        }
                     }
-                    let v = self.value(i);
-                    self.value[i] = v * s;
-                    self.last[i] = next;
+                    None => {
+                        for ((v, l), h) in vals.iter_mut().zip(last.iter_mut()).zip(hat) {
+                            if *l != next {
+                                *v = model.lazy(*v, *l, *h, now) * s;
+                                *l = next;
+                            }
+                        }
+                    }
                 }
             });
         }
@@ -523,13 +552,13 @@ mod tests {
         // A robot at the centre with R = 2 covers the whole square for 10 steps.
         let sensor = Sensor { position: v2(0.5, 0.5), radius: 2.0, neighbours: &[] };
         for _ in 0..10 {
-            st.step(std::slice::from_ref(&sensor));
+            st.step(std::slice::from_ref(&sensor), &[]);
         }
         let decayed = hat0 * (-2.5f64 * 0.2).exp();
         assert!((st.value(0) - decayed).abs() < 1e-12);
         // Then 100 steps unobserved: φ = φ̂ + (φ0 − φ̂)e^{−δ̄ t}.
         for _ in 0..100 {
-            st.step(&[]);
+            st.step(&[], &[]);
         }
         let rec = hat0 + (decayed - hat0) * (-0.06f64 * 2.0).exp();
         assert!((st.value(0) - rec).abs() < 1e-12, "{} vs {rec}", st.value(0));

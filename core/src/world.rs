@@ -10,7 +10,7 @@
 
 use crate::cbf::{CbfOutput, CbfStats};
 use crate::coverage::{control, ControlInputs, ControlOutput, ControllerParams, RobotTask, Sensor};
-use crate::density::{DensityModel, DensityParams, DensityState};
+use crate::density::{DensityModel, DensityParams, DensityState, Patch};
 use crate::geom::{Field, GridCell, Vec2};
 use crate::kmeans::{kmeans, KMeans};
 use crate::maco::{exhaustive_optimum, maco, Allocation, AllocationProblem, MacoParams};
@@ -198,7 +198,7 @@ impl World {
     }
 
     /// One controller evaluation for robot `i` at the current step (step 1 of the order).
-    fn control_one(&self, i: usize, candidates: &[usize], scratch: &mut Vec<Vec2>) -> ControlOutput {
+    fn control_one(&self, i: usize, candidates: &[usize], scratch: &mut Vec<Vec2>) -> (ControlOutput, Patch) {
         let t = &self.tasks[i];
         let p = self.pos[i];
         let d = &self.densities[t.region];
@@ -208,13 +208,14 @@ impl World {
         let others: Vec<Vec2> = candidates.iter().filter(|&&k| k != i).map(|&k| self.pos[k]).collect();
         let inp =
             ControlInputs { position: p, teammates: &teammates, others: &others, patch: &patch, geom: &d.model().geom };
-        control(t, &self.params, &inp, scratch)
+        let out = control(t, &self.params, &inp, scratch);
+        (out, patch)
     }
 
     /// Advances the world by one step (see the module doc for the order).
     pub fn step(&mut self) -> &[ControlOutput] {
         let n = self.pos.len();
-        let outputs: Vec<ControlOutput> = if n < LARGE_TEAM {
+        let results: Vec<(ControlOutput, Patch)> = if n < LARGE_TEAM {
             let all: Vec<usize> = (0..n).collect();
             let mut scratch = Vec::new();
             (0..n).map(|i| self.control_one(i, &all, &mut scratch)).collect()
@@ -230,8 +231,10 @@ impl World {
                 })
                 .collect()
         };
-        // 2. density update with the sensing sets at step k.
+        let (outputs, patches): (Vec<ControlOutput>, Vec<Patch>) = results.into_iter().unzip();
+        // 2. density update with the sensing sets at step k (each patch holds φ(·, k) of its disc).
         let pos = &self.pos;
+        let patches = &patches;
         let tasks = &self.tasks;
         let update = |(d, robots): (&mut DensityState, &Vec<usize>)| {
             let mates: Vec<Vec<Vec2>> =
@@ -241,7 +244,8 @@ impl World {
                 .zip(&mates)
                 .map(|(&i, m)| Sensor { position: pos[i], radius: tasks[i].radius, neighbours: m })
                 .collect();
-            d.step(&sensors);
+            let ps: Vec<&Patch> = robots.iter().map(|&i| &patches[i]).collect();
+            d.step(&sensors, &ps);
         };
         if n < LARGE_TEAM {
             self.densities.iter_mut().zip(&self.region_robots).for_each(update);
