@@ -20,11 +20,12 @@ pub struct Sensor<'a> {
     pub neighbours: &'a [Vec2],
 }
 
-/// Columns of row `iy` in B_i ∩ Q^j (the patch a robot needs).
+/// Columns of row `iy` that B_i ∩ Q^j touches (the patch a robot needs: every cell the
+/// integral of S_i may weigh, including partly covered ones).
 #[inline]
 pub fn disc_region_row(g: &RasterGeom, hull: &ConvexPolygon, p: Vec2, r: f64, iy: i32) -> Option<(i32, i32)> {
     let (lo, hi) = disc_hull_interval(g, hull, p, r, iy)?;
-    g.cols_in(lo, hi)
+    g.cols_touching(lo, hi)
 }
 
 #[inline]
@@ -42,9 +43,9 @@ fn disc_hull_interval(g: &RasterGeom, hull: &ConvexPolygon, p: Vec2, r: f64, iy:
     (lo <= hi).then_some((lo, hi))
 }
 
-/// Columns of row `iy` in S_i = B_i ∩ V_i ∩ Q^j.
+/// The x-interval of S_i = B_i ∩ V_i ∩ Q^j on the centre line of row `iy`.
 #[inline]
-pub fn sensing_row(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, iy: i32) -> Option<(i32, i32)> {
+pub fn sensing_interval(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, iy: i32) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = disc_hull_interval(g, hull, s.position, s.radius, iy)?;
     let dy = g.cy(iy) - s.position.y;
     let reach2 = 4.0 * s.radius * s.radius;
@@ -67,13 +68,26 @@ pub fn sensing_row(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, iy: i32
             return None;
         }
     }
+    Some((lo, hi))
+}
+
+/// Columns of row `iy` whose centres lie in S_i (the cells eq (6) decays).
+#[inline]
+pub fn sensing_row(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, iy: i32) -> Option<(i32, i32)> {
+    let (lo, hi) = sensing_interval(g, hull, s, iy)?;
     g.cols_in(lo, hi)
+}
+
+/// Rows of the raster that the disc of `s` spans (row centres within R of p_i).
+#[inline]
+fn disc_rows(g: &RasterGeom, s: &Sensor<'_>) -> Option<(i32, i32)> {
+    g.rows_in(s.position.y - s.radius, s.position.y + s.radius)
 }
 
 /// Calls `f(iy, first_col, last_col)` for each raster row of S_i, bottom to top.
 #[inline]
 pub fn for_each_sensing_row(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, mut f: impl FnMut(i32, i32, i32)) {
-    let Some((r0, r1)) = g.rows_in(s.position.y - s.radius, s.position.y + s.radius) else { return };
+    let Some((r0, r1)) = disc_rows(g, s) else { return };
     for iy in r0..=r1 {
         if let Some((a, b)) = sensing_row(g, hull, s, iy) {
             f(iy, a, b);
@@ -98,30 +112,42 @@ impl Integrals {
 }
 
 /// Integrates φ over S_i using the values of `patch` (cells the patch lacks count as 0).
+///
+/// Rows use the midpoint rule in y; along each row the interval of S_i is exact, so a cell the
+/// interval covers partly is weighed by its covered length (and its first moment by the covered
+/// segment's midpoint). Without that, the set of whole cells jumps as the disc and the Voronoi
+/// edges move, which adds a spurious gradient of order mass·res (see the README's study).
 pub fn integrate(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, patch: &Patch) -> Integrals {
-    let mut mass = 0.0;
-    let mut mx = 0.0;
+    let mut mass = 0.0; // Σ φ·length
+    let mut mx = 0.0; // Σ φ·length·x
     let mut my = 0.0;
     let mut cells = 0;
     let px0 = patch.ix0;
     let px1 = patch.ix0 + patch.width as i32 - 1;
-    for_each_sensing_row(g, hull, s, |iy, a, b| {
+    let Some((r0, r1)) = disc_rows(g, s) else { return Integrals::default() };
+    let res = g.res;
+    for iy in r0..=r1 {
+        let Some((lo, hi)) = sensing_interval(g, hull, s, iy) else { continue };
+        let Some((a, b)) = g.cols_touching(lo, hi) else { continue };
         let (a, b) = (a.max(px0), b.min(px1));
-        let Some(row) = patch.row(iy, a, b) else { return };
+        let Some(row) = patch.row(iy, a, b) else { continue };
         let mut sv = 0.0;
-        let mut skv = 0.0;
+        let mut sxv = 0.0;
         for (k, v) in row.iter().enumerate() {
-            sv += v;
-            skv += k as f64 * v;
+            let x0 = g.origin[0] + (a + k as i32) as f64 * res;
+            let (u0, u1) = (x0.max(lo), (x0 + res).min(hi));
+            let len = u1 - u0;
+            if len > 0.0 {
+                sv += v * len;
+                sxv += v * len * 0.5 * (u0 + u1);
+            }
         }
-        let xa = g.cx(a);
         mass += sv;
-        mx += xa * sv + g.res * skv;
+        mx += sxv;
         my += g.cy(iy) * sv;
         cells += row.len();
-    });
-    let area = g.cell_area();
-    Integrals { mass: mass * area, moment: Vec2::new(mx * area, my * area), cells }
+    }
+    Integrals { mass: mass * res, moment: Vec2::new(mx * res, my * res), cells }
 }
 
 /// ∂J/∂p_i = 2 mass (cent − p_i) (eq 7), written to avoid dividing by a small mass.

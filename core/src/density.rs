@@ -173,6 +173,14 @@ impl RasterGeom {
         (lo <= hi).then_some((lo as i32, hi as i32))
     }
 
+    /// Columns whose cells overlap `[x0, x1]` (partly or wholly), clipped to the raster.
+    #[inline]
+    pub fn cols_touching(&self, x0: f64, x1: f64) -> Option<(i32, i32)> {
+        let lo = ((x0 - self.origin[0]) / self.res).floor().max(0.0);
+        let hi = ((x1 - self.origin[0]) / self.res).ceil().min(self.nx as f64) - 1.0;
+        (lo <= hi).then_some((lo as i32, hi as i32))
+    }
+
     /// Rows whose centres lie in `[y0, y1]`, clipped to the raster; `None` if none.
     #[inline]
     pub fn rows_in(&self, y0: f64, y1: f64) -> Option<(i32, i32)> {
@@ -400,7 +408,8 @@ impl DensityState {
     /// The window of φ a robot at `p` with radius `r` needs (cells of its disc ∩ region).
     pub fn patch(&self, p: Vec2, r: f64) -> Patch {
         let g = &self.model.geom;
-        let (Some((r0, r1)), Some((c0, c1))) = (g.rows_in(p.y - r, p.y + r), g.cols_in(p.x - r, p.x + r)) else {
+        // Rows by centre (the integral's midpoint rule in y), columns by touch (exact in x).
+        let (Some((r0, r1)), Some((c0, c1))) = (g.rows_in(p.y - r, p.y + r), g.cols_touching(p.x - r, p.x + r)) else {
             return Patch::default();
         };
         let width = (c1 - c0 + 1) as u32;
