@@ -24,13 +24,15 @@ pub struct Sensor<'a> {
 /// integral of S_i may weigh, including partly covered ones).
 #[inline]
 pub fn disc_region_row(g: &RasterGeom, hull: &ConvexPolygon, p: Vec2, r: f64, iy: i32) -> Option<(i32, i32)> {
-    let (lo, hi) = disc_hull_interval(g, hull, p, r, iy)?;
+    // The widest chord of the row's band (the integral evaluates cap rows inside the band).
+    let y0 = g.origin[1] + iy as f64 * g.res;
+    let y = p.y.clamp(y0, y0 + g.res);
+    let (lo, hi) = disc_hull_interval_at(hull, p, r, y)?;
     g.cols_touching(lo, hi)
 }
 
 #[inline]
-fn disc_hull_interval(g: &RasterGeom, hull: &ConvexPolygon, p: Vec2, r: f64, iy: i32) -> Option<(f64, f64)> {
-    let y = g.cy(iy);
+fn disc_hull_interval_at(hull: &ConvexPolygon, p: Vec2, r: f64, y: f64) -> Option<(f64, f64)> {
     let dy = y - p.y;
     let w2 = r * r - dy * dy;
     if w2 < 0.0 {
@@ -46,8 +48,14 @@ fn disc_hull_interval(g: &RasterGeom, hull: &ConvexPolygon, p: Vec2, r: f64, iy:
 /// The x-interval of S_i = B_i ∩ V_i ∩ Q^j on the centre line of row `iy`.
 #[inline]
 pub fn sensing_interval(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, iy: i32) -> Option<(f64, f64)> {
-    let (mut lo, mut hi) = disc_hull_interval(g, hull, s.position, s.radius, iy)?;
-    let dy = g.cy(iy) - s.position.y;
+    sensing_interval_at(hull, s, g.cy(iy))
+}
+
+/// The x-interval of S_i on the horizontal line at height `y`.
+#[inline]
+pub fn sensing_interval_at(hull: &ConvexPolygon, s: &Sensor<'_>, y: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = disc_hull_interval_at(hull, s.position, s.radius, y)?;
+    let dy = y - s.position.y;
     let reach2 = 4.0 * s.radius * s.radius;
     for nb in s.neighbours {
         // In coordinates relative to p_i: ‖q'‖² ≤ ‖q' − n'‖²  ⇔  2 x' n'_x ≤ ‖n'‖² − 2 dy n'_y.
@@ -113,7 +121,8 @@ impl Integrals {
 
 /// Integrates φ over S_i using the values of `patch` (cells the patch lacks count as 0).
 ///
-/// Rows use the midpoint rule in y; along each row the interval of S_i is exact, so a cell the
+/// Each raster row is a band; the band's part within the disc's y-range is integrated by the
+/// midpoint rule in y, and along the band's midline the interval of S_i is exact, so a cell the
 /// interval covers partly is weighed by its covered length (and its first moment by the covered
 /// segment's midpoint). Without that, the set of whole cells jumps as the disc and the Voronoi
 /// edges move, which adds a spurious gradient of order mass·res (see the README's study).
@@ -124,30 +133,55 @@ pub fn integrate(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, patch: &P
     let mut cells = 0;
     let px0 = patch.ix0;
     let px1 = patch.ix0 + patch.width as i32 - 1;
-    let Some((r0, r1)) = disc_rows(g, s) else { return Integrals::default() };
+    let (py, r) = (s.position.y, s.radius);
+    let Some((r0, r1)) = g.rows_touching(py - r, py + r) else { return Integrals::default() };
     let res = g.res;
     for iy in r0..=r1 {
-        let Some((lo, hi)) = sensing_interval(g, hull, s, iy) else { continue };
+        // The part of the row's band inside the disc's y-range, evaluated at its midpoint.
+        let y0 = g.origin[1] + iy as f64 * res;
+        let (b0, b1) = (y0.max(py - r), (y0 + res).min(py + r));
+        let height = b1 - b0;
+        if height <= 0.0 {
+            continue;
+        }
+        let ym = 0.5 * (b0 + b1);
+        let Some((lo, hi)) = sensing_interval_at(hull, s, ym) else { continue };
         let Some((a, b)) = g.cols_touching(lo, hi) else { continue };
         let (a, b) = (a.max(px0), b.min(px1));
         let Some(row) = patch.row(iy, a, b) else { continue };
-        let mut sv = 0.0;
-        let mut sxv = 0.0;
-        for (k, v) in row.iter().enumerate() {
+        // Boundary cells (first, last) weigh their covered length; interior ones are whole.
+        let partial = |k: usize, v: f64| -> (f64, f64) {
             let x0 = g.origin[0] + (a + k as i32) as f64 * res;
             let (u0, u1) = (x0.max(lo), (x0 + res).min(hi));
             let len = u1 - u0;
             if len > 0.0 {
-                sv += v * len;
-                sxv += v * len * 0.5 * (u0 + u1);
+                (v * len, v * len * 0.5 * (u0 + u1))
+            } else {
+                (0.0, 0.0)
             }
+        };
+        let last = row.len() - 1;
+        let (mut sv, mut sxv) = partial(0, row[0]);
+        if last > 0 {
+            let (lv, lxv) = partial(last, row[last]);
+            sv += lv;
+            sxv += lxv;
+            let mut iv = 0.0;
+            let mut ikv = 0.0;
+            for (k, v) in row[1..last].iter().enumerate() {
+                iv += v;
+                ikv += k as f64 * v;
+            }
+            // Interior cell k (from 1) has centre cx(a + 1) + k·res.
+            sv += iv * res;
+            sxv += (g.cx(a + 1) * iv + res * ikv) * res;
         }
-        mass += sv;
-        mx += sxv;
-        my += g.cy(iy) * sv;
+        mass += sv * height;
+        mx += sxv * height;
+        my += ym * sv * height;
         cells += row.len();
     }
-    Integrals { mass: mass * res, moment: Vec2::new(mx * res, my * res), cells }
+    Integrals { mass, moment: Vec2::new(mx, my), cells }
 }
 
 /// ∂J/∂p_i = 2 mass (cent − p_i) (eq 7), written to avoid dividing by a small mass.
@@ -251,6 +285,28 @@ mod tests {
         // mass = c_f · π R², centroid at the centre by symmetry.
         assert!((i.mass - 0.3 * std::f64::consts::PI).abs() < 0.3 * 0.02, "{}", i.mass);
         assert!((i.centroid().unwrap() - p).norm() < 1e-9);
+    }
+
+    #[test]
+    fn no_spurious_gradient_as_a_robot_slides_over_the_raster() {
+        // Uniform density, lone robot: cent(S_i) = p_i exactly in the continuum, so u_cov = 0.
+        // Sliding p across a cell must not make the discretised centroid wobble by ~0.1·res.
+        let hull = ConvexPolygon::hull(&[v2(0., 0.), v2(10., 0.), v2(10., 10.), v2(0., 10.)]);
+        let mut p = params();
+        p.resolution_m = 0.1;
+        let m = Arc::new(DensityModel::new(&p, &hull, &[v2(5.0, 5.0)], 1.0, v2(0.0, 0.0), 0.02));
+        let st = DensityState::new(m.clone());
+        let mut worst: f64 = 0.0;
+        for k in 0..=20 {
+            let q = v2(5.0 + 0.0037 * k as f64, 5.0 + 0.0051 * k as f64);
+            let s = Sensor { position: q, radius: 2.11, neighbours: &[] };
+            let i = integrate(&m.geom, &hull, &s, &st.patch(q, 2.11));
+            worst = worst.max((i.centroid().unwrap() - q).norm());
+            // mass = c_f π R² to 0.3 %.
+            let exact = 0.3 * std::f64::consts::PI * 2.11 * 2.11;
+            assert!((i.mass - exact).abs() < 3e-3 * exact, "{} vs {exact}", i.mass);
+        }
+        assert!(worst < 2e-3, "centroid wobbles by {worst} m");
     }
 
     #[test]

@@ -181,6 +181,14 @@ impl RasterGeom {
         (lo <= hi).then_some((lo as i32, hi as i32))
     }
 
+    /// Rows whose cells overlap `[y0, y1]` (partly or wholly), clipped to the raster.
+    #[inline]
+    pub fn rows_touching(&self, y0: f64, y1: f64) -> Option<(i32, i32)> {
+        let lo = ((y0 - self.origin[1]) / self.res).floor().max(0.0);
+        let hi = ((y1 - self.origin[1]) / self.res).ceil().min(self.ny as f64) - 1.0;
+        (lo <= hi).then_some((lo as i32, hi as i32))
+    }
+
     /// Rows whose centres lie in `[y0, y1]`, clipped to the raster; `None` if none.
     #[inline]
     pub fn rows_in(&self, y0: f64, y1: f64) -> Option<(i32, i32)> {
@@ -408,8 +416,9 @@ impl DensityState {
     /// The window of φ a robot at `p` with radius `r` needs (cells of its disc ∩ region).
     pub fn patch(&self, p: Vec2, r: f64) -> Patch {
         let g = &self.model.geom;
-        // Rows by centre (the integral's midpoint rule in y), columns by touch (exact in x).
-        let (Some((r0, r1)), Some((c0, c1))) = (g.rows_in(p.y - r, p.y + r), g.cols_touching(p.x - r, p.x + r)) else {
+        // Every cell the disc touches (the integral weighs partly covered ones).
+        let (Some((r0, r1)), Some((c0, c1))) = (g.rows_touching(p.y - r, p.y + r), g.cols_touching(p.x - r, p.x + r))
+        else {
             return Patch::default();
         };
         let width = (c1 - c0 + 1) as u32;
@@ -576,21 +585,23 @@ mod tests {
     }
 
     #[test]
-    fn patch_holds_disc_cells_only() {
+    fn patch_holds_the_cells_the_disc_touches() {
         let m = square_model(0.02);
         let st = DensityState::new(m.clone());
         let p = st.patch(v2(0.0, 0.0), 0.3);
-        // Disc of 0.3 m at the square's corner: cells with centres inside both.
+        // Disc of 0.3 m at the square's corner: every cell of the square the disc touches, i.e.
+        // whose nearest point (its lower-left corner here) lies inside the disc.
         let inside = p.values.iter().filter(|v| **v > 0.0).count();
         let mut expect = 0;
         for iy in 0..10 {
             for ix in 0..10 {
-                let q = v2(0.05 + ix as f64 * 0.1, 0.05 + iy as f64 * 0.1);
-                if q.norm() <= 0.3 {
+                let corner = v2(ix as f64 * 0.1, iy as f64 * 0.1);
+                if corner.norm() < 0.3 - 1e-12 {
                     expect += 1;
                 }
             }
         }
+        assert_eq!(expect, 9);
         assert_eq!(inside, expect);
         assert_eq!(p.get(0, 0), Some(m.phi_hat[0]));
     }
