@@ -72,6 +72,19 @@ pub enum Command {
         #[arg(long, default_value = "out/experiment")]
         dir: PathBuf,
     },
+    /// Starts the nodes of a ROS 2 YAML launch spec and supervises them (see launch_specs/README.md).
+    Launch {
+        /// The launch spec (YAML).
+        file: PathBuf,
+        /// Launch arguments, each `name:=value`.
+        args: Vec<String>,
+        /// Milliseconds between SIGINT and SIGKILL when stopping (default: $LAUNCH_GRACE_MS, else 5000).
+        #[arg(long)]
+        grace_ms: Option<u64>,
+        /// Print the resolved command lines and exit without starting anything.
+        #[arg(long)]
+        dry_run: bool,
+    },
 }
 
 /// Parses "1..6", "2..=4", "1,3,6" or "3".
@@ -161,7 +174,25 @@ where
             println!("wrote {} figures to {}", files.len(), dir.join("figures").display());
             Ok(())
         }
+        Command::Launch { file, args, grace_ms, dry_run } => launch(&file, &args, grace_ms, dry_run),
     }
+}
+
+fn launch(file: &Path, args: &[String], grace_ms: Option<u64>, dry_run: bool) -> Result<()> {
+    let cli_args = crate::launch::parse_cli_args(args)?;
+    let plan = crate::launch::load(file, &cli_args)?;
+    let programs = crate::launch::resolve_programs(&plan, &crate::launch::search_dirs())?;
+    let opts = crate::launch::run::RunOptions::from_env(grace_ms)?;
+    if dry_run {
+        for (node, program) in plan.nodes.iter().zip(&programs) {
+            println!("[{}] {}", node.label, crate::launch::display_command(program, node));
+        }
+        return Ok(());
+    }
+    if plan.nodes.is_empty() {
+        bail!("{}: no nodes to start", file.display());
+    }
+    crate::launch::run::run(&plan, &programs, &opts)
 }
 
 fn write_json<T: serde::Serialize>(path: &Path, v: &T) -> Result<()> {

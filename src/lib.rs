@@ -1,9 +1,11 @@
 //! coverage-swarm: the `swarm` command line — layer-1 allocation, the headless experiment
-//! runner that reproduces the paper's Section VI, its records, summary and figures.
+//! runner that reproduces the paper's Section VI, its records, summary and figures, and the process
+//! launcher for the ROS 2 nodes (`swarm launch`).
 
 pub mod allocate;
 pub mod cli;
 pub mod figures;
+pub mod launch;
 pub mod summary;
 
 pub use coverage_core::{experiment, record};

@@ -1,0 +1,148 @@
+//! `swarm launch`: a process launcher for specs in (a subset of) the ROS 2 YAML launch format.
+//!
+//! * [`load`] / [`parse_str`] read a spec, apply the command line's `name:=value` arguments, evaluate
+//!   every substitution and validate every entry, giving a [`LaunchPlan`]: one [`NodeProc`] (label,
+//!   executable name, argv, environment) per node, in order. Nothing is started by these.
+//! * [`resolve_programs`] finds each node's executable (the directory of the running `swarm`, then
+//!   `$PATH`).
+//! * [`run::run`] starts and supervises the processes.
+//!
+//! The supported subset is documented in `launch_specs/README.md`.
+
+pub mod run;
+mod spec;
+pub mod subst;
+
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+
+/// One process to start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeProc {
+    /// The log prefix: the node's `name`, else the executable's file name, made unique with `-2`, `-3`…
+    pub label: String,
+    /// Where in the spec the node is, e.g. `launch[3].group[1].node`.
+    pub entry: String,
+    /// `pkg` as written (recorded only: executables are not looked up by package).
+    pub pkg: Option<String>,
+    /// `exec` after substitution: a file name to search for, or a path if it contains `/`.
+    pub exec: String,
+    /// `name` (→ `-r __node:=NAME`).
+    pub name: Option<String>,
+    /// The resolved absolute namespace (→ `-r __ns:=NS`), if the node or an enclosing group set one.
+    pub namespace: Option<String>,
+    /// The arguments after the program: `args` split, then `--ros-args ...` if there is anything for it.
+    pub args: Vec<String>,
+    /// Environment changes in order: `Some(v)` sets, `None` removes (from `set_env`, `unset_env`, node `env`).
+    pub env: Vec<(String, Option<String>)>,
+    /// Non-standard: the launch ends (stopping the others cleanly) when this node exits 0.
+    pub exit_on_done: bool,
+}
+
+/// A validated spec.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaunchPlan {
+    pub file: PathBuf,
+    /// Declared arguments with their values (command line or default), in declaration order.
+    pub args: Vec<(String, String)>,
+    pub nodes: Vec<NodeProc>,
+}
+
+/// Parses command-line launch arguments: each must be `name:=value` (the value may be empty).
+pub fn parse_cli_args(args: &[String]) -> Result<Vec<(String, String)>> {
+    let mut out: Vec<(String, String)> = Vec::new();
+    for a in args {
+        let Some((name, value)) = a.split_once(":=") else {
+            bail!("launch argument '{a}' must be written name:=value");
+        };
+        if name.is_empty() || name.chars().any(|c| c.is_whitespace() || c == '=' || c == ':') {
+            bail!("launch argument '{a}': '{name}' is not a valid argument name (expected name:=value)");
+        }
+        if out.iter().any(|(n, _)| n == name) {
+            bail!("launch argument '{name}' given twice on the command line");
+        }
+        out.push((name.to_string(), value.to_string()));
+    }
+    Ok(out)
+}
+
+/// Parses the spec text `text` (read from `file`, used in messages and for `$(dirname)`) with the
+/// command-line arguments `cli` and the environment lookup `env`.
+pub fn parse_str(
+    text: &str,
+    file: &Path,
+    cli: &[(String, String)],
+    env: &dyn Fn(&str) -> Option<String>,
+) -> Result<LaunchPlan> {
+    let doc: serde_yaml::Value =
+        serde_yaml::from_str(text).with_context(|| format!("{}: not valid YAML", file.display()))?;
+    spec::Walker::new(file, env).top(&doc, cli)
+}
+
+/// Reads and parses the spec at `file` against the process environment.
+pub fn load(file: &Path, cli: &[(String, String)]) -> Result<LaunchPlan> {
+    let text = std::fs::read_to_string(file).with_context(|| format!("reading launch spec {}", file.display()))?;
+    parse_str(&text, file, cli, &|k| std::env::var(k).ok())
+}
+
+/// Where executables are searched: the directory of the running binary, then each `$PATH` entry.
+pub fn search_dirs() -> Vec<PathBuf> {
+    let mut dirs = Vec::new();
+    if let Some(d) = std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)) {
+        dirs.push(d);
+    }
+    if let Some(path) = std::env::var_os("PATH") {
+        dirs.extend(std::env::split_paths(&path).filter(|p| !p.as_os_str().is_empty()));
+    }
+    dirs
+}
+
+fn is_executable(p: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+}
+
+/// Finds each node's executable: an `exec` containing `/` is a path (relative to the working
+/// directory); otherwise the first executable file of that name in `dirs`.
+pub fn resolve_programs(plan: &LaunchPlan, dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    plan.nodes
+        .iter()
+        .map(|n| {
+            if n.exec.contains('/') {
+                let p = PathBuf::from(&n.exec);
+                if !is_executable(&p) {
+                    bail!("{}: {} [{}]: '{}' is not an executable file", plan.file.display(), n.entry, n.label, n.exec);
+                }
+                return Ok(p);
+            }
+            dirs.iter().map(|d| d.join(&n.exec)).find(|p| is_executable(p)).with_context(|| {
+                format!(
+                    "{}: {} [{}]: executable '{}' not found in {} (the swarm binary's directory, then $PATH)",
+                    plan.file.display(),
+                    n.entry,
+                    n.label,
+                    n.exec,
+                    dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(":")
+                )
+            })
+        })
+        .collect()
+}
+
+/// The command line of a node as it would be typed in a shell (for display).
+pub fn display_command(program: &Path, node: &NodeProc) -> String {
+    let mut parts: Vec<String> = node
+        .env
+        .iter()
+        .map(|(k, v)| match v {
+            Some(v) => format!("{k}={}", subst::shell_quote(v)),
+            None => format!("-u {k}"),
+        })
+        .collect();
+    if !parts.is_empty() {
+        parts.insert(0, "env".to_string());
+    }
+    parts.push(subst::shell_quote(&program.display().to_string()));
+    parts.extend(node.args.iter().map(|a| subst::shell_quote(a)));
+    parts.join(" ")
+}
