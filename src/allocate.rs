@@ -101,7 +101,8 @@ pub fn allocation_report(config: &Config, scenario: &str, l: usize, start: usize
     })
 }
 
-/// Human-readable text of a report.
+/// Human-readable text of a report. Robots and regions are numbered from 1 here (as in topic
+/// names and figures); the JSON keeps 0-based indices.
 pub fn to_text(r: &AllocationReport) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "scenario {}  ℓ = {}  start {}", r.scenario, r.regions, r.start);
@@ -112,13 +113,13 @@ pub fn to_text(r: &AllocationReport) -> String {
         let _ = writeln!(
             o,
             "  Q{}: {} grids, area {:.2} m², centroid ({:.3}, {:.3}), φ = {:.3}, robots {:?}\n      hull {}",
-            g.index,
+            g.index + 1,
             g.cells.len(),
             g.area_m2,
             g.centroid[0],
             g.centroid[1],
             g.occupancy,
-            g.robots,
+            g.robots.iter().map(|i| i + 1).collect::<Vec<_>>(),
             hull.join(" ")
         );
     }
@@ -127,18 +128,24 @@ pub fn to_text(r: &AllocationReport) -> String {
         let _ = writeln!(
             o,
             "  robot {}: base ({:.3}, {:.3}), R = {:.2} m → Q{}  (‖p − c‖ = {:.3} m, +{:.3} m over the nearest)",
-            b.id, b.base[0], b.base[1], b.radius_m, b.region, b.centroid_distance_m, b.deviation_m
+            b.id + 1,
+            b.base[0],
+            b.base[1],
+            b.radius_m,
+            b.region + 1,
+            b.centroid_distance_m,
+            b.deviation_m
         );
     }
     match (r.efficiency_optimum, &r.optimum_region_of_robot) {
         (Some(opt), Some(alloc)) => {
             let _ = writeln!(
                 o,
-                "ε: M-ACO {:.6}, exhaustive optimum {:.6} (ratio {:.4}; optimum allocation {:?})",
+                "ε: M-ACO {:.6}, exhaustive optimum {:.6} (ratio {:.4}; optimum's region per robot {:?})",
                 r.efficiency_maco,
                 opt,
                 r.efficiency_maco / opt,
-                alloc
+                alloc.iter().map(|j| j + 1).collect::<Vec<_>>()
             );
         }
         _ => {

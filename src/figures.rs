@@ -723,7 +723,8 @@ mod tests {
             zeta_steady: MeanVar { mean: 0.0, var: 0.0 },
             optimum_gap: None,
             min_distance_m: 0.0,
-            qp_solves: 0,
+            qp_calls: 0,
+            qp_solved: 0,
             qp_fallbacks: 0,
         };
         ScenarioSummary { name: "s".into(), paper_table3_totals: None, per_l: regions.iter().map(|&r| l(r)).collect() }

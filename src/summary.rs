@@ -72,7 +72,9 @@ pub struct LSummary {
     pub optimum_gap: Option<OptimumGap>,
     /// Smallest robot–robot distance in any run.
     pub min_distance_m: f64,
-    pub qp_solves: u64,
+    /// Filter calls, Clarabel solves (a barrier bound), fallbacks to the safe command.
+    pub qp_calls: u64,
+    pub qp_solved: u64,
     pub qp_fallbacks: u64,
 }
 
@@ -142,7 +144,8 @@ fn summarise_l(l: usize, rs: &[&RunRecord]) -> LSummary {
         zeta_steady: MeanVar::of(&steady),
         optimum_gap,
         min_distance_m: rs.iter().map(|r| r.min_distance_m).fold(f64::INFINITY, f64::min),
-        qp_solves: rs.iter().flat_map(|r| r.qp.iter()).map(|q| q.solves).sum(),
+        qp_calls: rs.iter().flat_map(|r| r.qp.iter()).map(|q| q.solves).sum(),
+        qp_solved: rs.iter().flat_map(|r| r.qp.iter()).map(|q| q.solved + q.almost_solved).sum(),
         qp_fallbacks: rs.iter().flat_map(|r| r.qp.iter()).map(|q| q.fallbacks).sum(),
     }
 }
@@ -186,7 +189,7 @@ pub fn to_markdown(s: &Summary) -> String {
         let _ = writeln!(o, "\n### Fig. 9 and 10: coverage ratio and travel\n");
         let _ = writeln!(
             o,
-            "| ℓ | steady ζ (2nd half) | ζ at end | travel per robot (m) | mean travel (m) | min distance (m) | QP solves / fallbacks | M-ACO = optimum | ε/ε* mean (min) |"
+            "| ℓ | steady ζ (2nd half) | ζ at end | travel per robot (m) | mean travel (m) | min distance (m) | QP calls / Clarabel solves / fallbacks | M-ACO = optimum | ε/ε* mean (min) |"
         );
         let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|");
         for l in &sc.per_l {
@@ -199,14 +202,15 @@ pub fn to_markdown(s: &Summary) -> String {
             };
             let _ = writeln!(
                 o,
-                "| {} | {} | {:.3} | {} | {:.1} | {:.3} | {} / {} | {} | {} |",
+                "| {} | {} | {:.3} | {} | {:.1} | {:.4} | {} / {} / {} | {} | {} |",
                 l.regions,
                 mv(&l.zeta_steady),
                 end,
                 t.join(", "),
                 mean_travel,
                 l.min_distance_m,
-                l.qp_solves,
+                l.qp_calls,
+                l.qp_solved,
                 l.qp_fallbacks,
                 eq,
                 ratio

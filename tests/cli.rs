@@ -40,7 +40,7 @@ fn allocate_prints_and_writes_json() {
     ]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{out}\n{err}");
-    assert!(out.contains("Q0") && out.contains("Q2") && !out.contains("Q3"), "{out}");
+    assert!(out.contains("Q1:") && out.contains("Q3:") && !out.contains("Q4:") && !out.contains("Q0:"), "{out}");
     assert!(out.contains("exhaustive optimum"), "{out}");
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let regions = v["region_list"].as_array().unwrap();

@@ -31,13 +31,17 @@ fn whole_run(c: &mut Criterion) {
     let sc = prepare(&cfg, "clustered-heterogeneous", &[3]).unwrap();
     let mut g = c.benchmark_group("run");
     g.sample_size(10);
-    g.bench_function("paper_clustered_heterogeneous_l3_120s", |b| b.iter(|| black_box(run_one(&cfg, &sc, 3, 0, 120.0))));
+    g.bench_function("paper_clustered_heterogeneous_l3_120s", |b| {
+        b.iter(|| black_box(run_one(&cfg, &sc, 3, 0, 120.0)))
+    });
     g.finish();
 }
 
 fn layer1(c: &mut Criterion) {
     let cfg = paper();
-    c.bench_function("layer1/prepare_l3", |b| b.iter(|| black_box(prepare(&cfg, "clustered-heterogeneous", &[3]).unwrap())));
+    c.bench_function("layer1/prepare_l3", |b| {
+        b.iter(|| black_box(prepare(&cfg, "clustered-heterogeneous", &[3]).unwrap()))
+    });
     let sc = prepare(&cfg, "clustered-heterogeneous", &[3]).unwrap();
     c.bench_function("layer1/maco_and_optimum_l3", |b| b.iter(|| black_box(allocate_start(&cfg, &sc, 3, 0))));
 }

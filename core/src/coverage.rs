@@ -7,7 +7,7 @@
 //! of B_i), and only those are used, as the paper's distributed computation does.
 
 use crate::cbf::{filter, CbfOutput, CbfParams};
-use crate::density::{Patch, RasterGeom};
+use crate::density::{Patch, RasterGeom, RegionRaster};
 use crate::geom::{ConvexPolygon, Vec2};
 
 /// A robot as seen by the sensing-set computation: its teammates are the other robots of its
@@ -23,23 +23,35 @@ pub struct Sensor<'a> {
 /// Columns of row `iy` that B_i ∩ Q^j touches (the patch a robot needs: every cell the
 /// integral of S_i may weigh, including partly covered ones).
 #[inline]
-pub fn disc_region_row(g: &RasterGeom, hull: &ConvexPolygon, p: Vec2, r: f64, iy: i32) -> Option<(i32, i32)> {
-    // The widest chord of the row's band (the integral evaluates cap rows inside the band).
+pub fn disc_region_row(rr: &RegionRaster, p: Vec2, r: f64, iy: i32) -> Option<(i32, i32)> {
+    // Evaluated where the integral evaluates the row: the midpoint of its band inside the disc.
+    let (ym, _) = band(&rr.geom, p.y, r, iy)?;
+    let (lo, hi) = disc_hull_interval_at(rr, iy, p, r, ym)?;
+    rr.geom.cols_touching(lo, hi)
+}
+
+/// The part of row `iy`'s band inside the disc's y-range: (its midpoint, its height).
+#[inline]
+fn band(g: &RasterGeom, py: f64, r: f64, iy: i32) -> Option<(f64, f64)> {
     let y0 = g.origin[1] + iy as f64 * g.res;
-    let y = p.y.clamp(y0, y0 + g.res);
-    let (lo, hi) = disc_hull_interval_at(hull, p, r, y)?;
-    g.cols_touching(lo, hi)
+    let (b0, b1) = (y0.max(py - r), (y0 + g.res).min(py + r));
+    if b1 <= b0 {
+        return None;
+    }
+    // A band wholly inside the disc's range is evaluated on the row's centre line exactly.
+    let ym = if b0 == y0 && b1 == y0 + g.res { g.cy(iy) } else { 0.5 * (b0 + b1) };
+    Some((ym, b1 - b0))
 }
 
 #[inline]
-fn disc_hull_interval_at(hull: &ConvexPolygon, p: Vec2, r: f64, y: f64) -> Option<(f64, f64)> {
+fn disc_hull_interval_at(rr: &RegionRaster, iy: i32, p: Vec2, r: f64, y: f64) -> Option<(f64, f64)> {
     let dy = y - p.y;
     let w2 = r * r - dy * dy;
     if w2 < 0.0 {
         return None;
     }
     let w = w2.sqrt();
-    let (x0, x1) = hull.x_span_at(y)?;
+    let (x0, x1) = rr.span(iy, y)?;
     let lo = x0.max(p.x - w);
     let hi = x1.min(p.x + w);
     (lo <= hi).then_some((lo, hi))
@@ -47,14 +59,14 @@ fn disc_hull_interval_at(hull: &ConvexPolygon, p: Vec2, r: f64, y: f64) -> Optio
 
 /// The x-interval of S_i = B_i ∩ V_i ∩ Q^j on the centre line of row `iy`.
 #[inline]
-pub fn sensing_interval(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, iy: i32) -> Option<(f64, f64)> {
-    sensing_interval_at(hull, s, g.cy(iy))
+pub fn sensing_interval(rr: &RegionRaster, s: &Sensor<'_>, iy: i32) -> Option<(f64, f64)> {
+    sensing_interval_at(rr, s, iy, rr.geom.cy(iy))
 }
 
-/// The x-interval of S_i on the horizontal line at height `y`.
+/// The x-interval of S_i on the horizontal line at height `y` within row `iy`'s band.
 #[inline]
-pub fn sensing_interval_at(hull: &ConvexPolygon, s: &Sensor<'_>, y: f64) -> Option<(f64, f64)> {
-    let (mut lo, mut hi) = disc_hull_interval_at(hull, s.position, s.radius, y)?;
+pub fn sensing_interval_at(rr: &RegionRaster, s: &Sensor<'_>, iy: i32, y: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = disc_hull_interval_at(rr, iy, s.position, s.radius, y)?;
     let dy = y - s.position.y;
     let reach2 = 4.0 * s.radius * s.radius;
     for nb in s.neighbours {
@@ -81,9 +93,9 @@ pub fn sensing_interval_at(hull: &ConvexPolygon, s: &Sensor<'_>, y: f64) -> Opti
 
 /// Columns of row `iy` whose centres lie in S_i (the cells eq (6) decays).
 #[inline]
-pub fn sensing_row(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, iy: i32) -> Option<(i32, i32)> {
-    let (lo, hi) = sensing_interval(g, hull, s, iy)?;
-    g.cols_in(lo, hi)
+pub fn sensing_row(rr: &RegionRaster, s: &Sensor<'_>, iy: i32) -> Option<(i32, i32)> {
+    let (lo, hi) = sensing_interval(rr, s, iy)?;
+    rr.geom.cols_in(lo, hi)
 }
 
 /// Rows of the raster that the disc of `s` spans (row centres within R of p_i).
@@ -94,10 +106,10 @@ fn disc_rows(g: &RasterGeom, s: &Sensor<'_>) -> Option<(i32, i32)> {
 
 /// Calls `f(iy, first_col, last_col)` for each raster row of S_i, bottom to top.
 #[inline]
-pub fn for_each_sensing_row(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, mut f: impl FnMut(i32, i32, i32)) {
-    let Some((r0, r1)) = disc_rows(g, s) else { return };
+pub fn for_each_sensing_row(rr: &RegionRaster, s: &Sensor<'_>, mut f: impl FnMut(i32, i32, i32)) {
+    let Some((r0, r1)) = disc_rows(&rr.geom, s) else { return };
     for iy in r0..=r1 {
-        if let Some((a, b)) = sensing_row(g, hull, s, iy) {
+        if let Some((a, b)) = sensing_row(rr, s, iy) {
             f(iy, a, b);
         }
     }
@@ -126,7 +138,8 @@ impl Integrals {
 /// interval covers partly is weighed by its covered length (and its first moment by the covered
 /// segment's midpoint). Without that, the set of whole cells jumps as the disc and the Voronoi
 /// edges move, which adds a spurious gradient of order mass·res (see the README's study).
-pub fn integrate(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, patch: &Patch) -> Integrals {
+pub fn integrate(rr: &RegionRaster, s: &Sensor<'_>, patch: &Patch) -> Integrals {
+    let g = &rr.geom;
     let mut mass = 0.0; // Σ φ·length
     let mut mx = 0.0; // Σ φ·length·x
     let mut my = 0.0;
@@ -138,14 +151,8 @@ pub fn integrate(g: &RasterGeom, hull: &ConvexPolygon, s: &Sensor<'_>, patch: &P
     let res = g.res;
     for iy in r0..=r1 {
         // The part of the row's band inside the disc's y-range, evaluated at its midpoint.
-        let y0 = g.origin[1] + iy as f64 * res;
-        let (b0, b1) = (y0.max(py - r), (y0 + res).min(py + r));
-        let height = b1 - b0;
-        if height <= 0.0 {
-            continue;
-        }
-        let ym = 0.5 * (b0 + b1);
-        let Some((lo, hi)) = sensing_interval_at(hull, s, ym) else { continue };
+        let Some((ym, height)) = band(g, py, r, iy) else { continue };
+        let Some((lo, hi)) = sensing_interval_at(rr, s, iy, ym) else { continue };
         let Some((a, b)) = g.cols_touching(lo, hi) else { continue };
         let (a, b) = (a.max(px0), b.min(px1));
         let Some(row) = patch.row(iy, a, b) else { continue };
@@ -218,7 +225,8 @@ pub struct ControlInputs<'a> {
     pub others: &'a [Vec2],
     /// φ on B_i ∩ Q^j at step k.
     pub patch: &'a Patch,
-    pub geom: &'a RasterGeom,
+    /// The region's raster (build once per assignment with `RegionRaster::new`).
+    pub raster: &'a RegionRaster,
 }
 
 /// One robot's output at step k.
@@ -241,7 +249,7 @@ pub fn control(
 ) -> ControlOutput {
     let p = inp.position;
     let sensor = Sensor { position: p, radius: task.radius, neighbours: inp.teammates };
-    let integrals = integrate(inp.geom, &task.hull, &sensor, inp.patch);
+    let integrals = integrate(inp.raster, &sensor, inp.patch);
     let inside = task.hull.contains(p);
     let u_cov = if inside { gradient(&integrals, p) } else { params.approach_gain * (task.centroid - p) };
     let reach2 = 4.0 * task.radius * task.radius;
@@ -281,7 +289,7 @@ mod tests {
         let st = DensityState::new(m.clone());
         let p = v2(5.0, 5.0);
         let s = Sensor { position: p, radius: 1.0, neighbours: &[] };
-        let i = integrate(&m.geom, &hull, &s, &st.patch(p, 1.0));
+        let i = integrate(&m.raster, &s, &st.patch(p, 1.0));
         // mass = c_f · π R², centroid at the centre by symmetry.
         assert!((i.mass - 0.3 * std::f64::consts::PI).abs() < 0.3 * 0.02, "{}", i.mass);
         assert!((i.centroid().unwrap() - p).norm() < 1e-9);
@@ -300,7 +308,7 @@ mod tests {
         for k in 0..=20 {
             let q = v2(5.0 + 0.0037 * k as f64, 5.0 + 0.0051 * k as f64);
             let s = Sensor { position: q, radius: 2.11, neighbours: &[] };
-            let i = integrate(&m.geom, &hull, &s, &st.patch(q, 2.11));
+            let i = integrate(&m.raster, &s, &st.patch(q, 2.11));
             worst = worst.max((i.centroid().unwrap() - q).norm());
             // mass = c_f π R² to 0.3 %.
             let exact = 0.3 * std::f64::consts::PI * 2.11 * 2.11;
@@ -315,7 +323,7 @@ mod tests {
         let st = DensityState::new(m.clone());
         let (a, b) = (v2(4.5, 5.0), v2(5.5, 5.0));
         let sa = Sensor { position: a, radius: 1.0, neighbours: std::slice::from_ref(&b) };
-        let i = integrate(&m.geom, &hull, &sa, &st.patch(a, 1.0));
+        let i = integrate(&m.raster, &sa, &st.patch(a, 1.0));
         // V_a ∩ B_a is the disc cut by x ≤ 5 at distance 0.5 from a: a circular segment removed.
         // Area removed = R² acos(d/R) − d √(R² − d²) with d = 0.5, R = 1.
         let seg = (0.5f64).acos() - 0.5 * (0.75f64).sqrt();
@@ -339,7 +347,7 @@ mod tests {
         for (k, p) in ps.iter().enumerate() {
             let nbs: Vec<Vec2> = ps.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, q)| *q).collect();
             let s = Sensor { position: *p, radius: 1.5, neighbours: &nbs };
-            let i = integrate(&m.geom, &hull, &s, &st.patch(*p, 1.5));
+            let i = integrate(&m.raster, &s, &st.patch(*p, 1.5));
             masses.push(i.mass);
             // Each cell is a quarter plane cut of the disc: the centroid points away from the middle.
             let c = i.centroid().unwrap();
@@ -357,7 +365,7 @@ mod tests {
         let p = v2(0.0, 5.0); // on the left edge: half the disc is outside Q
         let far = [v2(4.5, 5.0)]; // 4.5 > 2R = 2
         let s = Sensor { position: p, radius: 1.0, neighbours: &far };
-        let i = integrate(&m.geom, &hull, &s, &st.patch(p, 1.0));
+        let i = integrate(&m.raster, &s, &st.patch(p, 1.0));
         let half = 0.3 * std::f64::consts::PI / 2.0;
         assert!((i.mass - half).abs() < 0.3 * 0.03, "{} vs {half}", i.mass);
         assert!(i.centroid().unwrap().x > 0.0);

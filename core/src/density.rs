@@ -208,6 +208,41 @@ impl RasterGeom {
     }
 }
 
+/// A region's raster with its hull and the hull's x-span on every row's centre line, so the
+/// row walks need no per-row polygon intersection. The density server and the controller
+/// build it from the same (geom, hull) with the same function, so their spans are identical.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegionRaster {
+    pub geom: RasterGeom,
+    pub hull: ConvexPolygon,
+    /// Hull span at `cy(iy)` per row (NaN bounds: the row misses the hull).
+    rows: Vec<(f64, f64)>,
+}
+
+impl RegionRaster {
+    pub fn new(geom: RasterGeom, hull: ConvexPolygon) -> RegionRaster {
+        let rows = (0..geom.ny).map(|iy| hull.x_span_at(geom.cy(iy)).unwrap_or((f64::NAN, f64::NAN))).collect();
+        RegionRaster { geom, hull, rows }
+    }
+
+    /// The hull's x-span on the centre line of row `iy`.
+    #[inline]
+    pub fn span_centre(&self, iy: i32) -> Option<(f64, f64)> {
+        let (a, b) = *self.rows.get(iy as usize)?;
+        (a <= b).then_some((a, b))
+    }
+
+    /// The hull's x-span at height `y` (the table when `y` is row `iy`'s centre line).
+    #[inline]
+    pub fn span(&self, iy: i32, y: f64) -> Option<(f64, f64)> {
+        if y == self.geom.cy(iy) {
+            self.span_centre(iy)
+        } else {
+            self.hull.x_span_at(y)
+        }
+    }
+}
+
 /// A window of φ values around one robot: what a density server sends a controller.
 /// Cells of the window outside the disc ∩ region are 0 and never read.
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -251,6 +286,8 @@ impl Patch {
 pub struct DensityModel {
     pub geom: RasterGeom,
     pub hull: ConvexPolygon,
+    /// geom + hull + per-row spans, for the row walks.
+    pub raster: RegionRaster,
     /// φ̂ per cell (0 outside the region).
     pub phi_hat: Vec<f64>,
     /// Cells inside this region's targeted squares H^j (for ζ).
@@ -298,9 +335,10 @@ impl DensityModel {
                 }
             }
         }
+        let raster = RegionRaster::new(geom, hull.clone());
         let mut phi_hat = vec![0.0f64; n];
         for iy in 0..geom.ny {
-            if let Some((c0, c1)) = region_row(&geom, hull, iy) {
+            if let Some((c0, c1)) = region_row(&raster, iy) {
                 for ix in c0..=c1 {
                     let i = geom.index(ix, iy);
                     phi_hat[i] = params.floor + params.gain * sum[i];
@@ -332,6 +370,7 @@ impl DensityModel {
         DensityModel {
             geom,
             hull: hull.clone(),
+            raster,
             phi_hat,
             target_cells,
             model_integral,
@@ -375,9 +414,9 @@ impl DensityModel {
 
 /// Columns of row `iy` whose centres lie inside the region hull.
 #[inline]
-pub fn region_row(geom: &RasterGeom, hull: &ConvexPolygon, iy: i32) -> Option<(i32, i32)> {
-    let (x0, x1) = hull.x_span_at(geom.cy(iy))?;
-    geom.cols_in(x0, x1)
+pub fn region_row(raster: &RegionRaster, iy: i32) -> Option<(i32, i32)> {
+    let (x0, x1) = raster.span_centre(iy)?;
+    raster.geom.cols_in(x0, x1)
 }
 
 /// φ(q, t) of one region: starts at φ̂ and evolves by eq (6).
@@ -415,29 +454,44 @@ impl DensityState {
 
     /// The window of φ a robot at `p` with radius `r` needs (cells of its disc ∩ region).
     pub fn patch(&self, p: Vec2, r: f64) -> Patch {
+        let mut out = Patch::default();
+        self.patch_into(p, r, &mut out);
+        out
+    }
+
+    /// [`Self::patch`] into a reused buffer (no allocation once it is large enough).
+    pub fn patch_into(&self, p: Vec2, r: f64, out: &mut Patch) {
         let g = &self.model.geom;
         // Every cell the disc touches (the integral weighs partly covered ones).
         let (Some((r0, r1)), Some((c0, c1))) = (g.rows_touching(p.y - r, p.y + r), g.cols_touching(p.x - r, p.x + r))
         else {
-            return Patch::default();
+            *out = Patch::default();
+            return;
         };
-        let width = (c1 - c0 + 1) as u32;
-        let height = (r1 - r0 + 1) as u32;
-        let mut values = vec![0.0; width as usize * height as usize];
+        let width = (c1 - c0 + 1) as usize;
+        let height = (r1 - r0 + 1) as usize;
+        out.ix0 = c0;
+        out.iy0 = r0;
+        out.width = width as u32;
+        out.height = height as u32;
+        out.values.resize(width * height, 0.0);
         let m = &*self.model;
         let now = self.step;
         for iy in r0..=r1 {
-            if let Some((a, b)) = disc_region_row(g, &m.hull, p, r, iy) {
-                let (i0, i1) = (g.index(a, iy), g.index(b, iy) + 1);
-                let base = (iy - r0) as usize * width as usize + (a - c0) as usize;
-                let out = &mut values[base..base + (i1 - i0)];
-                let cells = self.value[i0..i1].iter().zip(&self.last[i0..i1]).zip(&m.phi_hat[i0..i1]);
-                for (o, ((v, l), h)) in out.iter_mut().zip(cells) {
-                    *o = m.lazy(*v, *l, *h, now);
-                }
+            let line = &mut out.values[(iy - r0) as usize * width..(iy - r0 + 1) as usize * width];
+            let Some((a, b)) = disc_region_row(&m.raster, p, r, iy) else {
+                line.fill(0.0);
+                continue;
+            };
+            let (a0, b0) = ((a - c0) as usize, (b - c0) as usize);
+            line[..a0].fill(0.0);
+            line[b0 + 1..].fill(0.0);
+            let (i0, i1) = (g.index(a, iy), g.index(b, iy) + 1);
+            let cells = self.value[i0..i1].iter().zip(&self.last[i0..i1]).zip(&m.phi_hat[i0..i1]);
+            for (o, ((v, l), h)) in line[a0..=b0].iter_mut().zip(cells) {
+                *o = m.lazy(*v, *l, *h, now);
             }
         }
-        Patch { ix0: c0, iy0: r0, width, height, values }
     }
 
     /// Advances one step of eq (6): cells in ∪S_i decay, all others recover (lazily).
@@ -450,7 +504,7 @@ impl DensityState {
         let s = model.sense_factor;
         for (k, sensor) in sensors.iter().enumerate() {
             let patch = patches.get(k).copied();
-            for_each_sensing_row(&g, &model.hull, sensor, |iy, a, b| {
+            for_each_sensing_row(&model.raster, sensor, |iy, a, b| {
                 let (i0, i1) = (g.index(a, iy), g.index(b, iy) + 1);
                 let from_patch = patch.and_then(|p| p.row(iy, a, b));
                 let now = self.step;
@@ -589,19 +643,17 @@ mod tests {
         let m = square_model(0.02);
         let st = DensityState::new(m.clone());
         let p = st.patch(v2(0.0, 0.0), 0.3);
-        // Disc of 0.3 m at the square's corner: every cell of the square the disc touches, i.e.
-        // whose nearest point (its lower-left corner here) lies inside the disc.
+        // Disc of 0.3 m at the square's corner. Rows 0..2 lie wholly within the disc's y-range,
+        // so each is evaluated on its centre line y_c: the cells of the square that the chord
+        // x ∈ [0, √(R² − y_c²)] touches, i.e. ix·0.1 < √(0.09 − y_c²).
         let inside = p.values.iter().filter(|v| **v > 0.0).count();
         let mut expect = 0;
-        for iy in 0..10 {
-            for ix in 0..10 {
-                let corner = v2(ix as f64 * 0.1, iy as f64 * 0.1);
-                if corner.norm() < 0.3 - 1e-12 {
-                    expect += 1;
-                }
-            }
+        for iy in 0..3 {
+            let yc = 0.05 + iy as f64 * 0.1;
+            let w = (0.09f64 - yc * yc).sqrt();
+            expect += (0..10).filter(|ix| (*ix as f64) * 0.1 < w).count();
         }
-        assert_eq!(expect, 9);
+        assert_eq!(expect, 3 + 3 + 2);
         assert_eq!(inside, expect);
         assert_eq!(p.get(0, 0), Some(m.phi_hat[0]));
     }

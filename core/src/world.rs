@@ -120,6 +120,8 @@ pub struct World {
     stats: Vec<CbfStats>,
     min_distance: f64,
     last: Vec<ControlOutput>,
+    /// Patch buffers reused from step to step.
+    patch_bufs: Vec<Patch>,
 }
 
 impl World {
@@ -148,6 +150,7 @@ impl World {
             stats: vec![CbfStats::default(); n],
             min_distance: f64::INFINITY,
             last: Vec::new(),
+            patch_bufs: Vec::new(),
         };
         w.min_distance = w.current_min_distance();
         w
@@ -198,16 +201,27 @@ impl World {
     }
 
     /// One controller evaluation for robot `i` at the current step (step 1 of the order).
-    fn control_one(&self, i: usize, candidates: &[usize], scratch: &mut Vec<Vec2>) -> (ControlOutput, Patch) {
+    fn control_one(
+        &self,
+        i: usize,
+        candidates: &[usize],
+        scratch: &mut Vec<Vec2>,
+        mut patch: Patch,
+    ) -> (ControlOutput, Patch) {
         let t = &self.tasks[i];
         let p = self.pos[i];
         let d = &self.densities[t.region];
-        let patch = d.patch(p, t.radius);
+        d.patch_into(p, t.radius, &mut patch);
         let teammates: Vec<Vec2> =
             self.region_robots[t.region].iter().filter(|&&k| k != i).map(|&k| self.pos[k]).collect();
         let others: Vec<Vec2> = candidates.iter().filter(|&&k| k != i).map(|&k| self.pos[k]).collect();
-        let inp =
-            ControlInputs { position: p, teammates: &teammates, others: &others, patch: &patch, geom: &d.model().geom };
+        let inp = ControlInputs {
+            position: p,
+            teammates: &teammates,
+            others: &others,
+            patch: &patch,
+            raster: &d.model().raster,
+        };
         let out = control(t, &self.params, &inp, scratch);
         (out, patch)
     }
@@ -218,7 +232,9 @@ impl World {
         let results: Vec<(ControlOutput, Patch)> = if n < LARGE_TEAM {
             let all: Vec<usize> = (0..n).collect();
             let mut scratch = Vec::new();
-            (0..n).map(|i| self.control_one(i, &all, &mut scratch)).collect()
+            let mut bufs = std::mem::take(&mut self.patch_bufs);
+            bufs.resize_with(n, Patch::default);
+            bufs.into_iter().enumerate().map(|(i, b)| self.control_one(i, &all, &mut scratch, b)).collect()
         } else {
             use rayon::prelude::*;
             let reach = self.tasks.iter().map(|t| 2.0 * t.radius).fold(0.0, f64::max);
@@ -227,14 +243,14 @@ impl World {
                 .into_par_iter()
                 .map_init(Vec::new, |scratch, i| {
                     let cand = hash.near(self.pos[i]);
-                    self.control_one(i, &cand, scratch)
+                    self.control_one(i, &cand, scratch, Patch::default())
                 })
                 .collect()
         };
         let (outputs, patches): (Vec<ControlOutput>, Vec<Patch>) = results.into_iter().unzip();
         // 2. density update with the sensing sets at step k (each patch holds φ(·, k) of its disc).
         let pos = &self.pos;
-        let patches = &patches;
+        let patches_ref = &patches;
         let tasks = &self.tasks;
         let update = |(d, robots): (&mut DensityState, &Vec<usize>)| {
             let mates: Vec<Vec<Vec2>> =
@@ -244,7 +260,7 @@ impl World {
                 .zip(&mates)
                 .map(|(&i, m)| Sensor { position: pos[i], radius: tasks[i].radius, neighbours: m })
                 .collect();
-            let ps: Vec<&Patch> = robots.iter().map(|&i| &patches[i]).collect();
+            let ps: Vec<&Patch> = robots.iter().map(|&i| &patches_ref[i]).collect();
             d.step(&sensors, &ps);
         };
         if n < LARGE_TEAM {
@@ -260,6 +276,7 @@ impl World {
         self.step += 1;
         self.min_distance = self.min_distance.min(self.current_min_distance());
         self.last = outputs;
+        self.patch_bufs = patches;
         &self.last
     }
 
