@@ -67,6 +67,7 @@ fn main() -> anyhow::Result<()> {
     let (bases, a) = allocate_start(&big, &bsc, 200, 0);
     let t_alloc = t0.elapsed().as_secs_f64();
     let mut w = build_world(&big, &bsc, 200, &bases, &a);
+    let initial_min = w.current_min_distance();
     let sim_s = if quick { 4.0 } else { 20.0 };
     let k = (sim_s / big.simulation.dt_s) as usize;
     let every = big.simulation.record_every() as usize;
@@ -79,6 +80,9 @@ fn main() -> anyhow::Result<()> {
         }
     }
     let t = t0.elapsed().as_secs_f64();
+    let later_min = w.current_min_distance();
+    let fallbacks: u64 = w.cbf_stats().iter().map(|q| q.fallbacks).sum();
+    let solved: u64 = w.cbf_stats().iter().map(|q| q.solved + q.almost_solved).sum();
     let cells: usize = bsc.partitions[&200].models.iter().map(|m| m.region_cells()).sum();
     println!(
         "1000 robots, {side} m field, {} targeted grids, ℓ = 200 ({} raster cells in regions):",
@@ -87,10 +91,14 @@ fn main() -> anyhow::Result<()> {
     );
     println!("  layer 1 + density models {t_prep:.2} s, M-ACO {t_alloc:.2} s");
     println!(
-        "  {sim_s} s simulated in {t:.2} s on {} thread(s): {:.2} ms per step, real-time factor {:.2}×, ζ = {zeta:.3}, min distance {:.3} m",
+        "  {sim_s} s simulated in {t:.2} s on {} thread(s): {:.2} ms per step, real-time factor {:.2}×, ζ = {zeta:.3}",
         rayon::current_num_threads(),
         t / k as f64 * 1e3,
         sim_s / t,
+    );
+    println!(
+        "  min robot distance: {initial_min:.3} m at t = 0 (random bases), {later_min:.3} m at the end, \
+         {:.3} m over the run; QP solves {solved}, fallbacks {fallbacks}",
         w.min_distance()
     );
     println!("  peak RSS {:.0} MiB", peak_rss_mib());

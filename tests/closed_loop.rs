@@ -29,6 +29,34 @@ fn robots_starting_close_together_never_collide() {
 }
 
 #[test]
+fn robots_starting_inside_the_collision_distance_separate() {
+    let c = small();
+    let d = c.control.cbf.collision_distance_m;
+    let sc = prepare(&c, "centre-trio", &[1]).unwrap();
+    // Start 2: robots 0 and 1 are 5 cm apart. The barrier then asks for faster separation than
+    // the actuator box allows (infeasible), and the fallback pushes them apart.
+    let r = run_one(&c, &sc, 1, 2, 3.0);
+    assert!(r.min_distance_m < d, "they started inside D");
+    let k = r.samples.t_s.len() - 1;
+    let gap =
+        ((r.samples.x[0][k] - r.samples.x[1][k]).powi(2) + (r.samples.y[0][k] - r.samples.y[1][k]).powi(2)).sqrt();
+    assert!(gap >= d - 1e-9, "after 3 s they are {gap} m apart");
+    assert!(r.qp[0].fallbacks + r.qp[1].fallbacks > 0, "the separation fallback was used and counted");
+    // Once apart they stay apart: every later sample keeps D.
+    let first_ok = (0..=k)
+        .find(|&j| {
+            ((r.samples.x[0][j] - r.samples.x[1][j]).powi(2) + (r.samples.y[0][j] - r.samples.y[1][j]).powi(2)).sqrt()
+                >= d
+        })
+        .unwrap();
+    for j in first_ok..=k {
+        let g =
+            ((r.samples.x[0][j] - r.samples.x[1][j]).powi(2) + (r.samples.y[0][j] - r.samples.y[1][j]).powi(2)).sqrt();
+        assert!(g >= d - 1e-6, "sample {j}: {g}");
+    }
+}
+
+#[test]
 fn paper_scenarios_stay_safe_and_cover() {
     let c = paper();
     for name in ["uniform-homogeneous", "clustered-heterogeneous"] {

@@ -149,9 +149,35 @@ fn count_binding(rows: &[Row], u: &Vec2) -> usize {
 /// h_ij = ‖p_i − p_j‖² − D² ≥ 0 it satisfies every barrier row (0 ≥ −γh_ij), so a robot that
 /// cannot solve stops rather than moving unsafely.
 fn fallback(status: &'static str, rows: &[Row], iterations: u32) -> CbfOutput {
-    log::warn!("CBF-QP fallback to zero velocity (hover): {status}");
-    let u = Vec2::zeros();
+    fallback_with(status, rows, iterations, Vec2::zeros())
+}
+
+fn fallback_with(status: &'static str, rows: &[Row], iterations: u32, u: Vec2) -> CbfOutput {
+    log::warn!("CBF-QP fallback to ({:.3}, {:.3}) m/s: {status}", u.x, u.y);
     CbfOutput { u, kind: SolveKind::Fallback, binding: count_binding(rows, &u), iterations, status }
+}
+
+/// The fallback when the QP cannot be solved. If some neighbours are already closer than D
+/// (h_ij < 0: robots that start overlapping, or were pushed together), hovering would keep them
+/// there for ever, and the barrier rows are then often infeasible within the box (they ask for
+/// separation faster than u_max). The robot instead moves straight away from them, directions
+/// weighted by the violation D² − d², at the largest speed the box allows. If nobody is inside
+/// D, or the directions cancel, the command is zero (hover), which then satisfies every row.
+pub fn separation_command(p_i: Vec2, neighbours: &[Vec2], params: &CbfParams) -> Vec2 {
+    let d2 = params.collision_distance_m * params.collision_distance_m;
+    let mut dir = Vec2::zeros();
+    for q in neighbours {
+        let v = p_i - q;
+        let n2 = v.norm_squared();
+        if n2 < d2 && n2 > 0.0 {
+            dir += v / n2.sqrt() * (d2 - n2);
+        }
+    }
+    let m = dir.x.abs().max(dir.y.abs());
+    if !(m > 1e-12 * d2) || !m.is_finite() {
+        return Vec2::zeros();
+    }
+    dir / m * params.max_speed_mps
 }
 
 fn status_name(s: SolverStatus) -> &'static str {
@@ -223,7 +249,8 @@ fn clarabel_solve(u_nom: Vec2, rows: &[Row], tol: f64) -> Result<(SolverStatus, 
 /// min ‖u − u_nom‖² s.t. 2(p_i − p_j)ᵀu ≥ −γ(‖p_i − p_j‖² − D²) for each neighbour p_j, |u_x|,|u_y| ≤ u_max.
 ///
 /// Never panics and never returns NaN: non-finite inputs, invalid params, an infeasible
-/// problem or any solver failure give [`SolveKind::Fallback`] with u = 0 (logged with `warn!`).
+/// problem or any solver failure give [`SolveKind::Fallback`] (logged with `warn!`) with
+/// u = [`separation_command`]: zero (hover) unless some neighbour is already inside D.
 pub fn filter(p_i: Vec2, u_nom: Vec2, neighbours: &[Vec2], params: &CbfParams) -> CbfOutput {
     if !all_finite(p_i, u_nom, neighbours) {
         return fallback("NonFiniteInput", &[], 0);
@@ -257,7 +284,7 @@ pub fn filter(p_i: Vec2, u_nom: Vec2, neighbours: &[Vec2], params: &CbfParams) -
             iterations,
             status: status_name(status),
         },
-        Err(reason) => fallback(reason, &barriers, iterations),
+        Err(reason) => fallback_with(reason, &barriers, iterations, separation_command(p_i, neighbours, params)),
     }
 }
 
@@ -476,7 +503,7 @@ mod tests {
     }
 
     #[test]
-    fn infeasible_problems_fall_back_to_hover() {
+    fn infeasible_problems_fall_back_to_separation_or_hover() {
         let prm = params();
         let cases: [(&str, Vec<Vec2>); 3] = [
             // Closer than D on both sides: u_x ≤ −0.625 and u_x ≥ 0.625.
@@ -486,10 +513,14 @@ mod tests {
             // Coincident: the row is 0ᵀu ≥ γD², unsatisfiable.
             ("coincident", vec![v2(0.0, 0.0), v2(1.0, 1.0)]),
         ];
-        for (name, nbrs) in cases {
+        // Expected commands: sandwiched symmetrically → the directions cancel → hover; one
+        // neighbour 1 cm to the right → straight left at u_max; coincident → hover.
+        let expect = [Vec2::zeros(), v2(-1.0, 0.0), Vec2::zeros()];
+        for ((name, nbrs), want) in cases.into_iter().zip(expect) {
             assert_eq!(solve_exact(v2(0.0, 0.0), v2(0.3, 0.2), &nbrs, &prm), None, "{name}");
             let out = filter(v2(0.0, 0.0), v2(0.3, 0.2), &nbrs, &prm);
-            assert_eq!((out.kind, out.u), (SolveKind::Fallback, Vec2::zeros()), "{name}");
+            assert_eq!(out.kind, SolveKind::Fallback, "{name}");
+            assert!((out.u - want).norm() < 1e-12, "{name}: {:?}", out.u);
             assert_ne!(out.status, "Solved", "{name}");
         }
         let out = filter(v2(0.0, 0.0), v2(0.3, 0.2), &[v2(0.0, 0.0)], &prm);
@@ -598,7 +629,8 @@ mod tests {
                 }
                 None => {
                     assert!(!all_safe, "u = 0 is feasible whenever every h ≥ 0");
-                    assert_eq!((out.kind, out.u), (SolveKind::Fallback, Vec2::zeros()));
+                    assert_eq!(out.kind, SolveKind::Fallback);
+                    assert_eq!(out.u, separation_command(p, &nbrs, &prm));
                 }
             }
         }
@@ -634,7 +666,7 @@ mod tests {
     }
 
     proptest! {
-        /// Whatever the (finite, possibly extreme) input: u in the box, finite; hover on fallback;
+        /// Whatever the (finite, possibly extreme) input: u in the box, finite; the separation command on fallback;
         /// accepted solutions satisfy every row.
         #[test]
         fn output_always_in_box_and_finite(
@@ -650,7 +682,7 @@ mod tests {
             prop_assert!(out.u.iter().all(|v| v.is_finite()));
             prop_assert!(in_box(out.u, u_max));
             match out.kind {
-                SolveKind::Fallback => prop_assert_eq!(out.u, Vec2::zeros()),
+                SolveKind::Fallback => prop_assert_eq!(out.u, separation_command(p, &nbrs, &prm)),
                 _ => {
                     let rows = barrier_rows(p, &nbrs, &prm).unwrap();
                     prop_assert!(rows.iter().all(|r| r.residual(&out.u) >= -VERIFY_TOL));
