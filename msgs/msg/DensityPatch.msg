@@ -3,19 +3,22 @@
 # (origin_x, origin_y) in world coordinates and square cells of resolution_m; this patch covers
 # raster cells ix0 .. ix0 + width - 1, iy0 .. iy0 + height - 1.
 # values are float64 because the lockstep DDS run must equal the headless run to 1e-9.
-# Serialized size: about 90 + 8 * width * height bytes (48 x 48 window: 18,524 bytes).
+# Serialized size: about 100 + 8 * width * height bytes (48 x 48 window: 18,532 bytes).
 
 std_msgs/Header header
 
 # Simulation step the values belong to.
 uint64 step
 uint32 robot_id
-uint32 region_index
+uint32 region_index  # 1-based, like robot_id
 
 # World coordinates of the lower-left corner of the region raster's cell (0,0), metres.
 float64 origin_x
 float64 origin_y
 float64 resolution_m
+# Size of the whole region raster in cells (columns, rows): with origin and resolution, the exact raster.
+uint32 raster_nx
+uint32 raster_ny
 
 # Raster index of the patch's first cell (values[0]).
 int32 ix0

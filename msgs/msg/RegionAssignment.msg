@@ -5,7 +5,7 @@
 
 std_msgs/Header header
 
-# Which region this is, 0 <= region_index < region_count.
+# Which region this is, 1-based: 1 <= region_index <= region_count.
 uint32 region_index
 uint32 region_count
 

@@ -2,7 +2,7 @@
 
 std_msgs/Header header
 uint64 step
-uint32 region_index
+uint32 region_index  # 1-based
 
 # Fraction of the region currently covered, 0..1.
 float64 coverage_ratio

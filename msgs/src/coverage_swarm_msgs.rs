@@ -4,8 +4,8 @@
 //! Expected serialized sizes (CDR payload plus 4-byte header, measured by `tests/sizes.rs`):
 //! - [`RegionAssignment`]: ~100 B + 24 B per hull point and grid centre + 36 B per robot
 //!   (32-point hull, 80 grid centres, 6 robots: 3,020 B).
-//! - [`DensityPatch`]: 92 B (with a 5-character frame_id) + 8 B per cell: a 48 × 48 window
-//!   (R = 2.39 m at 0.1 m) is 18,524 B. Keep patches local: Fast DDS drops most ~1 MB samples (see
+//! - [`DensityPatch`]: 100 B (with a 5-character frame_id) + 8 B per cell: a 48 × 48 window
+//!   (R = 2.39 m at 0.1 m) is 18,532 B. Keep patches local: Fast DDS drops most ~1 MB samples (see
 //!   the project's ROS 2 notes). 64 KB allows at most ~8,000 cells (about 89 × 89).
 //! - [`RegionStatus`] 68 B, [`ControllerStatus`] 84 B (5-character frame_id).
 
@@ -22,6 +22,7 @@ use crate::validate::{finite, finite_all, nested, non_negative, positive, same_l
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
 pub struct RegionAssignment {
     pub header: Header,
+    /// 1-based region number (the project's convention for ids on the wire): 1 ..= `region_count`.
     pub region_index: u32,
     pub region_count: u32,
     /// Convex hull of the region, counter-clockwise, without a repeated closing vertex (z = 0).
@@ -61,6 +62,10 @@ pub struct DensityPatch {
     pub origin_x: f64,
     pub origin_y: f64,
     pub resolution_m: f64,
+    /// Size of the whole region raster in cells (columns, rows), so a receiver can rebuild the
+    /// exact raster geometry (origin, resolution, nx, ny).
+    pub raster_nx: u32,
+    pub raster_ny: u32,
     pub ix0: i32,
     pub iy0: i32,
     pub width: u32,
@@ -133,16 +138,16 @@ impl RegionAssignment {
 }
 
 impl Validate for RegionAssignment {
-    /// Checks: stamp normalised; `region_index < region_count`; hull of at least 3 finite points
+    /// Checks: stamp normalised; `1 <= region_index <= region_count` (1-based); hull of at least 3 finite points
     /// with positive signed area (counter-clockwise); finite centroid; `area_m2 >= 0`;
     /// `robot_ids`, `robot_radii_m`, `robot_bases` of equal length; radii > 0; finite bases and grid
     /// centres; `grid_size_m > 0`; `maco_efficiency` finite; `optimum_efficiency` finite or NaN.
     fn validate(&self) -> Result<(), ValidationError> {
         nested("header", self.header.validate())?;
-        if self.region_index >= self.region_count {
+        if self.region_index == 0 || self.region_index > self.region_count {
             return Err(ValidationError::OutOfRange {
                 field: "region_index".to_owned(),
-                detail: format!("{} is not below region_count {}", self.region_index, self.region_count),
+                detail: format!("{} is not in 1..={} (1-based)", self.region_index, self.region_count),
             });
         }
         if self.hull.len() < 3 {

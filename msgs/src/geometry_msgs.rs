@@ -46,6 +46,14 @@ pub struct PoseStamped {
     pub pose: Pose,
 }
 
+/// `geometry_msgs/msg/PoseArray`: poses with one header (the swarm's poses in robot-id order).
+/// 4-byte count + 56 B per pose after the header (and padding to 8).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct PoseArray {
+    pub header: Header,
+    pub poses: Vec<Pose>,
+}
+
 /// `geometry_msgs/msg/Vector3`: a direction/rate, `float64` x/y/z. 24 bytes.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
 pub struct Vector3 {
@@ -86,6 +94,7 @@ crate::ros_message!(Point32, "geometry_msgs", "Point32");
 crate::ros_message!(Quaternion, "geometry_msgs", "Quaternion");
 crate::ros_message!(Pose, "geometry_msgs", "Pose");
 crate::ros_message!(PoseStamped, "geometry_msgs", "PoseStamped");
+crate::ros_message!(PoseArray, "geometry_msgs", "PoseArray");
 crate::ros_message!(Vector3, "geometry_msgs", "Vector3");
 crate::ros_message!(Twist, "geometry_msgs", "Twist");
 crate::ros_message!(TwistStamped, "geometry_msgs", "TwistStamped");
@@ -324,5 +333,15 @@ mod tests {
         let t = Twist::planar(0.2, -0.1, 0.3);
         assert_eq!((t.linear.x, t.linear.y, t.angular.z), (0.2, -0.1, 0.3));
         assert_eq!((t.linear.z, t.angular.x, t.angular.y), (0.0, 0.0, 0.0));
+    }
+}
+
+impl Validate for PoseArray {
+    fn validate(&self) -> Result<(), ValidationError> {
+        nested("header", self.header.validate())?;
+        for (i, p) in self.poses.iter().enumerate() {
+            nested(&format!("poses[{i}]"), p.validate())?;
+        }
+        Ok(())
     }
 }

@@ -110,6 +110,8 @@ fn density_patch_bytes() {
         origin_x: -10.0,
         origin_y: 2.5,
         resolution_m: 0.125,
+        raster_nx: 300,
+        raster_ny: 65536,
         ix0: -3,
         iy0: 4,
         width: 3,
@@ -129,20 +131,22 @@ fn density_patch_bytes() {
         "00 00 00 00 00 00 24 c0", // 32: origin_x = -10.0 (0xc024000000000000)
         "00 00 00 00 00 00 04 40", // 40: origin_y = 2.5
         "00 00 00 00 00 00 c0 3f", // 48: resolution_m = 0.125 (0x3fc0000000000000)
-        "fd ff ff ff",             // 56: ix0 = -3
-        "04 00 00 00",             // 60: iy0 = 4
-        "03 00 00 00",             // 64: width = 3
-        "02 00 00 00",             // 68: height = 2
-        "06 00 00 00",             // 72: values: 6 elements
-        "00 00 00 00",             // 76: padding to 8
-        "00 00 00 00 00 00 00 00", // 80: values[0] = 0.0   cell (-3, 4)
-        "00 00 00 00 00 00 f0 3f", // 88: values[1] = 1.0   cell (-2, 4)
-        "00 00 00 00 00 00 e0 bf", // 96: values[2] = -0.5  cell (-1, 4)
-        "00 00 00 00 00 00 d0 3f", // 104: values[3] = 0.25 cell (-3, 5)
-        "00 00 00 00 00 00 00 40", // 112: values[4] = 2.0  cell (-2, 5)
-        "00 00 00 00 00 00 c0 bf", // 120: values[5] = -0.125 cell (-1, 5)
-    ]); // 128 bytes of payload
-    assert_eq!(expected.len(), 4 + 128);
+        "2c 01 00 00",             // 56: raster_nx = 300 (0x12c)
+        "00 00 01 00",             // 60: raster_ny = 65536 (0x10000)
+        "fd ff ff ff",             // 64: ix0 = -3
+        "04 00 00 00",             // 68: iy0 = 4
+        "03 00 00 00",             // 72: width = 3
+        "02 00 00 00",             // 76: height = 2
+        "06 00 00 00",             // 80: values: 6 elements
+        "00 00 00 00",             // 84: padding to 8
+        "00 00 00 00 00 00 00 00", // 88: values[0] = 0.0   cell (-3, 4)
+        "00 00 00 00 00 00 f0 3f", // 96: values[1] = 1.0   cell (-2, 4)
+        "00 00 00 00 00 00 e0 bf", // 104: values[2] = -0.5  cell (-1, 4)
+        "00 00 00 00 00 00 d0 3f", // 112: values[3] = 0.25 cell (-3, 5)
+        "00 00 00 00 00 00 00 40", // 120: values[4] = 2.0  cell (-2, 5)
+        "00 00 00 00 00 00 c0 bf", // 128: values[5] = -0.125 cell (-1, 5)
+    ]); // 136 bytes of payload
+    assert_eq!(expected.len(), 4 + 136);
     assert_bytes_eq(&encode_wire(&msg), &expected);
     let back: DensityPatch = decode_wire(&expected);
     assert_eq!(back, msg);

@@ -22,7 +22,7 @@ use coverage_msgs::rosgraph_msgs::Clock;
 use coverage_msgs::sensor_msgs::CompressedImage;
 use coverage_msgs::std_msgs::{ColorRGBA, Header};
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
-use coverage_msgs::RosMessage;
+use coverage_msgs::{RosMessage, Validate};
 use serde::{de::DeserializeOwned, Serialize};
 use std::collections::BTreeSet;
 use std::fmt::Debug;
@@ -93,6 +93,8 @@ const TESTED: &[&str] = &[
     "geometry_msgs__Quaternion",
     "geometry_msgs__Pose",
     "geometry_msgs__PoseStamped",
+    "geometry_msgs__PoseArray",
+    "geometry_msgs__PoseArray__empty",
     "geometry_msgs__Vector3",
     "geometry_msgs__Twist",
     "geometry_msgs__TwistStamped",
@@ -254,4 +256,20 @@ fn markers() {
     let (e, g) = golden::<MarkerArray>("visualization_msgs__MarkerArray__empty");
     assert!(e.markers.is_empty());
     assert_eq!(g.bytes.len(), 8);
+}
+
+#[test]
+fn pose_array() {
+    // 'world' header ends at payload offset 18: 2 padding bytes before the u32 count, float64s from 24.
+    let (a, g) = golden::<PoseArray>("geometry_msgs__PoseArray");
+    assert_eq!(a.header, Header::new(Time::new(2, 20_000_000), "world"));
+    assert_eq!(a.poses.len(), 2);
+    assert_eq!(a.poses[1].position, Point::new(-7.0, 19.125, 0.5));
+    assert_eq!(payload_padding(&g), vec![18, 19]);
+    assert_eq!(g.bytes[4 + 20..4 + 24], 2u32.to_le_bytes());
+    assert_eq!(g.bytes.len(), 4 + 24 + 2 * 56);
+    assert!(a.validate().is_ok());
+    let (e, g) = golden::<PoseArray>("geometry_msgs__PoseArray__empty");
+    assert!(e.poses.is_empty());
+    assert_eq!(g.bytes.len(), 4 + 20);
 }

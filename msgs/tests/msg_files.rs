@@ -93,6 +93,8 @@ fn density_patch() {
         "float64",
         "float64",
         "float64",
+        "uint32",
+        "uint32",
         "int32",
         "int32",
         "uint32",

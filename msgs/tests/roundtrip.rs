@@ -129,6 +129,8 @@ fn own_messages() {
         origin_x: -10.05,
         origin_y: 3.3,
         resolution_m: 0.1,
+        raster_nx: 200,
+        raster_ny: 150,
         ix0: -2,
         iy0: 17,
         width: 3,

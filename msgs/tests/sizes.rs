@@ -34,6 +34,8 @@ fn density_patch_for_r_2_39_at_0_1() {
         origin_x: -10.0,
         origin_y: -10.0,
         resolution_m: 0.1,
+        raster_nx: 200,
+        raster_ny: 150,
         ix0: 37,
         iy0: 81,
         width: n,
@@ -44,8 +46,9 @@ fn density_patch_for_r_2_39_at_0_1() {
     let size = encode_wire(&patch).len();
     eprintln!("DensityPatch 48x48: {size} bytes on the wire (incl. 4-byte header)");
     // header: 8 stamp + 4 len + "world\0" = 18 -> pad to 24; step 8 -> 32; ids 8 -> 40;
-    // origin/res 24 -> 64; ix0 iy0 width height 16 -> 80; len 4 -> 84, pad -> 88; values 8 * 2304.
-    assert_eq!(size, 4 + 88 + 8 * 48 * 48);
+    // origin/res 24 -> 64; raster_nx/ny 8 -> 72; ix0 iy0 width height 16 -> 88; len 4 -> 92, pad -> 96;
+    // values 8 * 2304.
+    assert_eq!(size, 4 + 96 + 8 * 48 * 48);
     assert!(size < LIMIT / 3, "{size}");
 }
 
@@ -59,7 +62,7 @@ fn region_assignment_80_grid_centres_6_robots() {
         .collect();
     let msg = RegionAssignment {
         header: header(),
-        region_index: 0,
+        region_index: 1,
         region_count: 4,
         hull,
         centroid: Point::xy(10.0, 10.0),

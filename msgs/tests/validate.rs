@@ -9,7 +9,7 @@ use coverage_msgs::{Validate, ValidationError};
 fn assignment() -> RegionAssignment {
     RegionAssignment {
         header: Header::new(Time::new(1, 0), "world"),
-        region_index: 0,
+        region_index: 1,
         region_count: 2,
         hull: vec![Point::xy(0.0, 0.0), Point::xy(4.0, 0.0), Point::xy(4.0, 3.0), Point::xy(0.0, 3.0)],
         centroid: Point::xy(2.0, 1.5),
@@ -33,6 +33,8 @@ fn patch() -> DensityPatch {
         origin_x: -1.0,
         origin_y: -2.0,
         resolution_m: 0.1,
+        raster_nx: 200,
+        raster_ny: 150,
         ix0: 0,
         iy0: 0,
         width: 3,
@@ -58,7 +60,8 @@ fn region_assignment_accepts_valid_and_nan_optimum() {
 fn region_assignment_rejections_name_the_field() {
     type Mutation = Box<dyn Fn(&mut RegionAssignment)>;
     let cases: Vec<(&str, Mutation)> = vec![
-        ("region_index", Box::new(|a| a.region_index = 2)),
+        ("region_index", Box::new(|a| a.region_index = 3)),
+        ("region_index", Box::new(|a| a.region_index = 0)),
         ("hull", Box::new(|a| a.hull.truncate(2))),
         ("hull", Box::new(|a| a.hull.reverse())), // clockwise
         ("hull[1].y", Box::new(|a| a.hull[1].y = f64::NAN)),

@@ -52,6 +52,7 @@ def build_messages():
         Polygon,
         PolygonStamped,
         Pose,
+        PoseArray,
         PoseStamped,
         Quaternion,
         Twist,
@@ -105,6 +106,9 @@ def build_messages():
     add(pose(point(1.0, -2.0, 3.5), quat(0.0, 0.0, -0.6, 0.8)))
     # Header ends at offset 18 of the payload (8 + 4 + 6): 6 padding bytes before the first float64.
     add(PoseStamped(header=header(1_700_000_000, 5, "abcde"), pose=pose(point(-3.25, 4.5, 0.0), quat(0.0, 0.0, 0.6, 0.8))))
+    # 'world' frame_id: header ends at 18, 2 padding bytes before the u32 count (20..24); the float64s start at 24.
+    add(PoseArray(header=header(2, 20_000_000, "world"), poses=[pose(point(1.5, -0.25, 0.0), quat(0.0, 0.0, 0.0, 1.0)), pose(point(-7.0, 19.125, 0.5), quat(0.0, 0.0, 0.6, 0.8))]))
+    add(PoseArray(header=header(0, 0, ""), poses=[]), "empty")
     add(vec(-0.1, 0.2, -3.0))
     add(Twist(linear=vec(0.3, -0.4, 0.0), angular=vec(0.0, 0.0, -1.75)))
     # 12-character frame_id: header ends at offset 25, 7 padding bytes.
