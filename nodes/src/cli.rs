@@ -1,0 +1,245 @@
+//! Command-line pieces shared by the four binaries: the scenario selection, `--ros-args`,
+//! `ROS_DOMAIN_ID`, logging and signals.
+
+use crate::error::NodeError;
+use std::path::PathBuf;
+
+/// The common scenario selection every node takes, so each can derive the same layer-1 plan.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ScenarioArgs {
+    /// Scenario file (e.g. config/paper.yaml).
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    /// Scenario name from the config's `scenarios` list.
+    #[arg(long, value_name = "NAME")]
+    pub scenario: String,
+    /// ℓ, the number of regions (default: the config's allocation.regions).
+    #[arg(long, value_name = "L")]
+    pub regions: Option<usize>,
+    /// Index of the base-station set ("start"), 0-based like the run records.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub start: usize,
+}
+
+/// What `--ros-args` set.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RosArgs {
+    /// `-p use_sim_time:=true|false`.
+    pub use_sim_time: bool,
+    /// `-r __ns:=/x`.
+    pub namespace: Option<String>,
+    /// `-r __node:=name` (or `__name`).
+    pub node_name: Option<String>,
+}
+
+impl RosArgs {
+    /// The node's namespace and name, with the remaps applied over the defaults.
+    pub fn node_name(&self, default_ns: &str, default_name: &str) -> (String, String) {
+        (
+            self.namespace.clone().unwrap_or_else(|| default_ns.to_owned()),
+            self.node_name.clone().unwrap_or_else(|| default_name.to_owned()),
+        )
+    }
+}
+
+/// Splits `argv` at `--ros-args`: (program arguments, ROS arguments). A `--` ends the ROS
+/// arguments; what follows goes back to the program.
+pub fn split_ros_args(argv: Vec<String>) -> (Vec<String>, Vec<String>) {
+    let mut prog = Vec::new();
+    let mut ros = Vec::new();
+    let mut in_ros = false;
+    for a in argv {
+        if a == "--ros-args" {
+            in_ros = true;
+        } else if in_ros && a == "--" {
+            in_ros = false;
+        } else if in_ros {
+            ros.push(a);
+        } else {
+            prog.push(a);
+        }
+    }
+    (prog, ros)
+}
+
+/// Parameters every node accepts.
+pub const KNOWN_PARAMS: &[&str] = &["use_sim_time"];
+
+/// Parses the arguments after `--ros-args`: `-p/--param name:=value` (only `known` names),
+/// `-r/--remap __ns:=/x | __node:=y | __name:=y`, and the logging flags `--log-level L`,
+/// `--enable-rosout-logs`, `--disable-rosout-logs`, `--disable-stdout-logs` (accepted; logging
+/// is `RUST_LOG`). Everything else is an error.
+pub fn parse_ros_args(args: &[String], known: &[&str]) -> Result<RosArgs, NodeError> {
+    let mut out = RosArgs::default();
+    let mut it = args.iter();
+    let usage = |m: String| Err(NodeError::Usage(format!("--ros-args: {m}")));
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "-p" | "--param" => {
+                let Some(kv) = it.next() else { return usage(format!("{a} needs name:=value")) };
+                let Some((name, value)) = kv.split_once(":=") else {
+                    return usage(format!("{a} {kv}: expected name:=value"));
+                };
+                if !known.contains(&name) {
+                    return usage(format!("unknown parameter '{name}' (this node accepts: {})", known.join(", ")));
+                }
+                if name == "use_sim_time" {
+                    out.use_sim_time = match value.trim() {
+                        "true" | "True" | "TRUE" => true,
+                        "false" | "False" | "FALSE" => false,
+                        v => return usage(format!("use_sim_time:={v}: expected true or false")),
+                    };
+                }
+            }
+            "-r" | "--remap" => {
+                let Some(kv) = it.next() else { return usage(format!("{a} needs from:=to")) };
+                let Some((from, to)) = kv.split_once(":=") else {
+                    return usage(format!("{a} {kv}: expected from:=to"));
+                };
+                match from {
+                    "__ns" => {
+                        let ns = if to.starts_with('/') { to.to_owned() } else { format!("/{to}") };
+                        let ns = if ns.len() > 1 { ns.trim_end_matches('/').to_owned() } else { ns };
+                        if ns != "/" && ros2_client::Name::new(&ns, "x").is_err() {
+                            return usage(format!("__ns:={to}: not a valid namespace"));
+                        }
+                        out.namespace = Some(ns);
+                    }
+                    "__node" | "__name" => {
+                        if ros2_client::NodeName::new("/", to).is_err() {
+                            return usage(format!("{from}:={to}: not a valid node name"));
+                        }
+                        out.node_name = Some(to.to_owned());
+                    }
+                    _ => {
+                        return usage(format!(
+                            "remapping '{from}' is not supported (topic names are fixed; only __ns and __node)"
+                        ))
+                    }
+                }
+            }
+            "--log-level" => {
+                if it.next().is_none() {
+                    return usage("--log-level needs a level".into());
+                }
+            }
+            "--enable-rosout-logs" | "--disable-rosout-logs" | "--disable-stdout-logs" | "--enable-stdout-logs" => {}
+            other => return usage(format!("unexpected argument '{other}'")),
+        }
+    }
+    Ok(out)
+}
+
+/// `ROS_DOMAIN_ID` (unset or empty: 0). ros2-client's `Context::new()` ignores it, so every node
+/// reads it here and passes it to `ContextOptions::domain_id`.
+pub fn domain_id_from_env() -> Result<u16, NodeError> {
+    parse_domain_id(std::env::var("ROS_DOMAIN_ID").ok().as_deref())
+}
+
+/// Parses a `ROS_DOMAIN_ID` value: an integer 0..=232.
+pub fn parse_domain_id(v: Option<&str>) -> Result<u16, NodeError> {
+    match v.map(str::trim) {
+        None | Some("") => Ok(0),
+        Some(s) => match s.parse::<u16>() {
+            Ok(d) if d <= 232 => Ok(d),
+            _ => Err(NodeError::Usage(format!("ROS_DOMAIN_ID='{s}': expected an integer from 0 to 232"))),
+        },
+    }
+}
+
+/// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`).
+pub fn init_logging() {
+    let env = env_logger::Env::default().default_filter_or("info,rustdds=warn,ros2_client=warn");
+    let _ = env_logger::Builder::from_env(env).format_timestamp_millis().try_init();
+}
+
+/// Resolves when Ctrl-C (SIGINT) or SIGTERM arrives.
+pub async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+/// Parses the program's own flags with clap (exit 2 with clap's message on error, 0 for
+/// `--help`), then `--ros-args` (exit 2 on error).
+pub fn parse_or_exit<C: clap::Parser>(argv: Vec<String>) -> (C, RosArgs) {
+    let (prog, ros) = split_ros_args(argv);
+    let cli = C::try_parse_from(prog).unwrap_or_else(|e| e.exit());
+    let ros = parse_ros_args(&ros, KNOWN_PARAMS).unwrap_or_else(|e| {
+        eprintln!("error: {e}");
+        std::process::exit(2)
+    });
+    (cli, ros)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(v: &[&str]) -> Vec<String> {
+        v.iter().map(|x| x.to_string()).collect()
+    }
+
+    #[test]
+    fn split_at_ros_args_and_double_dash() {
+        let (p, r) = split_ros_args(s(&["prog", "--robot", "1", "--ros-args", "-p", "use_sim_time:=true", "--", "-v"]));
+        assert_eq!(p, s(&["prog", "--robot", "1", "-v"]));
+        assert_eq!(r, s(&["-p", "use_sim_time:=true"]));
+    }
+
+    #[test]
+    fn ros_args_apply_sim_time_namespace_and_name() {
+        let r = parse_ros_args(
+            &s(&["-p", "use_sim_time:=True", "-r", "__ns:=/robot_3/", "-r", "__node:=ctl", "--log-level", "debug"]),
+            KNOWN_PARAMS,
+        )
+        .unwrap();
+        assert!(r.use_sim_time);
+        assert_eq!(r.namespace.as_deref(), Some("/robot_3"));
+        assert_eq!(r.node_name.as_deref(), Some("ctl"));
+        assert_eq!(r.node_name("/", "x"), ("/robot_3".to_owned(), "ctl".to_owned()));
+        assert_eq!(RosArgs::default().node_name("/a", "b"), ("/a".to_owned(), "b".to_owned()));
+    }
+
+    #[test]
+    fn ros_args_errors_are_clear() {
+        let e = parse_ros_args(&s(&["-p", "max_speed:=2"]), KNOWN_PARAMS).unwrap_err().to_string();
+        assert!(e.contains("unknown parameter 'max_speed'"), "{e}");
+        let e = parse_ros_args(&s(&["-p", "use_sim_time:=yes"]), KNOWN_PARAMS).unwrap_err().to_string();
+        assert!(e.contains("expected true or false"), "{e}");
+        let e = parse_ros_args(&s(&["-r", "/cmd_vel:=/x"]), KNOWN_PARAMS).unwrap_err().to_string();
+        assert!(e.contains("not supported"), "{e}");
+        let e = parse_ros_args(&s(&["-r", "__node:=bad name"]), KNOWN_PARAMS).unwrap_err().to_string();
+        assert!(e.contains("not a valid node name"), "{e}");
+        assert!(parse_ros_args(&s(&["-p"]), KNOWN_PARAMS).is_err());
+        assert!(parse_ros_args(&s(&["--frobnicate"]), KNOWN_PARAMS).is_err());
+    }
+
+    #[test]
+    fn domain_ids() {
+        assert_eq!(parse_domain_id(None).unwrap(), 0);
+        assert_eq!(parse_domain_id(Some("")).unwrap(), 0);
+        assert_eq!(parse_domain_id(Some(" 42 ")).unwrap(), 42);
+        assert_eq!(parse_domain_id(Some("232")).unwrap(), 232);
+        for bad in ["233", "-1", "abc", "1.5"] {
+            let e = parse_domain_id(Some(bad)).unwrap_err().to_string();
+            assert!(e.contains("ROS_DOMAIN_ID"), "{e}");
+        }
+    }
+}

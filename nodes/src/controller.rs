@@ -1,0 +1,271 @@
+//! `coverage_controller` of robot N: on its patch of step k, its pose of step k and the swarm's
+//! poses of step k, runs `coverage::control` (teammates = the other robots of its region in id
+//! order, others = every other robot in id order) and publishes `/robot_N/cmd_vel` stamped
+//! with the pose's stamp, plus `/robot_N/controller_status`.
+//!
+//! Staleness: when its own pose or its patch has not arrived for `stale_after` of wall time
+//! (after the first input), it publishes one zero command (stamped with the latest pose stamp
+//! it has), logs a warning saying so and counts a stale event; fresh inputs re-arm it.
+
+use crate::allocator::ASSIGNMENTS_TOPIC;
+use crate::cli::RosArgs;
+use crate::conv::{patch_from_msg, positions, task_from_assignment, twist_stamped, vec2, StepClock, FRAME};
+use crate::density_server::{patch_topic, publish, POSES_TOPIC};
+use crate::error::NodeError;
+use crate::plan::Selection;
+use crate::qos;
+use crate::ros::{fuse_shutdown, RosNode};
+use coverage_core::cbf::CbfStats;
+use coverage_core::coverage::{control, ControlInputs, RobotTask};
+use coverage_core::density::{Patch, RasterGeom};
+use coverage_core::geom::{v2, Vec2};
+use coverage_msgs::builtin_interfaces::Time;
+use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment};
+use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
+use coverage_msgs::std_msgs::Header;
+use coverage_msgs::Validate;
+use futures::StreamExt;
+use ros2_client::Context;
+use std::collections::VecDeque;
+use std::future::Future;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Debug)]
+pub struct ControllerOptions {
+    /// Robot N, 1-based.
+    pub robot: usize,
+    /// Inputs older than this (wall time) → zero command once.
+    pub stale_after: Duration,
+    pub ros: RosArgs,
+}
+
+/// Counters of one controller run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ControllerOutcome {
+    /// Commands computed (one per answered step).
+    pub commands: u64,
+    pub replays: u64,
+    pub stale_events: u64,
+    /// Malformed samples dropped (by topic kind).
+    pub malformed_pose: u64,
+    pub malformed_patch: u64,
+    pub malformed_other: u64,
+    pub stats: CbfStats,
+    pub last_step: Option<u64>,
+}
+
+pub fn pose_topic(robot: usize) -> String {
+    format!("/robot_{robot}/pose")
+}
+pub fn cmd_topic(robot: usize) -> String {
+    format!("/robot_{robot}/cmd_vel")
+}
+pub fn controller_status_topic(robot: usize) -> String {
+    format!("/robot_{robot}/controller_status")
+}
+
+/// Inputs kept per step (a few steps, so out-of-order arrival across topics still matches).
+const RING: usize = 8;
+
+fn ring_push<T>(r: &mut VecDeque<(u64, T)>, k: u64, v: T) {
+    if r.iter().any(|(s, _)| *s == k) {
+        return;
+    }
+    r.push_back((k, v));
+    while r.len() > RING {
+        r.pop_front();
+    }
+}
+
+fn ring_get<T>(r: &VecDeque<(u64, T)>, k: u64) -> Option<&T> {
+    r.iter().find(|(s, _)| *s == k).map(|(_, v)| v)
+}
+
+/// Runs robot `opts.robot`'s controller until `shutdown`.
+pub async fn run_coverage_controller(
+    ctx: &Context,
+    sel: &Selection,
+    opts: ControllerOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<ControllerOutcome, NodeError> {
+    let n = sel.robots;
+    if opts.robot < 1 || opts.robot > n {
+        return Err(NodeError::Usage(format!("--robot {}: must be between 1 and the team size {n}", opts.robot)));
+    }
+    let me = opts.robot - 1;
+    let id = opts.robot as u32;
+    let clock: StepClock = sel.clock;
+    let params = sel.controller_params();
+    let mut shutdown = fuse_shutdown(shutdown);
+    let (ns, name) = opts.ros.node_name(&format!("/robot_{}", opts.robot), "coverage_controller");
+    let mut node = RosNode::new(ctx, &ns, &name)?;
+    let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(sel.regions))?;
+    let pose_sub = node.subscription::<PoseStamped>(&pose_topic(opts.robot), &qos::stream())?;
+    let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
+    let patch_sub = node.subscription::<DensityPatch>(&patch_topic(opts.robot), &qos::stream())?;
+    let cmd_pub = node.publisher::<TwistStamped>(&cmd_topic(opts.robot), &qos::stream())?;
+    let status_pub = node.publisher::<ControllerStatus>(&controller_status_topic(opts.robot), &qos::stream())?;
+    let mut assign_stream = Box::pin(assign_sub.async_stream());
+    let mut pose_stream = Box::pin(pose_sub.async_stream());
+    let mut poses_stream = Box::pin(poses_sub.async_stream());
+    let mut patch_stream = Box::pin(patch_sub.async_stream());
+    let check_every = (opts.stale_after / 5).clamp(Duration::from_millis(5), Duration::from_millis(100));
+    let mut stale_timer = tokio::time::interval(check_every);
+    stale_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+
+    let mut out = ControllerOutcome::default();
+    let mut task: Option<(RobotTask, Vec<usize>)> = None;
+    let mut own: VecDeque<(u64, (Vec2, Instant))> = VecDeque::new();
+    let mut all: VecDeque<(u64, Vec<Vec2>)> = VecDeque::new();
+    let mut patches: VecDeque<(u64, (RasterGeom, Patch, Instant))> = VecDeque::new();
+    let mut last_pose_rx: Option<Instant> = None;
+    let mut last_patch_rx: Option<Instant> = None;
+    let mut latest_pose_step: Option<u64> = None;
+    let mut answered: Option<(u64, Vec2)> = None;
+    let mut stale = false;
+    let mut scratch = Vec::new();
+
+    loop {
+        // Which step to try after this event.
+        let trigger: Option<u64> = tokio::select! {
+            _ = &mut shutdown => break,
+            Some(r) = assign_stream.next() => match r {
+                Err(e) => { out.malformed_other += 1; log::warn!("{ASSIGNMENTS_TOPIC}: dropped a sample that does not decode: {e:?}"); None }
+                Ok((a, _)) => {
+                    if let Err(e) = a.validate() {
+                        out.malformed_other += 1;
+                        log::warn!("{ASSIGNMENTS_TOPIC}: dropped an invalid assignment: {e}");
+                        None
+                    } else if let Some(t) = task_from_assignment(&a, id) {
+                        if task.is_none() {
+                            let mates: Vec<usize> = a.robot_ids.iter().filter(|&&r| r != id && r >= 1 && (r as usize) <= n)
+                                .map(|&r| r as usize - 1).collect();
+                            log::info!("robot {id}: region {} with teammates {:?}", a.region_index, mates.iter().map(|i| i + 1).collect::<Vec<_>>());
+                            task = Some((t, mates));
+                        }
+                        latest_pose_step
+                    } else { None }
+                }
+            },
+            Some(r) = pose_stream.next() => match r {
+                Err(e) => { out.malformed_pose += 1; log::warn!("{}: dropped a sample that does not decode: {e:?}", pose_topic(opts.robot)); None }
+                Ok((p, _)) => match (p.validate(), clock.step(&p.header.stamp)) {
+                    (Err(e), _) => { out.malformed_pose += 1; log::warn!("{}: dropped: {e}", pose_topic(opts.robot)); None }
+                    (Ok(()), None) => { out.malformed_pose += 1; log::warn!("{}: dropped: stamp {:?} is not a step", pose_topic(opts.robot), p.header.stamp); None }
+                    (Ok(()), Some(k)) => {
+                        let now = Instant::now();
+                        last_pose_rx = Some(now);
+                        latest_pose_step = Some(latest_pose_step.map_or(k, |s| s.max(k)));
+                        ring_push(&mut own, k, (vec2(&p.pose.position), now));
+                        Some(k)
+                    }
+                }
+            },
+            Some(r) = poses_stream.next() => match r {
+                Err(e) => { out.malformed_other += 1; log::warn!("{POSES_TOPIC}: dropped a sample that does not decode: {e:?}"); None }
+                Ok((p, _)) => {
+                    let why = if let Err(e) = p.validate() { Some(e.to_string()) }
+                        else if p.poses.len() != n { Some(format!("{} poses, expected {n}", p.poses.len())) } else { None };
+                    match (why, clock.step(&p.header.stamp)) {
+                        (Some(w), _) => { out.malformed_other += 1; log::warn!("{POSES_TOPIC}: dropped: {w}"); None }
+                        (None, None) => { out.malformed_other += 1; log::warn!("{POSES_TOPIC}: dropped: stamp is not a step"); None }
+                        (None, Some(k)) => { ring_push(&mut all, k, positions(&p)); Some(k) }
+                    }
+                }
+            },
+            Some(r) = patch_stream.next() => match r {
+                Err(e) => { out.malformed_patch += 1; log::warn!("{}: dropped a sample that does not decode: {e:?}", patch_topic(opts.robot)); None }
+                Ok((m, _)) => {
+                    let checked = m.validate().map_err(|e| e.to_string())
+                        .and_then(|()| if m.robot_id == id { Ok(()) } else { Err(format!("robot_id {} is not {id}", m.robot_id)) })
+                        .and_then(|()| match &task { Some((t, _)) if m.region_index as usize != t.region + 1 =>
+                            Err(format!("region_index {} is not this robot's region {}", m.region_index, t.region + 1)), _ => Ok(()) })
+                        .and_then(|()| patch_from_msg(&m));
+                    match checked {
+                        Err(w) => { out.malformed_patch += 1; log::warn!("{}: dropped: {w}", patch_topic(opts.robot)); None }
+                        Ok((g, p)) => {
+                            let now = Instant::now();
+                            last_patch_rx = Some(now);
+                            ring_push(&mut patches, m.step, (g, p, now));
+                            Some(m.step)
+                        }
+                    }
+                }
+            },
+            _ = stale_timer.tick() => {
+                let now = Instant::now();
+                if let (Some(first), false) = (last_pose_rx.or(last_patch_rx), stale) {
+                    let pose_age = now.duration_since(last_pose_rx.unwrap_or(first));
+                    let patch_age = now.duration_since(last_patch_rx.unwrap_or(first));
+                    let what = if pose_age > opts.stale_after { Some(("own pose", pose_age)) }
+                        else if patch_age > opts.stale_after { Some(("density patch", patch_age)) } else { None };
+                    if let Some((what, age)) = what {
+                        stale = true;
+                        out.stale_events += 1;
+                        let stamp = latest_pose_step.map_or(Time::ZERO, |k| clock.stamp(k));
+                        log::warn!(
+                            "robot {id}: stale input: last {what} {} ms ago (> {} ms): commanding zero velocity",
+                            age.as_millis(), opts.stale_after.as_millis()
+                        );
+                        publish(&cmd_pub, twist_stamped(v2(0.0, 0.0), stamp), "cmd_vel");
+                        let st = status_msg(id, latest_pose_step.unwrap_or(0), stamp, false, 0.0, &out, age.as_secs_f64());
+                        publish(&status_pub, st, "controller_status");
+                    }
+                }
+                None
+            }
+        };
+        let Some(k) = trigger else { continue };
+        let Some((t, mates)) = task.as_ref() else { continue };
+        if let Some((ak, u)) = answered {
+            if k == ak && ring_get(&patches, k).is_some() && ring_get(&own, k).is_some() {
+                // A re-sent step (start-up): answer again with the same command.
+                out.replays += 1;
+                publish(&cmd_pub, twist_stamped(u, clock.stamp(k)), "cmd_vel");
+                continue;
+            }
+            if k <= ak {
+                continue;
+            }
+        }
+        let (Some(&(p, pose_rx)), Some(pos), Some((g, patch, patch_rx))) =
+            (ring_get(&own, k), ring_get(&all, k), ring_get(&patches, k))
+        else {
+            continue;
+        };
+        let teammates: Vec<Vec2> = mates.iter().map(|&i| pos[i]).collect();
+        let others: Vec<Vec2> = (0..n).filter(|&i| i != me).map(|i| pos[i]).collect();
+        let inp = ControlInputs { position: p, teammates: &teammates, others: &others, patch, geom: g };
+        let o = control(t, &params, &inp, &mut scratch);
+        out.stats.record(&o.cbf);
+        out.commands += 1;
+        out.last_step = Some(k);
+        stale = false;
+        let stamp = clock.stamp(k);
+        publish(&cmd_pub, twist_stamped(o.cbf.u, stamp), "cmd_vel");
+        let age = Instant::now().duration_since((*patch_rx).min(pose_rx)).as_secs_f64();
+        publish(&status_pub, status_msg(id, k, stamp, o.inside, o.integrals.mass, &out, age), "controller_status");
+        answered = Some((k, o.cbf.u));
+    }
+    node.stop_spinner().await;
+    drop((assign_stream, pose_stream, poses_stream, patch_stream));
+    drop((assign_sub, pose_sub, poses_sub, patch_sub));
+    drop(cmd_pub);
+    drop(status_pub);
+    drop(node);
+    Ok(out)
+}
+
+fn status_msg(id: u32, k: u64, stamp: Time, inside: bool, mass: f64, out: &ControllerOutcome, age: f64) -> ControllerStatus {
+    ControllerStatus {
+        header: Header::new(stamp, FRAME),
+        robot_id: id,
+        step: k,
+        inside_region: inside,
+        mass: if mass.is_finite() { mass } else { 0.0 },
+        qp_solves: out.stats.solves,
+        qp_fallbacks: out.stats.fallbacks,
+        stale_events: out.stale_events,
+        input_age_s: age.max(0.0),
+    }
+}

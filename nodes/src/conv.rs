@@ -1,0 +1,223 @@
+//! Conversions between coverage-core values and messages (the only place where 0-based core
+//! indices become 1-based wire ids), and the step ↔ stamp mapping.
+
+use coverage_core::coverage::RobotTask;
+use coverage_core::density::{Patch, RasterGeom};
+use coverage_core::geom::{v2, ConvexPolygon, Vec2};
+use coverage_msgs::builtin_interfaces::Time;
+use coverage_msgs::coverage_swarm_msgs::{DensityPatch, RegionAssignment};
+use coverage_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Twist, TwistStamped};
+use coverage_msgs::std_msgs::Header;
+
+/// The frame every pose and command is expressed in.
+pub const FRAME: &str = "world";
+
+/// Simulation time of step k is k·dt, carried exactly as an integer number of nanoseconds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StepClock {
+    pub dt_ns: i64,
+}
+
+impl StepClock {
+    /// `dt_s` must be a whole number of nanoseconds (20 ms is).
+    pub fn new(dt_s: f64) -> Result<StepClock, String> {
+        let ns = dt_s * 1e9;
+        if !(ns.is_finite() && ns >= 1.0 && (ns - ns.round()).abs() < 1e-6) {
+            return Err(format!("simulation.dt_s = {dt_s} is not a whole number of nanoseconds"));
+        }
+        Ok(StepClock { dt_ns: ns.round() as i64 })
+    }
+
+    /// Stamp of step k.
+    pub fn stamp(&self, k: u64) -> Time {
+        Time::from_nanos(k as i64 * self.dt_ns)
+    }
+
+    /// Step of a stamp, if it is exactly one.
+    pub fn step(&self, t: &Time) -> Option<u64> {
+        if !t.is_normalized() {
+            return None;
+        }
+        let n = t.to_nanos();
+        (n >= 0 && n % self.dt_ns == 0).then(|| (n / self.dt_ns) as u64)
+    }
+}
+
+/// 1-based wire id of 0-based core index `i`.
+pub fn id_of(i: usize) -> u32 {
+    i as u32 + 1
+}
+
+/// 0-based core index of 1-based wire id `id` (None for 0).
+pub fn index_of(id: u32) -> Option<usize> {
+    (id >= 1).then(|| id as usize - 1)
+}
+
+pub fn point(p: Vec2) -> Point {
+    Point::xy(p.x, p.y)
+}
+
+pub fn vec2(p: &Point) -> Vec2 {
+    v2(p.x, p.y)
+}
+
+pub fn pose(p: Vec2) -> Pose {
+    Pose { position: point(p), ..Pose::default() }
+}
+
+pub fn pose_stamped(p: Vec2, stamp: Time) -> PoseStamped {
+    PoseStamped { header: Header::new(stamp, FRAME), pose: pose(p) }
+}
+
+pub fn pose_array(ps: &[Vec2], stamp: Time) -> PoseArray {
+    PoseArray { header: Header::new(stamp, FRAME), poses: ps.iter().map(|p| pose(*p)).collect() }
+}
+
+pub fn twist_stamped(u: Vec2, stamp: Time) -> TwistStamped {
+    TwistStamped { header: Header::new(stamp, FRAME), twist: Twist::planar(u.x, u.y, 0.0) }
+}
+
+/// The planar velocity of a command (linear x, y).
+pub fn velocity(t: &TwistStamped) -> Vec2 {
+    v2(t.twist.linear.x, t.twist.linear.y)
+}
+
+/// A density-server patch message for robot index `robot` of region index `region`.
+pub fn patch_msg(p: &Patch, g: &RasterGeom, step: u64, stamp: Time, robot: usize, region: usize) -> DensityPatch {
+    DensityPatch {
+        header: Header::new(stamp, FRAME),
+        step,
+        robot_id: id_of(robot),
+        region_index: id_of(region),
+        origin_x: g.origin[0],
+        origin_y: g.origin[1],
+        resolution_m: g.res,
+        raster_nx: g.nx.max(0) as u32,
+        raster_ny: g.ny.max(0) as u32,
+        ix0: p.ix0,
+        iy0: p.iy0,
+        width: p.width,
+        height: p.height,
+        values: p.values.clone(),
+    }
+}
+
+/// The raster geometry and patch a message carries, after checks beyond `validate()`:
+/// raster size positive and within i32, window inside the raster (or empty).
+pub fn patch_from_msg(m: &DensityPatch) -> Result<(RasterGeom, Patch), String> {
+    let (Ok(nx), Ok(ny)) = (i32::try_from(m.raster_nx), i32::try_from(m.raster_ny)) else {
+        return Err("raster_nx/raster_ny exceed i32".into());
+    };
+    if nx < 1 || ny < 1 {
+        return Err(format!("raster size {nx}×{ny} is empty"));
+    }
+    let g = RasterGeom { origin: [m.origin_x, m.origin_y], res: m.resolution_m, nx, ny };
+    if m.width > 0 && m.height > 0 {
+        let x1 = i64::from(m.ix0) + i64::from(m.width);
+        let y1 = i64::from(m.iy0) + i64::from(m.height);
+        if m.ix0 < 0 || m.iy0 < 0 || x1 > i64::from(nx) || y1 > i64::from(ny) {
+            return Err(format!(
+                "window {}×{} at ({}, {}) is outside the {nx}×{ny} raster",
+                m.width, m.height, m.ix0, m.iy0
+            ));
+        }
+    }
+    Ok((g, Patch { ix0: m.ix0, iy0: m.iy0, width: m.width, height: m.height, values: m.values.clone() }))
+}
+
+/// The task of robot id `robot_id` (1-based) from its region's assignment, with the region's
+/// 0-based index; None if the robot is not in this region.
+pub fn task_from_assignment(a: &RegionAssignment, robot_id: u32) -> Option<RobotTask> {
+    let k = a.robot_ids.iter().position(|&r| r == robot_id)?;
+    Some(RobotTask {
+        robot: index_of(robot_id)?,
+        radius: a.robot_radii_m[k],
+        region: index_of(a.region_index)?,
+        hull: ConvexPolygon { vertices: a.hull.iter().map(|p| [p.x, p.y]).collect() },
+        centroid: vec2(&a.centroid),
+    })
+}
+
+/// Positions of a pose array (x, y).
+pub fn positions(a: &PoseArray) -> Vec<Vec2> {
+    a.poses.iter().map(|p| v2(p.position.x, p.position.y)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_stamps_are_exact_and_reversible() {
+        let c = StepClock::new(0.02).unwrap();
+        assert_eq!(c.dt_ns, 20_000_000);
+        assert_eq!(c.stamp(0), Time::new(0, 0));
+        assert_eq!(c.stamp(51), Time::new(1, 20_000_000));
+        assert_eq!(c.stamp(6000), Time::new(120, 0));
+        for k in [0u64, 1, 49, 50, 6000, 1_000_000] {
+            assert_eq!(c.step(&c.stamp(k)), Some(k));
+        }
+        assert_eq!(c.step(&Time::new(0, 10_000_000)), None);
+        assert_eq!(c.step(&Time::new(-1, 0)), None);
+        assert_eq!(c.step(&Time::new(0, 1_000_000_000)), None);
+        assert!(StepClock::new(1e-10).is_err());
+        assert!(StepClock::new(f64::NAN).is_err());
+        assert!(StepClock::new(1.0 / 3.0).is_err());
+    }
+
+    #[test]
+    fn ids_are_one_based() {
+        assert_eq!(id_of(0), 1);
+        assert_eq!(index_of(1), Some(0));
+        assert_eq!(index_of(0), None);
+    }
+
+    #[test]
+    fn patch_round_trip_and_window_checks() {
+        let g = RasterGeom { origin: [-0.5, 1.25], res: 0.1, nx: 40, ny: 30 };
+        let p = Patch { ix0: 3, iy0: 4, width: 2, height: 3, values: vec![0.5, 0.25, 0.0, 1.0, 0.125, 0.75] };
+        let m = patch_msg(&p, &g, 7, Time::new(0, 140_000_000), 2, 1);
+        assert_eq!((m.robot_id, m.region_index, m.step), (3, 2, 7));
+        let (g2, p2) = patch_from_msg(&m).unwrap();
+        assert_eq!(g2, g);
+        assert_eq!(p2, p);
+        let mut bad = m.clone();
+        bad.ix0 = 39;
+        assert!(patch_from_msg(&bad).unwrap_err().contains("outside"));
+        bad = m.clone();
+        bad.raster_nx = 0;
+        assert!(patch_from_msg(&bad).is_err());
+        let empty = patch_msg(&Patch::default(), &g, 0, Time::ZERO, 0, 0);
+        assert!(patch_from_msg(&empty).is_ok());
+    }
+
+    #[test]
+    fn task_from_assignment_keeps_exact_geometry() {
+        let a = RegionAssignment {
+            region_index: 2,
+            region_count: 3,
+            hull: vec![Point::xy(0.1, 0.2), Point::xy(4.0, 0.2), Point::xy(2.0, 3.3)],
+            centroid: Point::xy(2.0333333333333337, 1.2333333333333334),
+            robot_ids: vec![2, 5],
+            robot_radii_m: vec![2.19, 2.11],
+            robot_bases: vec![Point::xy(1.0, 1.0), Point::xy(2.0, 2.0)],
+            ..RegionAssignment::default()
+        };
+        let t = task_from_assignment(&a, 5).unwrap();
+        assert_eq!((t.robot, t.region, t.radius), (4, 1, 2.11));
+        assert_eq!(t.hull.vertices, vec![[0.1, 0.2], [4.0, 0.2], [2.0, 3.3]]);
+        assert_eq!(t.centroid, v2(2.0333333333333337, 1.2333333333333334));
+        assert!(task_from_assignment(&a, 1).is_none());
+    }
+
+    #[test]
+    fn poses_and_twists() {
+        let ps = [v2(1.0, -2.0), v2(0.1, 0.2)];
+        let a = pose_array(&ps, Time::new(1, 0));
+        assert_eq!(positions(&a), ps.to_vec());
+        assert_eq!(a.header.frame_id, FRAME);
+        let t = twist_stamped(v2(0.3, -0.7), Time::ZERO);
+        assert_eq!(velocity(&t), v2(0.3, -0.7));
+        assert_eq!(vec2(&pose_stamped(v2(3.0, 4.0), Time::ZERO).pose.position), v2(3.0, 4.0));
+    }
+}

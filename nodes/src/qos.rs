@@ -1,0 +1,51 @@
+//! The QoS of every topic (ros2-client's subscription default is best-effort: never rely on it).
+//!
+//! - [`latched`]: reliable, transient-local, keep-last `depth` — `/swarm/region_assignments`
+//!   (one sample per region; late joiners must get all of them).
+//! - [`stream`]: reliable, volatile, keep-last 16 — every per-step stream (`/clock`, poses,
+//!   patches, statuses, cmd_vel). Reliable because the lockstep mode must not lose a step's
+//!   message; keep-last bounds the writer's history so a slow reader in real-time mode costs
+//!   memory for 16 samples at most; `WhenFull::Wait(100 ms)` (the ros2-client default) so a full
+//!   send window blocks briefly rather than dropping silently. A reliable writer also matches
+//!   best-effort readers (e.g. `ros2 topic echo` with sensor QoS).
+
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::QosProfile;
+
+/// Depth of the per-step streams.
+pub const STREAM_DEPTH: usize = 16;
+
+/// Reliable, volatile, keep-last 16.
+pub fn stream() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: STREAM_DEPTH })
+}
+
+/// Reliable, transient-local, keep-last `depth` (≥ 1).
+pub fn latched(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: depth.max(1) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ros2_client::qos::Reliability;
+
+    #[test]
+    fn streams_are_reliable_volatile_and_assignments_latched() {
+        let s = stream();
+        assert!(matches!(s.reliability, Reliability::Reliable { .. }));
+        assert_eq!(s.durability, Durability::Volatile);
+        assert_eq!(s.history, History::KeepLast { depth: STREAM_DEPTH });
+        let l = latched(3);
+        assert!(matches!(l.reliability, Reliability::Reliable { .. }));
+        assert_eq!(l.durability, Durability::TransientLocal);
+        assert_eq!(l.history, History::KeepLast { depth: 3 });
+        assert_eq!(latched(0).history, History::KeepLast { depth: 1 });
+    }
+}

@@ -1,0 +1,98 @@
+//! Small helpers over ros2-client: typed topics, node start/stop in the documented order, and
+//! `/clock` time for `use_sim_time`.
+
+use crate::error::NodeError;
+use coverage_msgs::builtin_interfaces::Time;
+use coverage_msgs::RosMessage;
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::future::Future;
+use tokio::task::JoinHandle;
+
+/// A Context on DDS domain `domain` (`Context::new()` would always use 0).
+pub fn context(domain: u16) -> Result<Context, NodeError> {
+    Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros)
+}
+
+/// A node with its spinner running on the current tokio runtime. Shutdown order (the one that
+/// ends without error spam): [`RosNode::stop_spinner`] (stop, await) → drop the publishers and
+/// subscriptions → drop the node; the Context is dropped last by its owner.
+pub struct RosNode {
+    pub node: Node,
+    spin: Option<JoinHandle<()>>,
+}
+
+impl RosNode {
+    pub fn new(ctx: &Context, namespace: &str, name: &str) -> Result<RosNode, NodeError> {
+        let nn = NodeName::new(namespace, name)
+            .map_err(|e| NodeError::Usage(format!("node name {namespace}/{name}: {e:?}")))?;
+        let mut node = ctx
+            .new_node(nn, NodeOptions::new().enable_rosout(true).start_parameter_services(false))
+            .map_err(NodeError::ros)?;
+        let spinner = node.spinner().map_err(NodeError::ros)?;
+        let spin = tokio::spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                log::error!("spinner stopped with an error: {e:?}");
+            }
+        });
+        Ok(RosNode { node, spin: Some(spin) })
+    }
+
+    pub fn publisher<M: RosMessage + Serialize>(&mut self, topic: &str, qos: &QosProfile) -> Result<Publisher<M>, NodeError> {
+        let t = self.topic::<M>(topic, qos)?;
+        self.node.create_publisher::<M>(&t, Some(qos.clone())).map_err(NodeError::ros)
+    }
+
+    pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
+        &mut self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<Subscription<M>, NodeError> {
+        let t = self.topic::<M>(topic, qos)?;
+        self.node.create_subscription::<M>(&t, Some(qos.clone())).map_err(NodeError::ros)
+    }
+
+    fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
+        let name = Name::parse(topic).map_err(|e| NodeError::Usage(format!("topic {topic}: {e:?}")))?;
+        self.node.create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), qos).map_err(NodeError::ros)
+    }
+
+    /// Stops the spinner and waits for it. Then drop the publishers, then this node.
+    pub async fn stop_spinner(&mut self) {
+        self.node.stop_spinner();
+        if let Some(h) = self.spin.take() {
+            let _ = h.await;
+        }
+    }
+}
+
+/// Turns a shutdown future into something `select!` can poll repeatedly.
+pub fn fuse_shutdown<F: Future<Output = ()>>(f: F) -> std::pin::Pin<Box<futures::future::Fuse<F>>> {
+    use futures::FutureExt;
+    Box::pin(f.fuse())
+}
+
+/// Wall-clock time as a ROS stamp.
+pub fn wall_now() -> Time {
+    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    Time::from_nanos(d.as_nanos().min(i64::MAX as u128) as i64)
+}
+
+/// "Now" for stamps that are not tied to a simulation step: the latest `/clock` sample when
+/// `use_sim_time` is set (zero until one arrives), else wall time.
+#[derive(Clone, Debug, Default)]
+pub struct NodeClock {
+    pub use_sim_time: bool,
+    pub latest_clock: Option<Time>,
+}
+
+impl NodeClock {
+    pub fn now(&self) -> Time {
+        if self.use_sim_time {
+            self.latest_clock.unwrap_or(Time::ZERO)
+        } else {
+            wall_now()
+        }
+    }
+}

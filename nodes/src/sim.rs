@@ -1,0 +1,443 @@
+//! `swarm_sim`: the robots' kinematics ṗ = u, the simulation clock and the run record.
+//!
+//! Lockstep (default): at step k it publishes `/clock`, every `/robot_N/pose` and
+//! `/swarm/poses` (stamp k·dt), then waits for every robot's `/robot_N/cmd_vel` stamped k·dt
+//! and every region's `/region_J/status` of step k. A robot that misses `cmd_timeout` commands
+//! zero (logged, counted); a missing status leaves ζ^j at its last value (logged, counted).
+//! Then p ← p + u·dt in id order, travel += ‖u‖·dt, min pairwise distance, k + 1: the same
+//! float operations in the same order as `World::step`, hence the same trajectory as `run_one`.
+//! Step 0 is re-sent every `resend` until everyone has answered it once (start-up: late
+//! subscribers miss volatile samples), within `startup_timeout`.
+//!
+//! Real-time: steps on a wall timer of `1/rate_hz` (tokio interval with
+//! `MissedTickBehavior::Skip`: a late tick is not bursted to catch up; the missed ticks are
+//! counted and sim time falls behind wall time) using the latest command per robot.
+//!
+//! Commands are clamped to the actuator box |u_x|, |u_y| ≤ max_speed_mps (counted); a non-finite
+//! command is dropped with a warning (counted) and the robot commands zero for that step.
+
+use crate::cli::RosArgs;
+use crate::controller::{cmd_topic, pose_topic};
+use crate::conv::{pose_array, pose_stamped, velocity, StepClock};
+use crate::density_server::{publish, status_topic, POSES_TOPIC};
+use crate::error::NodeError;
+use crate::plan::Plan;
+use crate::qos;
+use crate::ros::{fuse_shutdown, RosNode};
+use coverage_core::experiment::{record_skeleton, Recorder};
+use coverage_core::geom::{v2, Vec2};
+use coverage_core::record::RunRecord;
+use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionStatus};
+use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
+use coverage_msgs::rosgraph_msgs::Clock;
+use coverage_msgs::Validate;
+use futures::stream::{select_all, StreamExt};
+use ros2_client::{Context, Publisher};
+use std::future::Future;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    Lockstep,
+    Realtime,
+}
+
+#[derive(Clone, Debug)]
+pub struct SimOptions {
+    pub mode: Mode,
+    /// Run length (default: the config's).
+    pub duration_s: Option<f64>,
+    /// Write the RunRecord JSON here (one line).
+    pub record: Option<PathBuf>,
+    /// Record every step instead of every `record_interval_s`.
+    pub record_every_step: bool,
+    /// Keep the raw (unrounded) positions of every step in the outcome.
+    pub keep_trajectory: bool,
+    pub cmd_timeout: Duration,
+    pub startup_timeout: Duration,
+    pub resend: Duration,
+    /// Real-time mode step rate.
+    pub rate_hz: f64,
+    /// Progress line on stderr about once a second.
+    pub progress: bool,
+    pub ros: RosArgs,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            mode: Mode::Lockstep,
+            duration_s: None,
+            record: None,
+            record_every_step: false,
+            keep_trajectory: false,
+            cmd_timeout: Duration::from_millis(2000),
+            startup_timeout: Duration::from_secs(60),
+            resend: Duration::from_millis(250),
+            rate_hz: 50.0,
+            progress: false,
+            ros: RosArgs::default(),
+        }
+    }
+}
+
+/// What a run produced.
+#[derive(Clone, Debug)]
+pub struct SimOutcome {
+    pub record: RunRecord,
+    /// Steps integrated.
+    pub steps: u64,
+    /// Raw positions after each step 0..=steps (when `keep_trajectory`).
+    pub trajectory: Vec<Vec<Vec2>>,
+    pub cmd_timeouts: u64,
+    pub status_timeouts: u64,
+    pub clamped: u64,
+    pub nonfinite_cmds: u64,
+    pub stale_dropped: u64,
+    pub malformed: u64,
+    /// Real-time mode: timer ticks that were late by more than a period.
+    pub missed_ticks: u64,
+    /// Real-time mode: pose publish → first cmd_vel for that step, per robot.
+    pub latencies: Vec<Vec<Duration>>,
+    pub wall_time: Duration,
+    /// False if stopped by the shutdown signal before the duration was reached.
+    pub completed: bool,
+}
+
+enum Event {
+    Cmd(usize, Result<TwistStamped, String>),
+    Status(usize, Result<RegionStatus, String>),
+    CtlStatus(usize, ControllerStatus),
+}
+
+struct Pubs {
+    clock: Publisher<Clock>,
+    poses: Vec<Publisher<PoseStamped>>,
+    all: Publisher<PoseArray>,
+}
+
+impl Pubs {
+    fn step(&self, clock: &StepClock, k: u64, pos: &[Vec2]) {
+        let stamp = clock.stamp(k);
+        publish(&self.clock, Clock { clock: stamp }, "/clock");
+        for (p, x) in self.poses.iter().zip(pos) {
+            publish(p, pose_stamped(*x, stamp), "pose");
+        }
+        publish(&self.all, pose_array(pos, stamp), POSES_TOPIC);
+    }
+}
+
+/// Runs the simulation until the duration is reached (or `shutdown`).
+pub async fn run_swarm_sim(
+    ctx: &Context,
+    plan: &Plan,
+    opts: SimOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<SimOutcome, NodeError> {
+    let t0 = Instant::now();
+    let sel = &plan.selection;
+    let cfg = &sel.config;
+    let (n, l) = (sel.robots, sel.regions);
+    let clock = sel.clock;
+    let dt = cfg.simulation.dt_s;
+    let duration = opts.duration_s.unwrap_or(cfg.simulation.duration_s);
+    if !(duration.is_finite() && duration >= dt) {
+        return Err(NodeError::Usage(format!("--duration {duration}: must be at least one step ({dt} s)")));
+    }
+    let steps = (duration / dt).round() as u64;
+    let every = if opts.record_every_step { 1 } else { cfg.simulation.record_every() };
+    let umax = cfg.control.cbf.max_speed_mps;
+    if opts.ros.use_sim_time {
+        log::warn!("use_sim_time is ignored by swarm_sim: it is the /clock source");
+    }
+    let (bases, a) = plan.allocate();
+    let mut shutdown = fuse_shutdown(shutdown);
+
+    let (ns, name) = opts.ros.node_name("/", "swarm_sim");
+    let mut node = RosNode::new(ctx, &ns, &name)?;
+    let q = qos::stream();
+    let pubs = Pubs {
+        clock: node.publisher::<Clock>("/clock", &q)?,
+        poses: (1..=n).map(|i| node.publisher::<PoseStamped>(&pose_topic(i), &q)).collect::<Result<_, _>>()?,
+        all: node.publisher::<PoseArray>(POSES_TOPIC, &q)?,
+    };
+    let cmd_subs = (1..=n).map(|i| node.subscription::<TwistStamped>(&cmd_topic(i), &q)).collect::<Result<Vec<_>, _>>()?;
+    let status_subs =
+        (1..=l).map(|j| node.subscription::<RegionStatus>(&status_topic(j), &q)).collect::<Result<Vec<_>, _>>()?;
+    let ctl_subs = (1..=n)
+        .map(|i| node.subscription::<ControllerStatus>(&crate::controller::controller_status_topic(i), &q))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut events = {
+        let mut v: Vec<futures::stream::BoxStream<'_, Event>> = Vec::new();
+        for (i, s) in cmd_subs.iter().enumerate() {
+            v.push(s.async_stream().map(move |r| Event::Cmd(i, r.map(|x| x.0).map_err(|e| format!("{e:?}")))).boxed());
+        }
+        for (j, s) in status_subs.iter().enumerate() {
+            v.push(s.async_stream().map(move |r| Event::Status(j, r.map(|x| x.0).map_err(|e| format!("{e:?}")))).boxed());
+        }
+        for (i, s) in ctl_subs.iter().enumerate() {
+            v.push(s.async_stream().filter_map(move |r| async move { r.ok().map(|x| Event::CtlStatus(i, x.0)) }).boxed());
+        }
+        select_all(v)
+    };
+
+    let mut out = SimOutcome {
+        record: record_skeleton(&cfg.field(), &plan.prepared, l, sel.start, &bases, &a, dt, duration),
+        steps: 0,
+        trajectory: Vec::new(),
+        cmd_timeouts: 0,
+        status_timeouts: 0,
+        clamped: 0,
+        nonfinite_cmds: 0,
+        stale_dropped: 0,
+        malformed: 0,
+        missed_ticks: 0,
+        latencies: vec![Vec::new(); n],
+        wall_time: Duration::ZERO,
+        completed: false,
+    };
+    out.record.engine = match opts.mode {
+        Mode::Lockstep => "dds-lockstep",
+        Mode::Realtime => "dds-realtime",
+    }
+    .into();
+    let mut rec = Recorder::new(n, l);
+    let mut pos = bases.clone();
+    let mut travel = vec![0.0; n];
+    let mut min_d = min_distance(&pos);
+    let mut zeta_parts: Vec<(f64, f64)> = vec![(0.0, 0.0); l];
+    let mut last_ctl: Vec<Option<ControllerStatus>> = vec![None; n];
+    let mut k: u64 = 0;
+    let mut last_progress = Instant::now();
+    if opts.keep_trajectory {
+        out.trajectory.push(pos.clone());
+    }
+
+    // Per-step bookkeeping.
+    let mut cmds: Vec<Option<Vec2>> = vec![None; n];
+    let mut status_seen = vec![false; l];
+    // Real-time: latest command per robot (step, u, when) and publish time per step.
+    let mut latest_cmd: Vec<Option<(u64, Vec2, Instant)>> = vec![None; n];
+    let mut sent_at: std::collections::VecDeque<(u64, Instant)> = std::collections::VecDeque::new();
+    let mut answered_step: Vec<Option<u64>> = vec![None; n];
+
+    pubs.step(&clock, 0, &pos);
+    sent_at.push_back((0, Instant::now()));
+    let mut started = false;
+    let mut deadline = tokio::time::Instant::now() + opts.startup_timeout;
+    let mut resend = tokio::time::interval(opts.resend);
+    resend.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let period = Duration::from_secs_f64(1.0 / opts.rate_hz.max(1e-3));
+    let mut ticker = tokio::time::interval(period);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut last_tick: Option<tokio::time::Instant> = None;
+
+    'run: loop {
+        // ---- wait for this step's answers (lockstep), or for the next tick (real-time) ----
+        let advance: bool = tokio::select! {
+            biased;
+            _ = &mut shutdown => break 'run,
+            Some(ev) = events.next() => {
+                match ev {
+                    Event::Cmd(i, Err(e)) => { out.malformed += 1; log::warn!("{}: dropped a sample that does not decode: {e}", cmd_topic(i + 1)); }
+                    Event::Cmd(i, Ok(m)) => {
+                        let topic = cmd_topic(i + 1);
+                        match clock.step(&m.header.stamp) {
+                            None => { out.malformed += 1; log::warn!("{topic}: dropped: stamp {:?} is not a step", m.header.stamp); }
+                            Some(s) => {
+                                let mut u = velocity(&m);
+                                if !(u.x.is_finite() && u.y.is_finite()) {
+                                    out.nonfinite_cmds += 1;
+                                    log::warn!("{topic}: dropped a non-finite command ({}, {}): robot {} commands zero for step {s}", u.x, u.y, i + 1);
+                                    u = v2(0.0, 0.0);
+                                } else if u.x.abs() > umax || u.y.abs() > umax {
+                                    out.clamped += 1;
+                                    log::debug!("{topic}: clamped ({}, {}) to ±{umax}", u.x, u.y);
+                                    u = v2(u.x.clamp(-umax, umax), u.y.clamp(-umax, umax));
+                                }
+                                match opts.mode {
+                                    Mode::Lockstep => {
+                                        if s == k && cmds[i].is_none() { cmds[i] = Some(u); }
+                                        else if s != k { out.stale_dropped += 1; log::debug!("{topic}: dropped command of step {s} (now {k})"); }
+                                    }
+                                    Mode::Realtime => {
+                                        if answered_step[i].is_none_or(|a| s > a) {
+                                            answered_step[i] = Some(s);
+                                            if let Some((_, at)) = sent_at.iter().find(|(sk, _)| *sk == s) {
+                                                out.latencies[i].push(at.elapsed());
+                                            }
+                                            if latest_cmd[i].is_none_or(|c| s >= c.0) { latest_cmd[i] = Some((s, u, Instant::now())); }
+                                        } else {
+                                            out.stale_dropped += 1;
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    Event::Status(j, Err(e)) => { out.malformed += 1; log::warn!("{}: dropped a sample that does not decode: {e}", status_topic(j + 1)); }
+                    Event::Status(j, Ok(m)) => {
+                        if let Err(e) = m.validate() {
+                            out.malformed += 1;
+                            log::warn!("{}: dropped: {e}", status_topic(j + 1));
+                        } else if opts.mode == Mode::Realtime || (m.step == k && !status_seen[j]) {
+                            status_seen[j] = opts.mode == Mode::Lockstep;
+                            zeta_parts[j] = (m.density_integral, m.model_integral);
+                        } else if m.step != k {
+                            out.stale_dropped += 1;
+                        }
+                    }
+                    Event::CtlStatus(i, m) => last_ctl[i] = Some(m),
+                }
+                opts.mode == Mode::Lockstep && cmds.iter().all(Option::is_some) && status_seen.iter().all(|s| *s)
+            }
+            _ = resend.tick(), if !started => {
+                if opts.mode == Mode::Lockstep || latest_cmd.iter().any(Option::is_none) {
+                    pubs.step(&clock, k, &pos);
+                }
+                false
+            }
+            _ = tokio::time::sleep_until(deadline), if opts.mode == Mode::Lockstep || !started => {
+                if !started {
+                    let missing: Vec<usize> = (0..n).filter(|&i| if opts.mode == Mode::Lockstep { cmds[i].is_none() } else { latest_cmd[i].is_none() }).map(|i| i + 1).collect();
+                    let missing_r: Vec<usize> = (0..l).filter(|&j| opts.mode == Mode::Lockstep && !status_seen[j]).map(|j| j + 1).collect();
+                    return Err(NodeError::Run(format!(
+                        "start-up: no answer to step 0 within {:?} from robots {missing:?} / regions {missing_r:?} \
+                         (are their controllers and density servers running on this ROS_DOMAIN_ID?)", opts.startup_timeout)));
+                }
+                for i in 0..n {
+                    if cmds[i].is_none() {
+                        out.cmd_timeouts += 1;
+                        log::warn!("robot {}: no cmd_vel for step {k} within {:?}: commanding zero", i + 1, opts.cmd_timeout);
+                        cmds[i] = Some(v2(0.0, 0.0));
+                    }
+                }
+                for j in 0..l {
+                    if !status_seen[j] {
+                        out.status_timeouts += 1;
+                        log::warn!("region {}: no status for step {k} within {:?}: ζ^j keeps its last value", j + 1, opts.cmd_timeout);
+                        status_seen[j] = true;
+                    }
+                }
+                true
+            }
+            now = ticker.tick(), if opts.mode == Mode::Realtime && started => {
+                if let Some(prev) = last_tick {
+                    let late = now.duration_since(prev).as_secs_f64() / period.as_secs_f64();
+                    if late > 1.5 { out.missed_ticks += (late.round() as u64).saturating_sub(1); }
+                }
+                last_tick = Some(now);
+                true
+            }
+        };
+        if opts.mode == Mode::Realtime && !started {
+            if latest_cmd.iter().all(Option::is_some) {
+                started = true;
+                ticker.reset();
+                log::info!("every robot answered step 0: real-time stepping at {} Hz", opts.rate_hz);
+            }
+            if !started {
+                continue;
+            }
+        }
+        if !advance {
+            continue;
+        }
+        started = true;
+
+        // ---- step k is complete: record, then integrate ----
+        if k % every == 0 || k == steps {
+            let (num, den) = zeta_parts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+            let per: Vec<f64> = zeta_parts.iter().map(|(a, b)| if *b > 0.0 { a / b } else { 0.0 }).collect();
+            rec.sample(k as f64 * dt, if den > 0.0 { num / den } else { 0.0 }, &per, &pos);
+        }
+        if opts.progress && last_progress.elapsed() >= Duration::from_secs(1) {
+            last_progress = Instant::now();
+            let (num, den) = zeta_parts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+            let t = k as f64 * dt;
+            eprintln!(
+                "t = {t:7.2} s  ζ = {:.4}  ({:.1}× real time)",
+                if den > 0.0 { num / den } else { 0.0 },
+                t / t0.elapsed().as_secs_f64().max(1e-9)
+            );
+        }
+        if k == steps {
+            out.completed = true;
+            break 'run;
+        }
+        let us: Vec<Vec2> = match opts.mode {
+            Mode::Lockstep => cmds.iter().map(|c| c.unwrap_or_else(|| v2(0.0, 0.0))).collect(),
+            Mode::Realtime => latest_cmd
+                .iter()
+                .enumerate()
+                .map(|(i, c)| match c {
+                    Some((_, u, at)) if at.elapsed() <= opts.cmd_timeout => *u,
+                    Some(_) => {
+                        out.cmd_timeouts += 1;
+                        log::debug!("robot {}: latest cmd_vel older than {:?}: zero", i + 1, opts.cmd_timeout);
+                        v2(0.0, 0.0)
+                    }
+                    None => v2(0.0, 0.0),
+                })
+                .collect(),
+        };
+        // Same operations, same order as World::apply.
+        for (i, u) in us.iter().enumerate() {
+            pos[i] += u * dt;
+            travel[i] += u.norm() * dt;
+        }
+        k += 1;
+        min_d = min_d.min(min_distance(&pos));
+        if opts.keep_trajectory {
+            out.trajectory.push(pos.clone());
+        }
+        cmds.iter_mut().for_each(|c| *c = None);
+        status_seen.iter_mut().for_each(|s| *s = false);
+        pubs.step(&clock, k, &pos);
+        sent_at.push_back((k, Instant::now()));
+        while sent_at.len() > 64 {
+            sent_at.pop_front();
+        }
+        deadline = tokio::time::Instant::now() + opts.cmd_timeout;
+    }
+    out.steps = k;
+    drop(events);
+    node.stop_spinner().await;
+    drop((cmd_subs, status_subs, ctl_subs));
+    drop(pubs);
+    drop(node);
+
+    rec.samples.t_s.shrink_to_fit();
+    out.record.samples = rec.samples;
+    out.record.travel_m = travel;
+    out.record.min_distance_m = min_d;
+    out.record.qp = last_ctl
+        .iter()
+        .map(|c| coverage_core::cbf::CbfStats {
+            solves: c.as_ref().map_or(0, |c| c.qp_solves),
+            fallbacks: c.as_ref().map_or(0, |c| c.qp_fallbacks),
+            ..Default::default()
+        })
+        .collect();
+    out.wall_time = t0.elapsed();
+    out.record.wall_time_s = out.wall_time.as_secs_f64();
+    if let Some(path) = &opts.record {
+        let mut s = serde_json::to_string(&out.record).map_err(|e| NodeError::Run(format!("record: {e}")))?;
+        s.push('\n');
+        std::fs::write(path, s).map_err(|e| NodeError::Run(format!("writing {}: {e}", path.display())))?;
+        log::info!("wrote the run record to {}", path.display());
+    }
+    Ok(out)
+}
+
+/// Smallest pairwise distance (the same loop as `World::current_min_distance` for small teams).
+pub fn min_distance(pos: &[Vec2]) -> f64 {
+    let mut best = f64::INFINITY;
+    for i in 0..pos.len() {
+        for j in i + 1..pos.len() {
+            best = best.min((pos[i] - pos[j]).norm());
+        }
+    }
+    best
+}
