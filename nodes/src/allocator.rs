@@ -69,9 +69,8 @@ pub async fn run_task_allocator(
     if !stopped {
         shutdown.await;
     }
-    node.stop_spinner().await;
     drop(clock_sub);
     drop(publisher);
-    drop(node);
+    node.shutdown().await;
     Ok(AllocatorOutcome { assignments: msgs })
 }

@@ -147,9 +147,14 @@ pub fn parse_domain_id(v: Option<&str>) -> Result<u16, NodeError> {
     }
 }
 
-/// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`).
+/// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`; two known-benign
+/// lines silenced: the ROS_DISTRO notice and RustDDS's "Inconsistent topic update" for `/clock`,
+/// which ros2-client's spinner always subscribes as `builtin_interfaces/Time` while we publish
+/// `rosgraph_msgs/Clock`).
 pub fn init_logging() {
-    let env = env_logger::Env::default().default_filter_or("info,rustdds=warn,ros2_client=warn");
+    let env = env_logger::Env::default().default_filter_or(
+        "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error,rustdds::discovery::discovery_db=off",
+    );
     let _ = env_logger::Builder::from_env(env).format_timestamp_millis().try_init();
 }
 

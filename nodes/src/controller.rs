@@ -52,6 +52,8 @@ pub struct ControllerOutcome {
     pub malformed_other: u64,
     pub stats: CbfStats,
     pub last_step: Option<u64>,
+    /// The region (1-based) of the assignment this robot accepted.
+    pub region: Option<u32>,
 }
 
 pub fn pose_topic(robot: usize) -> String {
@@ -141,6 +143,7 @@ pub async fn run_coverage_controller(
                             let mates: Vec<usize> = a.robot_ids.iter().filter(|&&r| r != id && r >= 1 && (r as usize) <= n)
                                 .map(|&r| r as usize - 1).collect();
                             log::info!("robot {id}: region {} with teammates {:?}", a.region_index, mates.iter().map(|i| i + 1).collect::<Vec<_>>());
+                            out.region = Some(a.region_index);
                             task = Some((t, mates));
                         }
                         latest_pose_step
@@ -247,16 +250,23 @@ pub async fn run_coverage_controller(
         publish(&status_pub, status_msg(id, k, stamp, o.inside, o.integrals.mass, &out, age), "controller_status");
         answered = Some((k, o.cbf.u));
     }
-    node.stop_spinner().await;
     drop((assign_stream, pose_stream, poses_stream, patch_stream));
     drop((assign_sub, pose_sub, poses_sub, patch_sub));
     drop(cmd_pub);
     drop(status_pub);
-    drop(node);
+    node.shutdown().await;
     Ok(out)
 }
 
-fn status_msg(id: u32, k: u64, stamp: Time, inside: bool, mass: f64, out: &ControllerOutcome, age: f64) -> ControllerStatus {
+fn status_msg(
+    id: u32,
+    k: u64,
+    stamp: Time,
+    inside: bool,
+    mass: f64,
+    out: &ControllerOutcome,
+    age: f64,
+) -> ControllerStatus {
     ControllerStatus {
         header: Header::new(stamp, FRAME),
         robot_id: id,

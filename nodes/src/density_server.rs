@@ -205,24 +205,21 @@ pub async fn run_density_server(
         cache = Some((k, patches, status));
         last_pos = Some(pos);
     }
-    node.stop_spinner().await;
     drop(assign_stream);
     drop(poses_stream);
     drop(team);
     drop(status_pub);
     drop(assign_sub);
     drop(poses_sub);
-    drop(node);
+    node.shutdown().await;
     Ok(out)
 }
 
 /// One step of eq (6) with the sensing sets of `robots` (id order) at `pos`, teammates in id
 /// order — the same construction as `World::step`.
 fn step(state: &mut DensityState, robots: &[(usize, f64)], pos: &[Vec2]) {
-    let mates: Vec<Vec<Vec2>> = robots
-        .iter()
-        .map(|&(i, _)| robots.iter().filter(|&&(k, _)| k != i).map(|&(k, _)| pos[k]).collect())
-        .collect();
+    let mates: Vec<Vec<Vec2>> =
+        robots.iter().map(|&(i, _)| robots.iter().filter(|&&(k, _)| k != i).map(|&(k, _)| pos[k]).collect()).collect();
     let sensors: Vec<Sensor<'_>> =
         robots.iter().zip(&mates).map(|(&(i, r), m)| Sensor { position: pos[i], radius: r, neighbours: m }).collect();
     state.step(&sensors);

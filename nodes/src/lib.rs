@@ -14,6 +14,7 @@
 //! happens only at the node boundary, in this crate.
 
 pub mod allocator;
+pub mod bin_support;
 pub mod cli;
 pub mod controller;
 pub mod conv;

@@ -70,7 +70,8 @@ impl Selection {
 
     /// Runs layer 1's partition (K-means, hulls, density models) for this ℓ.
     pub fn prepare(&self) -> Result<Plan, NodeError> {
-        let prepared = prepare(&self.config, &self.scenario, &[self.regions]).map_err(|e| NodeError::Plan(e.to_string()))?;
+        let prepared =
+            prepare(&self.config, &self.scenario, &[self.regions]).map_err(|e| NodeError::Plan(e.to_string()))?;
         Ok(Plan { selection: self.clone(), prepared })
     }
 }

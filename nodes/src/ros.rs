@@ -4,7 +4,9 @@
 use crate::error::NodeError;
 use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::RosMessage;
-use ros2_client::{Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
+};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::future::Future;
@@ -15,9 +17,9 @@ pub fn context(domain: u16) -> Result<Context, NodeError> {
     Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros)
 }
 
-/// A node with its spinner running on the current tokio runtime. Shutdown order (the one that
-/// ends without error spam): [`RosNode::stop_spinner`] (stop, await) → drop the publishers and
-/// subscriptions → drop the node; the Context is dropped last by its owner.
+/// A node with its spinner running on the current tokio runtime. Shutdown order: drop the
+/// publishers and subscriptions → [`RosNode::shutdown`] (drop the node, await the spinner); the
+/// Context is dropped last by its owner.
 pub struct RosNode {
     pub node: Node,
     spin: Option<JoinHandle<()>>,
@@ -39,7 +41,11 @@ impl RosNode {
         Ok(RosNode { node, spin: Some(spin) })
     }
 
-    pub fn publisher<M: RosMessage + Serialize>(&mut self, topic: &str, qos: &QosProfile) -> Result<Publisher<M>, NodeError> {
+    pub fn publisher<M: RosMessage + Serialize>(
+        &mut self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<Publisher<M>, NodeError> {
         let t = self.topic::<M>(topic, qos)?;
         self.node.create_publisher::<M>(&t, Some(qos.clone())).map_err(NodeError::ros)
     }
@@ -53,15 +59,25 @@ impl RosNode {
         self.node.create_subscription::<M>(&t, Some(qos.clone())).map_err(NodeError::ros)
     }
 
-    fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
+    fn topic<M: RosMessage>(
+        &mut self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
         let name = Name::parse(topic).map_err(|e| NodeError::Usage(format!("topic {topic}: {e:?}")))?;
         self.node.create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), qos).map_err(NodeError::ros)
     }
 
-    /// Stops the spinner and waits for it. Then drop the publishers, then this node.
-    pub async fn stop_spinner(&mut self) {
-        self.node.stop_spinner();
-        if let Some(h) = self.spin.take() {
+    /// Drops the node (its `Drop` signals the spinner to stop) and waits for the spinner.
+    /// Drop the publishers and subscriptions first.
+    ///
+    /// Measured with ros2-client 0.12.1: calling `Node::stop_spinner()` first makes the node's
+    /// `Drop` log "Cannot notify spin task to stop: Closed" (the spinner already dropped its
+    /// receiver); letting `Drop` send the only stop signal ends cleanly.
+    pub async fn shutdown(mut self) {
+        let spin = self.spin.take();
+        drop(self.node);
+        if let Some(h) = spin {
             let _ = h.await;
         }
     }

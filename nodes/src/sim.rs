@@ -162,7 +162,8 @@ pub async fn run_swarm_sim(
         poses: (1..=n).map(|i| node.publisher::<PoseStamped>(&pose_topic(i), &q)).collect::<Result<_, _>>()?,
         all: node.publisher::<PoseArray>(POSES_TOPIC, &q)?,
     };
-    let cmd_subs = (1..=n).map(|i| node.subscription::<TwistStamped>(&cmd_topic(i), &q)).collect::<Result<Vec<_>, _>>()?;
+    let cmd_subs =
+        (1..=n).map(|i| node.subscription::<TwistStamped>(&cmd_topic(i), &q)).collect::<Result<Vec<_>, _>>()?;
     let status_subs =
         (1..=l).map(|j| node.subscription::<RegionStatus>(&status_topic(j), &q)).collect::<Result<Vec<_>, _>>()?;
     let ctl_subs = (1..=n)
@@ -174,10 +175,14 @@ pub async fn run_swarm_sim(
             v.push(s.async_stream().map(move |r| Event::Cmd(i, r.map(|x| x.0).map_err(|e| format!("{e:?}")))).boxed());
         }
         for (j, s) in status_subs.iter().enumerate() {
-            v.push(s.async_stream().map(move |r| Event::Status(j, r.map(|x| x.0).map_err(|e| format!("{e:?}")))).boxed());
+            v.push(
+                s.async_stream().map(move |r| Event::Status(j, r.map(|x| x.0).map_err(|e| format!("{e:?}")))).boxed(),
+            );
         }
         for (i, s) in ctl_subs.iter().enumerate() {
-            v.push(s.async_stream().filter_map(move |r| async move { r.ok().map(|x| Event::CtlStatus(i, x.0)) }).boxed());
+            v.push(
+                s.async_stream().filter_map(move |r| async move { r.ok().map(|x| Event::CtlStatus(i, x.0)) }).boxed(),
+            );
         }
         select_all(v)
     };
@@ -288,7 +293,8 @@ pub async fn run_swarm_sim(
                             out.stale_dropped += 1;
                         }
                     }
-                    Event::CtlStatus(i, m) => last_ctl[i] = Some(m),
+                    // The counters after the last integrated step (k = steps − 1), as the headless World has.
+                    Event::CtlStatus(i, m) => if m.step < steps { last_ctl[i] = Some(m) },
                 }
                 opts.mode == Mode::Lockstep && cmds.iter().all(Option::is_some) && status_seen.iter().all(|s| *s)
             }
@@ -403,10 +409,9 @@ pub async fn run_swarm_sim(
     }
     out.steps = k;
     drop(events);
-    node.stop_spinner().await;
     drop((cmd_subs, status_subs, ctl_subs));
     drop(pubs);
-    drop(node);
+    node.shutdown().await;
 
     rec.samples.t_s.shrink_to_fit();
     out.record.samples = rec.samples;

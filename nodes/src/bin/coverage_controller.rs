@@ -1,0 +1,49 @@
+//! One robot's coverage controller (Voronoi ∩ disc gradient, CBF-QP filter).
+
+use clap::Parser;
+use coverage_nodes::bin_support::main_with;
+use coverage_nodes::cli::{parse_or_exit, shutdown_signal, ScenarioArgs};
+use coverage_nodes::controller::{run_coverage_controller, ControllerOptions};
+use coverage_nodes::error::NodeError;
+use coverage_nodes::plan::Selection;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Parser, Debug)]
+#[command(name = "coverage_controller", about = "Robot N's controller: patch + poses → /robot_N/cmd_vel")]
+struct Cli {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Robot N (1-based).
+    #[arg(long, value_name = "N")]
+    robot: usize,
+    /// Wall time after which a missing own pose / patch makes the robot command zero (once).
+    #[arg(long, value_name = "MS", default_value_t = 500)]
+    stale_after_ms: u64,
+}
+
+fn main() -> ExitCode {
+    let (cli, ros): (Cli, _) = parse_or_exit(std::env::args().collect());
+    let opts = ControllerOptions { robot: cli.robot, stale_after: Duration::from_millis(cli.stale_after_ms), ros };
+    main_with(
+        "coverage_controller",
+        || {
+            let sel = Selection::load(&cli.scenario)?;
+            if cli.robot < 1 || cli.robot > sel.robots {
+                return Err(NodeError::Usage(format!(
+                    "--robot {}: must be between 1 and the team size {}",
+                    cli.robot, sel.robots
+                )));
+            }
+            Ok(sel)
+        },
+        |ctx, sel| async move {
+            let robot = opts.robot;
+            let r = run_coverage_controller(&ctx, &sel, opts, shutdown_signal()).await;
+            if let Ok(o) = &r {
+                log::info!("robot {robot}: {} commands, {} stale events", o.commands, o.stale_events);
+            }
+            (ctx, r)
+        },
+    )
+}

@@ -1,0 +1,53 @@
+//! What the four binaries share: parse → load → log → Context → run under signals → ordered
+//! shutdown → exit code (0 done, 1 runtime error, 2 bad arguments/config/environment).
+
+use crate::cli::{domain_id_from_env, init_logging};
+use crate::error::NodeError;
+use ros2_client::Context;
+use std::future::Future;
+use std::process::ExitCode;
+
+/// Exit code of an error: 2 for usage / plan errors, 1 otherwise.
+pub fn exit_code(e: &NodeError) -> ExitCode {
+    match e {
+        NodeError::Usage(_) | NodeError::Plan(_) => ExitCode::from(2),
+        _ => ExitCode::from(1),
+    }
+}
+
+/// Initialises logging, reads ROS_DOMAIN_ID, prepares with `setup` (config, plan) and runs
+/// `run(ctx, prepared, shutdown)` on a tokio runtime; the Context is dropped after the node.
+pub fn main_with<P, F, Fut, T>(name: &str, setup: impl FnOnce() -> Result<P, NodeError>, run: F) -> ExitCode
+where
+    F: FnOnce(Context, P) -> Fut,
+    Fut: Future<Output = (Context, Result<T, NodeError>)>,
+{
+    init_logging();
+    let fail = |e: NodeError| {
+        eprintln!("{name}: error: {e}");
+        exit_code(&e)
+    };
+    let domain = match domain_id_from_env() {
+        Ok(d) => d,
+        Err(e) => return fail(e),
+    };
+    let prepared = match setup() {
+        Ok(p) => p,
+        Err(e) => return fail(e),
+    };
+    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => return fail(NodeError::Run(format!("tokio runtime: {e}"))),
+    };
+    let res = rt.block_on(async move {
+        let ctx = crate::ros::context(domain)?;
+        log::info!("{name}: ROS_DOMAIN_ID {domain}");
+        let (ctx, r) = run(ctx, prepared).await;
+        drop(ctx);
+        r
+    });
+    match res {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => fail(e),
+    }
+}

@@ -1,0 +1,142 @@
+//! In-process harness: every node of the system as a tokio task over DDS on its own domain.
+#![allow(dead_code)]
+
+use coverage_core::config::Config;
+use coverage_msgs::coverage_swarm_msgs::RegionAssignment;
+use coverage_nodes::allocator::{run_task_allocator, AllocatorOptions, ASSIGNMENTS_TOPIC};
+use coverage_nodes::cli::RosArgs;
+use coverage_nodes::controller::{run_coverage_controller, ControllerOptions, ControllerOutcome};
+use coverage_nodes::density_server::{run_density_server, DensityOptions, DensityOutcome};
+use coverage_nodes::plan::{Plan, Selection};
+use coverage_nodes::qos;
+use coverage_nodes::ros::{context, RosNode};
+use coverage_nodes::sim::{run_swarm_sim, SimOptions, SimOutcome};
+use futures::StreamExt;
+use ros2_client::Context;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+pub const SCENARIO: &str = "clustered-heterogeneous";
+
+/// config/paper.yaml with a shorter run, recording every step.
+pub fn config(duration_s: f64) -> Config {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/paper.yaml");
+    let mut c = Config::load(&path).expect("paper config");
+    c.simulation.duration_s = duration_s;
+    c.simulation.record_interval_s = c.simulation.dt_s;
+    c
+}
+
+pub fn plan(config: Config, l: usize, start: usize) -> Arc<Plan> {
+    Arc::new(Selection::new(config, SCENARIO, Some(l), start).unwrap().prepare().unwrap())
+}
+
+pub struct Stop {
+    tx: watch::Sender<bool>,
+}
+
+impl Stop {
+    pub fn new() -> Stop {
+        Stop { tx: watch::channel(false).0 }
+    }
+    pub fn signal(&self) -> impl std::future::Future<Output = ()> + Send + 'static {
+        let mut rx = self.tx.subscribe();
+        async move {
+            let _ = rx.wait_for(|v| *v).await;
+        }
+    }
+    pub fn fire(&self) {
+        let _ = self.tx.send(true);
+    }
+}
+
+pub fn spawn_allocator(ctx: &Context, plan: &Arc<Plan>, stop: &Stop) -> JoinHandle<()> {
+    let (ctx, plan, sig) = (ctx.clone(), plan.clone(), stop.signal());
+    tokio::spawn(async move {
+        run_task_allocator(&ctx, &plan, AllocatorOptions::default(), sig).await.expect("allocator");
+    })
+}
+
+pub fn spawn_density(ctx: &Context, plan: &Arc<Plan>, region: usize, stop: &Stop) -> JoinHandle<DensityOutcome> {
+    let (ctx, plan, sig) = (ctx.clone(), plan.clone(), stop.signal());
+    tokio::spawn(async move {
+        run_density_server(&ctx, &plan, DensityOptions { region, ros: RosArgs::default() }, sig).await.expect("density")
+    })
+}
+
+pub fn spawn_controller(
+    ctx: &Context,
+    plan: &Arc<Plan>,
+    robot: usize,
+    stale_after: Duration,
+    stop: &Stop,
+) -> JoinHandle<ControllerOutcome> {
+    let (ctx, plan, sig) = (ctx.clone(), plan.clone(), stop.signal());
+    tokio::spawn(async move {
+        let o = ControllerOptions { robot, stale_after, ros: RosArgs::default() };
+        run_coverage_controller(&ctx, &plan.selection, o, sig).await.expect("controller")
+    })
+}
+
+/// Waits (bounded) until a fresh latched subscriber has all ℓ assignments.
+pub async fn wait_for_assignments(ctx: &Context, l: usize) -> Vec<RegionAssignment> {
+    let mut node = RosNode::new(ctx, "/", "test_assignment_probe").unwrap();
+    let sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(l)).unwrap();
+    let mut got: Vec<RegionAssignment> = Vec::new();
+    {
+        let mut st = Box::pin(sub.async_stream());
+        while got.len() < l {
+            let (a, _) = tokio::time::timeout(Duration::from_secs(20), st.next())
+                .await
+                .expect("assignments within 20 s")
+                .unwrap()
+                .unwrap();
+            if !got.iter().any(|g| g.region_index == a.region_index) {
+                got.push(a);
+            }
+        }
+    }
+    drop(sub);
+    node.shutdown().await;
+    got.sort_by_key(|a| a.region_index);
+    got
+}
+
+pub struct SystemRun {
+    pub sim: SimOutcome,
+    pub controllers: Vec<ControllerOutcome>,
+    pub densities: Vec<DensityOutcome>,
+}
+
+/// Starts allocator, density servers and controllers, runs the sim to completion, stops the rest.
+/// `before_sim` runs after the other nodes were spawned and before the sim starts.
+pub async fn run_system<F, Fut>(
+    domain: u16,
+    plan: Arc<Plan>,
+    sim: SimOptions,
+    stale_after: Duration,
+    before_sim: F,
+) -> SystemRun
+where
+    F: FnOnce(Context) -> Fut,
+    Fut: std::future::Future<Output = ()>,
+{
+    let ctx = context(domain).unwrap();
+    let stop = Stop::new();
+    let (n, l) = (plan.selection.robots, plan.l());
+    let alloc = spawn_allocator(&ctx, &plan, &stop);
+    let dens: Vec<_> = (1..=l).map(|j| spawn_density(&ctx, &plan, j, &stop)).collect();
+    let ctls: Vec<_> = (1..=n).map(|i| spawn_controller(&ctx, &plan, i, stale_after, &stop)).collect();
+    before_sim(ctx.clone()).await;
+    let sim_stop = Stop::new();
+    let out = run_swarm_sim(&ctx, &plan, sim, sim_stop.signal()).await.expect("sim");
+    stop.fire();
+    alloc.await.unwrap();
+    let densities = futures::future::join_all(dens).await.into_iter().map(Result::unwrap).collect();
+    let controllers = futures::future::join_all(ctls).await.into_iter().map(Result::unwrap).collect();
+    drop(ctx);
+    SystemRun { sim: out, controllers, densities }
+}

@@ -1,0 +1,102 @@
+//! Lockstep over DDS equals the headless `run_one` (tests 2, 3 and 4 of the brief).
+
+mod common;
+
+use common::*;
+use coverage_core::experiment::{build_world, run_one};
+use coverage_core::geom::{v2, ConvexPolygon};
+use coverage_nodes::sim::SimOptions;
+use std::time::Duration;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_dds_run_equals_run_one_at_every_step() {
+    let (l, start, duration) = (3, 0, 3.0);
+    let cfg = config(duration);
+    let plan = plan(cfg.clone(), l, start);
+    let opts = SimOptions { keep_trajectory: true, record_every_step: true, ..SimOptions::default() };
+    // Staleness far beyond any scheduling hiccup: this test is about exactness.
+    let run = run_system(60, plan.clone(), opts, Duration::from_secs(60), |_| async {}).await;
+    let sim = &run.sim;
+    assert!(sim.completed);
+    let steps = (duration / cfg.simulation.dt_s).round() as u64;
+    assert_eq!(sim.steps, steps);
+    assert_eq!((sim.cmd_timeouts, sim.status_timeouts, sim.nonfinite_cmds, sim.malformed), (0, 0, 0, 0));
+
+    // Raw positions at every step vs the headless World stepped alongside.
+    let (bases, a) = plan.allocate();
+    let mut w = build_world(&cfg, &plan.prepared, l, &bases, &a);
+    assert_eq!(sim.trajectory.len() as u64, steps + 1);
+    let mut worst = 0.0f64;
+    for (k, dds) in sim.trajectory.iter().enumerate() {
+        for (p, q) in dds.iter().zip(w.positions()) {
+            worst = worst.max((p - q).norm());
+        }
+        assert!(worst <= 1e-9, "step {k}: DDS and headless differ by {worst} m");
+        if (k as u64) < steps {
+            w.step();
+        }
+    }
+    // The recorded samples (every step) vs run_one's record of the same scenario/ℓ/start.
+    let reference = run_one(&cfg, &plan.prepared, l, start, duration);
+    let (rs, ds) = (&reference.samples, &sim.record.samples);
+    assert_eq!(ds.t_s, rs.t_s);
+    assert_eq!(ds.t_s.len() as u64, steps + 1);
+    for i in 0..bases.len() {
+        for k in 0..ds.t_s.len() {
+            assert!(
+                (ds.x[i][k] - rs.x[i][k]).abs() <= 1e-9 && (ds.y[i][k] - rs.y[i][k]).abs() <= 1e-9,
+                "robot {i} sample {k}"
+            );
+        }
+    }
+    for k in 0..ds.zeta.len() {
+        assert!((ds.zeta[k] - rs.zeta[k]).abs() <= 1e-12, "ζ at sample {k}: {} vs {}", ds.zeta[k], rs.zeta[k]);
+    }
+    for (a, b) in sim.record.travel_m.iter().zip(&reference.travel_m) {
+        assert!((a - b).abs() <= 1e-9);
+    }
+    assert!((sim.record.min_distance_m - reference.min_distance_m).abs() <= 1e-9);
+    assert_eq!(sim.record.region_list, reference.region_list);
+    assert_eq!(sim.record.engine, "dds-lockstep");
+    for (i, q) in sim.record.qp.iter().enumerate() {
+        assert_eq!(q.solves, reference.qp[i].solves, "robot {}", i + 1);
+        assert_eq!(q.fallbacks, reference.qp[i].fallbacks);
+    }
+    for c in &run.controllers {
+        assert_eq!(c.stale_events, 0);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn robots_enter_regions_zeta_falls_and_no_collision() {
+    let (l, start, duration) = (3, 0, 12.0);
+    let cfg = config(duration);
+    let d_min = cfg.control.cbf.collision_distance_m;
+    let plan = plan(cfg, l, start);
+    let opts = SimOptions { keep_trajectory: true, ..SimOptions::default() };
+    let run = run_system(61, plan.clone(), opts, Duration::from_secs(60), |_| async {}).await;
+    let r = &run.sim.record;
+    assert!(run.sim.completed);
+    // Every robot ends inside its region's hull.
+    let last = run.sim.trajectory.last().unwrap();
+    for (i, rob) in r.robots.iter().enumerate() {
+        let hull = ConvexPolygon { vertices: r.region_list[rob.region].hull.clone() };
+        assert!(hull.contains(last[i]), "robot {} at {:?} is not inside region {}", i + 1, last[i], rob.region + 1);
+        assert_eq!(run.controllers[i].region, Some(rob.region as u32 + 1));
+    }
+    // ζ falls below its start.
+    let z = &r.samples.zeta;
+    assert!((z[0] - 1.0).abs() < 1e-12, "ζ(0) = {}", z[0]);
+    assert!(*z.last().unwrap() < z[0] - 0.05, "ζ: {} → {}", z[0], z.last().unwrap());
+    // No two robots closer than D at any step.
+    for (k, ps) in run.sim.trajectory.iter().enumerate() {
+        for a in 0..ps.len() {
+            for b in a + 1..ps.len() {
+                let d = (ps[a] - ps[b]).norm();
+                assert!(d >= d_min - 1e-9, "step {k}: robots {} and {} at {d} m < D = {d_min}", a + 1, b + 1);
+            }
+        }
+    }
+    assert!(r.min_distance_m >= d_min - 1e-9);
+    let _ = v2(0.0, 0.0);
+}
