@@ -23,6 +23,7 @@ pub const SCENARIO: &str = "clustered-heterogeneous";
 
 /// config/paper.yaml with a shorter run, recording every step.
 pub fn config(duration_s: f64) -> Config {
+    coverage_nodes::cli::init_logging();
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/paper.yaml");
     let mut c = Config::load(&path).expect("paper config");
     c.simulation.duration_s = duration_s;

@@ -1,0 +1,257 @@
+//! Late joiners, stale inputs and malformed messages (tests 1, 5 and 6 of the brief).
+
+mod common;
+
+use common::*;
+use coverage_core::density::DensityState;
+use coverage_core::experiment::build_world;
+use coverage_core::geom::v2;
+use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment};
+use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
+use coverage_nodes::controller::{cmd_topic, controller_status_topic, pose_topic};
+use coverage_nodes::conv::{patch_msg, pose_array, pose_stamped, twist_stamped, velocity};
+use coverage_nodes::density_server::{patch_topic, POSES_TOPIC};
+use coverage_nodes::qos;
+use coverage_nodes::ros::{context, RosNode};
+use coverage_nodes::sim::{run_swarm_sim, SimOptions};
+use futures::StreamExt;
+use std::time::Duration;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_controller_gets_its_assignment_including_late_joiners() {
+    let (l, duration) = (2, 0.5);
+    let plan = plan(config(duration), l, 1);
+    let (n, ctx) = (plan.selection.robots, context(62).unwrap());
+    let stop = Stop::new();
+    // Robots 1–3 start before the allocator, 4–6 only after it has published (transient local).
+    let mut ctls: Vec<_> = (1..=3).map(|i| spawn_controller(&ctx, &plan, i, Duration::from_secs(60), &stop)).collect();
+    let alloc = spawn_allocator(&ctx, &plan, &stop);
+    let published = wait_for_assignments(&ctx, l).await;
+    assert_eq!(published.iter().map(|a| a.region_index).collect::<Vec<_>>(), vec![1, 2]);
+    ctls.extend((4..=n).map(|i| spawn_controller(&ctx, &plan, i, Duration::from_secs(60), &stop)));
+    let dens: Vec<_> = (1..=l).map(|j| spawn_density(&ctx, &plan, j, &stop)).collect();
+    // The run completes only if every controller answered every step, i.e. had its task.
+    let sim = run_swarm_sim(&ctx, &plan, SimOptions::default(), Stop::new().signal()).await.unwrap();
+    assert!(sim.completed);
+    assert_eq!(sim.cmd_timeouts, 0);
+    stop.fire();
+    alloc.await.unwrap();
+    let ctl: Vec<_> = futures::future::join_all(ctls).await.into_iter().map(Result::unwrap).collect();
+    for d in futures::future::join_all(dens).await {
+        assert!(d.unwrap().steps > 0);
+    }
+    let (_, a) = plan.allocate();
+    for (i, c) in ctl.iter().enumerate() {
+        let expect = a.maco.region_of_robot[i] as u32 + 1;
+        assert_eq!(c.region, Some(expect), "robot {}", i + 1);
+        let listed = published.iter().find(|r| r.region_index == expect).unwrap();
+        assert!(listed.robot_ids.contains(&(i as u32 + 1)), "1-based robot ids: {:?}", listed.robot_ids);
+        assert!(c.commands > 0);
+    }
+    drop(ctx);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn controller_whose_pose_stream_stops_commands_zero_once() {
+    let cfg = config(1.0);
+    let plan = plan(cfg.clone(), 3, 0);
+    let ctx = context(63).unwrap();
+    let stop = Stop::new();
+    let stale = Duration::from_millis(300);
+    let ctl = spawn_controller(&ctx, &plan, 1, stale, &stop);
+
+    // The test plays allocator, density server and simulator for robot 1.
+    let (bases, a) = plan.allocate();
+    let assignments = plan.region_assignments(&bases, &a, Default::default());
+    // Its own participant (see the malformed-message test on wait_for_subscription).
+    let feeder_ctx = context(63).unwrap();
+    let mut node = RosNode::new(&feeder_ctx, "/", "test_feeder").unwrap();
+    let q = qos::stream();
+    let apub =
+        node.publisher::<RegionAssignment>(coverage_nodes::allocator::ASSIGNMENTS_TOPIC, &qos::latched(3)).unwrap();
+    let pose_pub = node.publisher::<PoseStamped>(&pose_topic(1), &q).unwrap();
+    let all_pub = node.publisher::<PoseArray>(POSES_TOPIC, &q).unwrap();
+    let patch_pub = node.publisher::<DensityPatch>(&patch_topic(1), &q).unwrap();
+    let cmd_sub = node.subscription::<TwistStamped>(&cmd_topic(1), &q).unwrap();
+    let status_sub = node.subscription::<ControllerStatus>(&controller_status_topic(1), &q).unwrap();
+    for m in assignments {
+        apub.publish(m).unwrap();
+    }
+    let j = a.maco.region_of_robot[0];
+    let model = plan.prepared.partitions[&3].models[j].clone();
+    let state = DensityState::new(model.clone());
+    let w = build_world(&cfg, &plan.prepared, 3, &bases, &a);
+    let clock = plan.selection.clock;
+    let mut cmds = Box::pin(cmd_sub.async_stream());
+    let mut statuses = Box::pin(status_sub.async_stream());
+    pose_pub.wait_for_subscription(&node.node).await;
+    patch_pub.wait_for_subscription(&node.node).await;
+    all_pub.wait_for_subscription(&node.node).await;
+    let radius = plan.prepared.radii[0];
+    for k in 0..3u64 {
+        let stamp = clock.stamp(k);
+        let patch = state.patch(bases[0], radius);
+        patch_pub.publish(patch_msg(&patch, &model.geom, k, stamp, 0, j)).unwrap();
+        all_pub.publish(pose_array(w.positions(), stamp)).unwrap();
+        pose_pub.publish(pose_stamped(bases[0], stamp)).unwrap();
+        let (c, _) =
+            tokio::time::timeout(Duration::from_secs(10), cmds.next()).await.expect("a command").unwrap().unwrap();
+        assert_eq!(c.header.stamp, stamp, "answers the pose it got");
+        assert!(velocity(&c).norm() > 0.0, "robot 1 starts outside its region and moves");
+    }
+    // Inputs stop: one zero command, then silence.
+    let (c, _) =
+        tokio::time::timeout(Duration::from_secs(5), cmds.next()).await.expect("zero command").unwrap().unwrap();
+    assert_eq!(velocity(&c), v2(0.0, 0.0));
+    assert_eq!(c.header.stamp, clock.stamp(2));
+    let stale_status = loop {
+        let (s, _) =
+            tokio::time::timeout(Duration::from_secs(5), statuses.next()).await.expect("status").unwrap().unwrap();
+        if s.stale_events > 0 {
+            break s;
+        }
+    };
+    assert_eq!(stale_status.stale_events, 1);
+    assert!(stale_status.input_age_s >= stale.as_secs_f64(), "{}", stale_status.input_age_s);
+    assert!(tokio::time::timeout(3 * stale, cmds.next()).await.is_err(), "only one zero command");
+    stop.fire();
+    let out = ctl.await.unwrap();
+    assert_eq!(out.stale_events, 1);
+    assert_eq!(out.commands, 3);
+    drop((cmds, statuses));
+    drop((apub, pose_pub, all_pub, patch_pub, cmd_sub, status_sub));
+    node.shutdown().await;
+    drop(feeder_ctx);
+    drop(ctx);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
+    let (l, duration) = (3, 2.0);
+    let cfg = config(duration);
+    let plan = plan(cfg.clone(), l, 2);
+    let clock = plan.selection.clock;
+    let run = run_system(
+        64,
+        plan.clone(),
+        SimOptions { keep_trajectory: true, ..SimOptions::default() },
+        Duration::from_secs(60),
+        |_| async move {
+            // Its own participant: wait_for_subscription only sees readers discovered by this
+            // node's spinner, and readers of the shared participant created before it never are.
+            let ctx = context(64).unwrap();
+            let mut node = RosNode::new(&ctx, "/", "test_vandal").unwrap();
+            let q = qos::stream();
+            let pose_pub = node.publisher::<PoseStamped>(&pose_topic(1), &q).unwrap();
+            let patch_pub = node.publisher::<DensityPatch>(&patch_topic(1), &q).unwrap();
+            pose_pub.wait_for_subscription(&node.node).await;
+            patch_pub.wait_for_subscription(&node.node).await;
+            // A NaN pose and a patch whose values do not fill width × height, both for step 1.
+            pose_pub.publish(pose_stamped(v2(f64::NAN, 1.0), clock.stamp(1))).unwrap();
+            let mut bad = DensityPatch {
+                step: 1,
+                robot_id: 1,
+                region_index: 1,
+                resolution_m: 0.1,
+                raster_nx: 10,
+                raster_ny: 10,
+                width: 3,
+                height: 3,
+                values: vec![0.5; 4],
+                ..Default::default()
+            };
+            bad.header.stamp = clock.stamp(1);
+            patch_pub.publish(bad).unwrap();
+            // Also a pose whose stamp is not a step.
+            pose_pub.publish(pose_stamped(v2(1.0, 1.0), coverage_msgs::builtin_interfaces::Time::new(0, 7))).unwrap();
+            drop((pose_pub, patch_pub));
+            node.shutdown().await;
+            drop(ctx);
+        },
+    )
+    .await;
+    assert!(run.sim.completed);
+    assert_eq!(run.sim.steps, (duration / cfg.simulation.dt_s).round() as u64);
+    let c1 = &run.controllers[0];
+    assert!(c1.malformed_pose >= 2, "{c1:?}");
+    assert!(c1.malformed_patch >= 1, "{c1:?}");
+    assert_eq!(run.sim.cmd_timeouts, 0);
+    // Nothing else changed: the trajectory is still the headless one.
+    let (bases, a) = plan.allocate();
+    let mut w = build_world(&cfg, &plan.prepared, l, &bases, &a);
+    for dds in &run.sim.trajectory {
+        for (p, q) in dds.iter().zip(w.positions()) {
+            assert!((p - q).norm() <= 1e-9);
+        }
+        w.step();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn nan_and_oversized_commands_are_dropped_or_clamped_by_the_sim() {
+    // The sim alone: the test answers for every robot and region.
+    let cfg = config(0.1);
+    let plan = plan(cfg.clone(), 1, 0);
+    let n = plan.selection.robots;
+    let ctx = context(65).unwrap();
+    let clock = plan.selection.clock;
+    let feeder = {
+        let ctx = ctx.clone();
+        tokio::spawn(async move {
+            let mut node = RosNode::new(&ctx, "/", "test_answers").unwrap();
+            let q = qos::stream();
+            let cmd_pubs: Vec<_> =
+                (1..=n).map(|i| node.publisher::<TwistStamped>(&cmd_topic(i), &q).unwrap()).collect();
+            let status_pub =
+                node.publisher::<coverage_msgs::coverage_swarm_msgs::RegionStatus>("/region_1/status", &q).unwrap();
+            let poses = node.subscription::<PoseArray>(POSES_TOPIC, &q).unwrap();
+            let mut st = Box::pin(poses.async_stream());
+            let mut answered = std::collections::BTreeSet::new();
+            while let Ok(Some(Ok((p, _)))) = tokio::time::timeout(Duration::from_secs(5), st.next()).await {
+                let k = clock.step(&p.header.stamp).unwrap();
+                if !answered.insert(k) {
+                    continue;
+                }
+                for (i, publ) in cmd_pubs.iter().enumerate() {
+                    let u = match (i, k) {
+                        (0, 1) => v2(f64::NAN, 0.0),
+                        (1, _) => v2(5.0, -5.0),
+                        _ => v2(0.1, 0.0),
+                    };
+                    publ.publish(twist_stamped(u, p.header.stamp)).unwrap();
+                }
+                let mut s = coverage_msgs::coverage_swarm_msgs::RegionStatus {
+                    step: k,
+                    region_index: 1,
+                    density_integral: 1.0,
+                    model_integral: 2.0,
+                    ..Default::default()
+                };
+                s.header.stamp = p.header.stamp;
+                status_pub.publish(s).unwrap();
+            }
+            drop(st);
+            drop((cmd_pubs, status_pub, poses));
+            node.shutdown().await;
+        })
+    };
+    let sim =
+        run_swarm_sim(&ctx, &plan, SimOptions { keep_trajectory: true, ..SimOptions::default() }, Stop::new().signal())
+            .await
+            .unwrap();
+    assert!(sim.completed);
+    assert_eq!(sim.nonfinite_cmds, 1);
+    assert_eq!(sim.clamped, sim.steps + 1);
+    let (bases, _) = plan.allocate();
+    let umax = cfg.control.cbf.max_speed_mps;
+    let dt = cfg.simulation.dt_s;
+    // Robot 1 stood still during step 1 (NaN → zero); robot 2 moved at the clamped ±u_max.
+    let t = &sim.trajectory;
+    assert_eq!(t[2][0], t[1][0]);
+    assert!((t[1][0].x - bases[0].x - 0.1 * dt).abs() < 1e-12);
+    assert!((t[1][1] - bases[1] - v2(umax * dt, -umax * dt)).norm() < 1e-12);
+    assert_eq!(sim.record.samples.zeta[0], 0.5);
+    feeder.abort();
+    let _ = feeder.await;
+    drop(ctx);
+}
