@@ -430,6 +430,9 @@ pub async fn run_swarm_sim(
     if let Some(path) = &opts.record {
         let mut s = serde_json::to_string(&out.record).map_err(|e| NodeError::Run(format!("record: {e}")))?;
         s.push('\n');
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| NodeError::Run(format!("creating {}: {e}", dir.display())))?;
+        }
         std::fs::write(path, s).map_err(|e| NodeError::Run(format!("writing {}: {e}", path.display())))?;
         log::info!("wrote the run record to {}", path.display());
     }
