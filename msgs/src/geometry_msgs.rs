@@ -269,6 +269,16 @@ impl Validate for TwistStamped {
     }
 }
 
+impl Validate for PoseArray {
+    fn validate(&self) -> Result<(), ValidationError> {
+        nested("header", self.header.validate())?;
+        for (i, p) in self.poses.iter().enumerate() {
+            nested(&format!("poses[{i}]"), p.validate())?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -333,15 +343,5 @@ mod tests {
         let t = Twist::planar(0.2, -0.1, 0.3);
         assert_eq!((t.linear.x, t.linear.y, t.angular.z), (0.2, -0.1, 0.3));
         assert_eq!((t.linear.z, t.angular.x, t.angular.y), (0.0, 0.0, 0.0));
-    }
-}
-
-impl Validate for PoseArray {
-    fn validate(&self) -> Result<(), ValidationError> {
-        nested("header", self.header.validate())?;
-        for (i, p) in self.poses.iter().enumerate() {
-            nested(&format!("poses[{i}]"), p.validate())?;
-        }
-        Ok(())
     }
 }

@@ -31,8 +31,10 @@ fn spawn(exe: &str, args: &[String], domain: u16) -> Child {
 
 fn others(domain: u16, l: usize, n: usize) -> Vec<Child> {
     let sel = |extra: &[&str]| {
-        let mut v: Vec<String> =
-            ["--config", &config_path(), "--scenario", SCENARIO, "--regions", &l.to_string()].iter().map(|s| s.to_string()).collect();
+        let mut v: Vec<String> = ["--config", &config_path(), "--scenario", SCENARIO, "--regions", &l.to_string()]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         v.extend(extra.iter().map(|s| s.to_string()));
         v
     };
@@ -64,10 +66,20 @@ fn pct(v: &mut [Duration], p: f64) -> Duration {
 fn lockstep_processes(duration: f64) {
     let domain = 150;
     let mut kids = others(domain, 3, 6);
-    let args: Vec<String> = ["--config", &config_path(), "--scenario", SCENARIO, "--regions", "3", "--duration", &duration.to_string(), "--quiet"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let args: Vec<String> = [
+        "--config",
+        &config_path(),
+        "--scenario",
+        SCENARIO,
+        "--regions",
+        "3",
+        "--duration",
+        &duration.to_string(),
+        "--quiet",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
     let t0 = Instant::now();
     let status = Command::new(env!("CARGO_BIN_EXE_swarm_sim"))
         .args(&args)
@@ -80,8 +92,11 @@ fn lockstep_processes(duration: f64) {
     kids.push(spawn("true", &[], domain));
     stop(kids);
     let err = String::from_utf8_lossy(&status.stderr);
-    let summary = err.lines().filter(|l| l.contains("steps in")).last().unwrap_or("").to_owned();
-    println!("[lockstep, 11 processes] {duration} s of sim: swarm_sim exit {:?}, process wall {wall:.2} s", status.status.code());
+    let summary = err.lines().rfind(|l| l.contains("steps in")).unwrap_or("").to_owned();
+    println!(
+        "[lockstep, 11 processes] {duration} s of sim: swarm_sim exit {:?}, process wall {wall:.2} s",
+        status.status.code()
+    );
     println!("    {summary}");
 }
 
@@ -100,7 +115,10 @@ async fn realtime_in_process_sim(duration: f64) {
     let opts = SimOptions { mode: Mode::Realtime, duration_s: Some(duration), ..SimOptions::default() };
     let out = run_swarm_sim(&ctx, &plan, opts, std::future::pending()).await.unwrap();
     stop(kids);
-    println!("[real-time 50 Hz, nodes as processes, sim in-process] {} steps, missed ticks {}", out.steps, out.missed_ticks);
+    println!(
+        "[real-time 50 Hz, nodes as processes, sim in-process] {} steps, missed ticks {}",
+        out.steps, out.missed_ticks
+    );
     for (i, l) in out.latencies.iter().enumerate() {
         let mut l = l.clone();
         let n = l.len();
@@ -114,7 +132,7 @@ async fn realtime_in_process_sim(duration: f64) {
     drop(ctx);
 }
 
-async fn scale(n: usize, duration: f64) -> (Duration, Duration, u64, u64) {
+async fn scale(n: usize, duration: f64) -> Result<(Duration, Duration, u64, u64), String> {
     let domain = 152 + (n % 60) as u16;
     let mut cfg = coverage_nodes::plan::load_config(std::path::Path::new(&config_path())).unwrap();
     cfg.robot_sets.get_mut("heterogeneous").unwrap().radii_m = vec![1.0; n];
@@ -147,21 +165,26 @@ async fn scale(n: usize, duration: f64) -> (Duration, Duration, u64, u64) {
     for i in 1..=n {
         let (c, p, s) = (ctx.clone(), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
-            let o = coverage_nodes::controller::ControllerOptions { robot: i, stale_after: Duration::from_millis(500), ros: Default::default() };
+            let o = coverage_nodes::controller::ControllerOptions {
+                robot: i,
+                stale_after: Duration::from_millis(500),
+                ros: Default::default(),
+            };
             let _ = coverage_nodes::controller::run_coverage_controller(&c, &p.selection, o, s).await;
         }));
     }
     let opts = SimOptions { mode: Mode::Realtime, duration_s: Some(duration), ..SimOptions::default() };
-    let out = run_swarm_sim(&ctx, &plan, opts, std::future::pending()).await.unwrap();
+    let out = run_swarm_sim(&ctx, &plan, opts, std::future::pending()).await;
     let _ = tx.send(true);
     for t in tasks {
         let _ = t.await;
     }
+    let out = out.map_err(|e| e.to_string())?;
     let mut all: Vec<Duration> = out.latencies.iter().flatten().copied().collect();
     let p50 = pct(&mut all, 0.5);
     let p99 = pct(&mut all, 0.99);
     drop(ctx);
-    (p50, p99, out.missed_ticks, out.steps)
+    Ok((p50, p99, out.missed_ticks, out.steps))
 }
 
 fn main() {
@@ -173,7 +196,13 @@ fn main() {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     rt.block_on(realtime_in_process_sim(10.0));
     for n in [10usize, 25, 50, 75, 100] {
-        let (p50, p99, missed, steps) = rt.block_on(scale(n, 6.0));
+        let (p50, p99, missed, steps) = match rt.block_on(scale(n, 6.0)) {
+            Ok(r) => r,
+            Err(e) => {
+                println!("[scale, all in one process] n = {n:3}: failed: {e}");
+                break;
+            }
+        };
         let ok = p99 < Duration::from_millis(20) && missed * 100 <= steps;
         println!(
             "[scale, all in one process] n = {n:3}: p50 {:.3} ms, p99 {:.3} ms, missed ticks {missed}/{steps} → {}",

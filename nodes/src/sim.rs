@@ -312,18 +312,18 @@ pub async fn run_swarm_sim(
                         "start-up: no answer to step 0 within {:?} from robots {missing:?} / regions {missing_r:?} \
                          (are their controllers and density servers running on this ROS_DOMAIN_ID?)", opts.startup_timeout)));
                 }
-                for i in 0..n {
-                    if cmds[i].is_none() {
+                for (i, c) in cmds.iter_mut().enumerate() {
+                    if c.is_none() {
                         out.cmd_timeouts += 1;
                         log::warn!("robot {}: no cmd_vel for step {k} within {:?}: commanding zero", i + 1, opts.cmd_timeout);
-                        cmds[i] = Some(v2(0.0, 0.0));
+                        *c = Some(v2(0.0, 0.0));
                     }
                 }
-                for j in 0..l {
-                    if !status_seen[j] {
+                for (j, seen) in status_seen.iter_mut().enumerate() {
+                    if !*seen {
                         out.status_timeouts += 1;
                         log::warn!("region {}: no status for step {k} within {:?}: ζ^j keeps its last value", j + 1, opts.cmd_timeout);
-                        status_seen[j] = true;
+                        *seen = true;
                     }
                 }
                 true
@@ -353,7 +353,7 @@ pub async fn run_swarm_sim(
         started = true;
 
         // ---- step k is complete: record, then integrate ----
-        if k % every == 0 || k == steps {
+        if k.is_multiple_of(every) || k == steps {
             let (num, den) = zeta_parts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
             let per: Vec<f64> = zeta_parts.iter().map(|(a, b)| if *b > 0.0 { a / b } else { 0.0 }).collect();
             rec.sample(k as f64 * dt, if den > 0.0 { num / den } else { 0.0 }, &per, &pos);

@@ -40,7 +40,8 @@ struct Cli {
 
 fn main() -> ExitCode {
     let (cli, ros): (Cli, _) = parse_or_exit(std::env::args().collect());
-    if !(cli.rate.is_finite() && cli.rate > 0.0) || !(cli.startup_timeout.is_finite() && cli.startup_timeout > 0.0) {
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !(positive(cli.rate) && positive(cli.startup_timeout)) {
         eprintln!("swarm_sim: error: --rate and --startup-timeout must be positive numbers");
         return ExitCode::from(2);
     }
