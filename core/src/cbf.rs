@@ -174,7 +174,7 @@ pub fn separation_command(p_i: Vec2, neighbours: &[Vec2], params: &CbfParams) ->
         }
     }
     let m = dir.x.abs().max(dir.y.abs());
-    if !(m > 1e-12 * d2) || !m.is_finite() {
+    if !m.is_finite() || m <= 1e-12 * d2 {
         return Vec2::zeros();
     }
     dir / m * params.max_speed_mps

@@ -285,7 +285,7 @@ mod tests {
 
     #[test]
     fn lone_robot_disc_mass_and_centroid() {
-        let (hull, m) = big_square();
+        let (_, m) = big_square();
         let st = DensityState::new(m.clone());
         let p = v2(5.0, 5.0);
         let s = Sensor { position: p, radius: 1.0, neighbours: &[] };
@@ -319,7 +319,7 @@ mod tests {
 
     #[test]
     fn two_robots_split_at_the_bisector() {
-        let (hull, m) = big_square();
+        let (_, m) = big_square();
         let st = DensityState::new(m.clone());
         let (a, b) = (v2(4.5, 5.0), v2(5.5, 5.0));
         let sa = Sensor { position: a, radius: 1.0, neighbours: std::slice::from_ref(&b) };
@@ -340,7 +340,7 @@ mod tests {
 
     #[test]
     fn symmetric_four_robots_have_symmetric_cells() {
-        let (hull, m) = big_square();
+        let (_, m) = big_square();
         let st = DensityState::new(m.clone());
         let ps = [v2(4.0, 4.0), v2(6.0, 4.0), v2(6.0, 6.0), v2(4.0, 6.0)];
         let mut masses = Vec::new();
@@ -360,7 +360,7 @@ mod tests {
 
     #[test]
     fn far_neighbour_is_ignored_and_hull_clips() {
-        let (hull, m) = big_square();
+        let (_, m) = big_square();
         let st = DensityState::new(m.clone());
         let p = v2(0.0, 5.0); // on the left edge: half the disc is outside Q
         let far = [v2(4.5, 5.0)]; // 4.5 > 2R = 2

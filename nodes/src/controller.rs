@@ -17,7 +17,7 @@ use crate::qos;
 use crate::ros::{fuse_shutdown, RosNode};
 use coverage_core::cbf::CbfStats;
 use coverage_core::coverage::{control, ControlInputs, RobotTask};
-use coverage_core::density::{Patch, RasterGeom};
+use coverage_core::density::{Patch, RasterGeom, RegionRaster};
 use coverage_core::geom::{v2, Vec2};
 use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment};
@@ -125,6 +125,7 @@ pub async fn run_coverage_controller(
     let mut latest_pose_step: Option<u64> = None;
     let mut answered: Option<(u64, Vec2)> = None;
     let mut stale = false;
+    let mut raster: Option<RegionRaster> = None;
     let mut scratch = Vec::new();
 
     loop {
@@ -238,7 +239,12 @@ pub async fn run_coverage_controller(
         };
         let teammates: Vec<Vec2> = mates.iter().map(|&i| pos[i]).collect();
         let others: Vec<Vec2> = (0..n).filter(|&i| i != me).map(|i| pos[i]).collect();
-        let inp = ControlInputs { position: p, teammates: &teammates, others: &others, patch, geom: g };
+        // The row-span table of this region's raster, rebuilt only when the geometry changes.
+        if raster.as_ref().is_none_or(|r: &RegionRaster| r.geom != *g || r.hull != t.hull) {
+            raster = Some(RegionRaster::new(*g, t.hull.clone()));
+        }
+        let rr = raster.as_ref().expect("just built");
+        let inp = ControlInputs { position: p, teammates: &teammates, others: &others, patch, raster: rr };
         let o = control(t, &params, &inp, &mut scratch);
         out.stats.record(&o.cbf);
         out.commands += 1;

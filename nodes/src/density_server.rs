@@ -19,7 +19,7 @@ use crate::plan::Plan;
 use crate::qos;
 use crate::ros::{fuse_shutdown, RosNode};
 use coverage_core::coverage::Sensor;
-use coverage_core::density::DensityState;
+use coverage_core::density::{DensityState, Patch};
 use coverage_core::geom::Vec2;
 use coverage_msgs::coverage_swarm_msgs::{DensityPatch, RegionAssignment, RegionStatus};
 use coverage_msgs::geometry_msgs::PoseArray;
@@ -173,16 +173,18 @@ pub async fn run_density_server(
         if k > s {
             let prev = last_pos.clone().unwrap_or_else(|| pos.clone());
             for _ in s..k {
-                step(&mut state, &team.robots, &prev);
+                step(&mut state, &team.robots, &prev, &[]);
                 out.caught_up += 1;
             }
             log::debug!("region {}: caught up {} steps to {k}", opts.region, k - s);
         }
         let stamp = p.header.stamp;
         let mut patches = Vec::with_capacity(team.robots.len());
+        let mut core_patches = Vec::with_capacity(team.robots.len());
         for (&(i, r), publ) in team.robots.iter().zip(&team.patch_pubs) {
             let patch = state.patch(pos[i], r);
             let m = patch_msg(&patch, &geom, k, stamp, i, j);
+            core_patches.push(patch);
             if !warned_size && 120 + 8 * m.values.len() > PATCH_LIMIT_BYTES {
                 warned_size = true;
                 log::warn!("robot {}: patch of {} cells exceeds {PATCH_LIMIT_BYTES} B", i + 1, m.values.len());
@@ -200,7 +202,7 @@ pub async fn run_density_server(
             model_integral: b,
         };
         publish(&status_pub, status.clone(), "status");
-        step(&mut state, &team.robots, &pos);
+        step(&mut state, &team.robots, &pos, &core_patches);
         out.steps += 1;
         cache = Some((k, patches, status));
         last_pos = Some(pos);
@@ -216,13 +218,14 @@ pub async fn run_density_server(
 }
 
 /// One step of eq (6) with the sensing sets of `robots` (id order) at `pos`, teammates in id
-/// order — the same construction as `World::step`.
-fn step(state: &mut DensityState, robots: &[(usize, f64)], pos: &[Vec2]) {
+/// order, and this step's patches — the same construction as `World::step`.
+fn step(state: &mut DensityState, robots: &[(usize, f64)], pos: &[Vec2], patches: &[Patch]) {
     let mates: Vec<Vec<Vec2>> =
         robots.iter().map(|&(i, _)| robots.iter().filter(|&&(k, _)| k != i).map(|&(k, _)| pos[k]).collect()).collect();
     let sensors: Vec<Sensor<'_>> =
         robots.iter().zip(&mates).map(|(&(i, r), m)| Sensor { position: pos[i], radius: r, neighbours: m }).collect();
-    state.step(&sensors);
+    let refs: Vec<&Patch> = patches.iter().collect();
+    state.step(&sensors, &refs);
 }
 
 pub(crate) fn publish<M: serde::Serialize + std::fmt::Debug>(p: &Publisher<M>, m: M, what: &str) {
