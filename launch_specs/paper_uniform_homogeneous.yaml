@@ -7,7 +7,7 @@ launch:
   - arg: { name: "regions", default: "3", description: "ℓ; this spec has 3 density_server entries" }
   - arg: { name: "start", default: "0", description: "base-station set, 0-based" }
   - arg: { name: "duration", default: "120" }
-  - arg: { name: "record", default: "runs/dds_uniform-homogeneous.json" }
+  - arg: { name: "record", default: "out/dds/runs/uniform-homogeneous.jsonl" }
   - arg: { name: "stale_after_ms", default: "2000" }
   - node:
       pkg: "coverage_swarm"
