@@ -206,12 +206,10 @@ async fn nan_and_oversized_commands_are_dropped_or_clamped_by_the_sim() {
                 node.publisher::<coverage_msgs::coverage_swarm_msgs::RegionStatus>("/region_1/status", &q).unwrap();
             let poses = node.subscription::<PoseArray>(POSES_TOPIC, &q).unwrap();
             let mut st = Box::pin(poses.async_stream());
-            let mut answered = std::collections::BTreeSet::new();
+            // Answer every pose array, re-sent ones too: the sim re-sends step 0 until every robot
+            // has answered once, and a command published before its reader matched is lost.
             while let Ok(Some(Ok((p, _)))) = tokio::time::timeout(Duration::from_secs(5), st.next()).await {
                 let k = clock.step(&p.header.stamp).unwrap();
-                if !answered.insert(k) {
-                    continue;
-                }
                 for (i, publ) in cmd_pubs.iter().enumerate() {
                     let u = match (i, k) {
                         (0, 1) => v2(f64::NAN, 0.0),
@@ -241,7 +239,8 @@ async fn nan_and_oversized_commands_are_dropped_or_clamped_by_the_sim() {
             .unwrap();
     assert!(sim.completed);
     assert_eq!(sim.nonfinite_cmds, 1);
-    assert_eq!(sim.clamped, sim.steps + 1);
+    // Robot 2 commands ±5 m/s at every step (and at every re-send of step 0): each is clamped.
+    assert!(sim.clamped > sim.steps, "clamped {} of {} steps", sim.clamped, sim.steps);
     let (bases, _) = plan.allocate();
     let umax = cfg.control.cbf.max_speed_mps;
     let dt = cfg.simulation.dt_s;
