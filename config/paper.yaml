@@ -42,7 +42,7 @@ density:                    # Table 2; eq (5) and (6)
   sigma_m: 0.5              # Σ = σ² I
   sensing_rate_per_s: 2.5   # δ (decay under sensing)
   recovery_rate_per_s: 0.06 # δ̄ (recovery elsewhere)
-  resolution_m: 0.1         # raster cell (see README: convergence study)
+  resolution_m: 0.125       # raster cell (see README: convergence study)
 
 control:
   approach_gain_per_s: 1.0  # γ_p outside the region (not in Table 2)
