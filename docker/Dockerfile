@@ -7,6 +7,9 @@ COPY core ./core
 COPY msgs ./msgs
 COPY nodes ./nodes
 COPY src ./src
+# Declared in the root manifest ([[bench]] scale): cargo refuses a manifest whose targets are missing.
+COPY benches ./benches
+COPY .cargo ./.cargo
 COPY config ./config
 RUN cargo build --release --locked --workspace --bins
 
