@@ -17,6 +17,11 @@ fn peak_rss_mib() -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
+    // `cargo bench` passes --bench; `cargo test --all-targets` runs this binary without it.
+    if !std::env::args().any(|a| a == "--bench") {
+        println!("figures are printed by `cargo bench` only (no --bench argument: nothing to do)");
+        return Ok(());
+    }
     let quick = std::env::args().any(|a| a == "--quick");
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let cfg = Config::load(&root.join("config/paper.yaml"))?;

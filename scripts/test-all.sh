@@ -8,6 +8,7 @@ cargo fmt --all --check
 echo "== cargo clippy (-D warnings)"
 cargo clippy --workspace --all-targets -- -D warnings
 echo "== cargo test"
-cargo test --workspace --all-targets
+# Every test target; benches are left to `cargo bench` (they print figures, they are not tests).
+cargo test --workspace --lib --bins --tests --examples
 echo "== doc tests"
 cargo test --workspace --doc

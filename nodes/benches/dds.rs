@@ -188,6 +188,11 @@ async fn scale(n: usize, duration: f64) -> Result<(Duration, Duration, u64, u64)
 }
 
 fn main() {
+    // `cargo bench` passes --bench; `cargo test --all-targets` runs this binary without it.
+    if !std::env::args().any(|a| a == "--bench") {
+        println!("figures are printed by `cargo bench` only (no --bench argument: nothing to do)");
+        return;
+    }
     if std::env::args().any(|a| a == "--list") {
         return; // cargo's bench discovery
     }
