@@ -1,0 +1,151 @@
+#!/usr/bin/env python3
+"""Live monitor of a running coverage-swarm system (rclpy, standard ROS 2 types only).
+
+    .venv/bin/python scripts/monitor.py [--robots N] [--every S] [--duration S] [--out PREFIX]
+
+Subscribes /clock (rosgraph_msgs/Clock) and /robot_N/pose (geometry_msgs/PoseStamped; robots 1..N with
+--robots, else every /robot_N/pose topic that appears). About once a second it prints the sim time and,
+per robot, the speed from its last two poses (distance / stamp difference, m/s), the staleness (wall time
+since its last pose arrived, ms) and the position. On Ctrl-C (or after --duration s) it writes
+PREFIX.csv (wall_s, sim_s, robot, x, y, speed_mps: one row per pose after the first) and PREFIX.png
+(speed of every robot over sim time; matplotlib, Agg backend). Default PREFIX: out/monitor/monitor-<time>.
+"""
+import argparse
+import csv
+import math
+import re
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+ROOT = Path(__file__).resolve().parents[1]
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                 history=HistoryPolicy.KEEP_LAST, depth=16)
+POSE_TOPIC = re.compile(r"^/robot_(\d+)/pose$")
+
+
+def secs(stamp):
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class Monitor:
+    def __init__(self, node, robots):
+        self.node = node
+        self.t0 = time.monotonic()
+        self.sim = None  # latest /clock, s
+        self.last = {}  # robot -> (stamp_s, x, y, wall_rx)
+        self.speed = {}  # robot -> m/s
+        self.rows = []  # (wall_s, sim_s, robot, x, y, speed)
+        self.subs = {}
+        node.create_subscription(Clock, "/clock", self.on_clock, QOS)
+        if robots:
+            for i in range(1, robots + 1):
+                self.subscribe(i)
+        else:
+            self.discover()
+            node.create_timer(1.0, self.discover)
+
+    def on_clock(self, m):
+        self.sim = secs(m.clock)
+
+    def subscribe(self, i):
+        if i not in self.subs:
+            self.subs[i] = self.node.create_subscription(PoseStamped, f"/robot_{i}/pose",
+                                                         lambda m, i=i: self.on_pose(i, m), QOS)
+
+    def discover(self):
+        for name, types in self.node.get_topic_names_and_types():
+            m = POSE_TOPIC.match(name)
+            if m and "geometry_msgs/msg/PoseStamped" in types:
+                self.subscribe(int(m[1]))
+
+    def on_pose(self, i, m):
+        now = time.monotonic()
+        t, x, y = secs(m.header.stamp), m.pose.position.x, m.pose.position.y
+        prev = self.last.get(i)
+        if prev is not None and t > prev[0]:
+            v = math.hypot(x - prev[1], y - prev[2]) / (t - prev[0])
+            self.speed[i] = v
+            self.rows.append((now - self.t0, t, i, x, y, v))
+        if prev is None or t >= prev[0]:
+            self.last[i] = (t, x, y, now)
+
+    def line(self):
+        now = time.monotonic()
+        sim = "—" if self.sim is None else f"{self.sim:8.2f} s"
+        parts = []
+        for i in sorted(self.subs):
+            if i not in self.last:
+                parts.append(f"r{i}: no pose")
+                continue
+            _, x, y, rx = self.last[i]
+            v = self.speed.get(i)
+            vs = "  —  " if v is None else f"{v:5.3f}"
+            parts.append(f"r{i}: {vs} m/s {1000 * (now - rx):5.0f} ms old ({x:6.2f},{y:6.2f})")
+        return f"sim {sim} | " + (" | ".join(parts) if parts else "no robots yet")
+
+    def write(self, prefix):
+        prefix.parent.mkdir(parents=True, exist_ok=True)
+        csv_path, png_path = prefix.with_suffix(".csv"), prefix.with_suffix(".png")
+        with open(csv_path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["wall_s", "sim_s", "robot", "x", "y", "speed_mps"])
+            for r in self.rows:
+                w.writerow([f"{r[0]:.4f}", f"{r[1]:.3f}", r[2], repr(r[3]), repr(r[4]), f"{r[5]:.6f}"])
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        for i in sorted({r[2] for r in self.rows}):
+            pts = sorted((r[1], r[5]) for r in self.rows if r[2] == i)
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], label=f"robot {i}", lw=1)
+        ax.set_xlabel("sim time (s)")
+        ax.set_ylabel("speed (m/s)")
+        ax.set_title("coverage-swarm: robot speeds from /robot_N/pose")
+        ax.grid(alpha=0.3)
+        if self.rows:
+            ax.legend(loc="upper right", fontsize=8, ncol=2)
+        fig.tight_layout()
+        fig.savefig(png_path, dpi=110)
+        plt.close(fig)
+        return csv_path, png_path
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
+    ap.add_argument("--robots", type=int, help="monitor robots 1..N (default: every /robot_N/pose discovered)")
+    ap.add_argument("--every", type=float, default=1.0, help="print interval, s (default 1)")
+    ap.add_argument("--duration", type=float, help="stop after S seconds of wall time (default: Ctrl-C)")
+    ap.add_argument("--out", type=Path, help="output prefix (default out/monitor/monitor-<time>)")
+    a = ap.parse_args()
+    prefix = a.out or ROOT / "out" / "monitor" / f"monitor-{datetime.now():%Y%m%d-%H%M%S}"
+    rclpy.init()
+    node = rclpy.create_node("swarm_monitor")
+    mon = Monitor(node, a.robots)
+    next_print = time.monotonic() + a.every
+    try:
+        while rclpy.ok():
+            now = time.monotonic()
+            if a.duration is not None and now - mon.t0 >= a.duration:
+                break
+            if now >= next_print:
+                print(mon.line(), flush=True)
+                next_print = now + a.every
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    csv_path, png_path = mon.write(prefix)
+    print(f"monitor: {len(mon.rows)} speed samples of {len(mon.subs)} robots -> {csv_path}, {png_path}", file=sys.stderr)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

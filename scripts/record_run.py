@@ -1,0 +1,86 @@
+#!/usr/bin/env python3
+"""Record the robots' poses of a running coverage-swarm system to CSV (standard ROS 2 types only).
+
+    .venv/bin/python scripts/record_run.py [--robots N] [--duration S] [--out FILE]
+
+Subscribes /robot_N/pose (geometry_msgs/PoseStamped) for robots 1..N (--robots) or for every
+/robot_N/pose topic that appears (discovered while running), and writes one row per received pose:
+`t,robot,x,y` (t = the pose's stamp in seconds: sim time k·dt). Stops on Ctrl-C or after --duration
+seconds of wall time; the CSV is written either way. Uses ROS_DOMAIN_ID like any ROS 2 tool.
+"""
+import argparse
+import csv
+import re
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+ROOT = Path(__file__).resolve().parents[1]
+# The nodes' stream QoS: reliable, volatile, keep-last 16.
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                 history=HistoryPolicy.KEEP_LAST, depth=16)
+POSE_TOPIC = re.compile(r"^/robot_(\d+)/pose$")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
+    ap.add_argument("--robots", type=int, help="record robots 1..N (default: every /robot_N/pose discovered)")
+    ap.add_argument("--duration", type=float, help="stop after S seconds of wall time (default: Ctrl-C)")
+    ap.add_argument("--out", type=Path, help="CSV file (default out/records/poses-<time>.csv)")
+    a = ap.parse_args()
+    out = a.out or ROOT / "out" / "records" / f"poses-{datetime.now():%Y%m%d-%H%M%S}.csv"
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    rclpy.init()
+    node = rclpy.create_node("record_run")
+    rows = []
+    subs = {}
+
+    def subscribe(i):
+        if i not in subs:
+            subs[i] = node.create_subscription(
+                PoseStamped, f"/robot_{i}/pose",
+                lambda m, i=i: rows.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, i,
+                                            m.pose.position.x, m.pose.position.y)), QOS)
+            print(f"record_run: subscribed /robot_{i}/pose", file=sys.stderr)
+
+    def discover():
+        for name, types in node.get_topic_names_and_types():
+            m = POSE_TOPIC.match(name)
+            if m and "geometry_msgs/msg/PoseStamped" in types:
+                subscribe(int(m[1]))
+
+    if a.robots:
+        for i in range(1, a.robots + 1):
+            subscribe(i)
+    else:
+        discover()
+        node.create_timer(1.0, discover)
+    t0 = time.monotonic()
+    reason = "Ctrl-C"
+    try:
+        while rclpy.ok():
+            if a.duration is not None and time.monotonic() - t0 >= a.duration:
+                reason = f"{a.duration:g} s"
+                break
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    with open(out, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "robot", "x", "y"])
+        for t, i, x, y in sorted(rows, key=lambda r: (r[0], r[1])):
+            w.writerow([f"{t:.9f}".rstrip("0").rstrip(".") if t else "0", i, repr(x), repr(y)])
+    print(f"record_run: stopped after {reason}: {len(rows)} poses of {len(subs)} robots -> {out}", file=sys.stderr)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

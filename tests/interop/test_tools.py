@@ -1,0 +1,56 @@
+#!/usr/bin/env python3
+"""scripts/record_run.py and scripts/monitor.py against the running demo system: both write their files
+with rows for every robot (the recorder's stamps are steps, the monitor's speeds are within the box)."""
+import csv
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import (DT, MAX_SPEED, N_ROBOTS, ROOT, STREAM_QOS, check, run_test, spin_until,  # noqa: E402
+                    start_system)
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+
+
+def body(node, procs):
+    seen = []
+    node.create_subscription(PoseStamped, f"/robot_{N_ROBOTS}/pose", lambda m: seen.append(m), STREAM_QOS)
+    start_system(procs)
+    # Start the tools once the sim is stepping (its poses arrive here).
+    spin_until(node, lambda: len(seen) >= 10, 40, procs, f"/robot_{N_ROBOTS}/pose from the running system")
+    tmp = Path(tempfile.mkdtemp(prefix="interop-tools-"))
+    py = sys.executable
+    rec = subprocess.Popen([py, str(ROOT / "scripts/record_run.py"), "--duration", "4", "--out", str(tmp / "poses.csv")],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    mon = subprocess.run([py, str(ROOT / "scripts/monitor.py"), "--duration", "4", "--out", str(tmp / "monitor")],
+                         capture_output=True, text=True, timeout=60)
+    rec_out = rec.communicate(timeout=60)[0]
+    check(rec.returncode == 0, f"record_run.py exited {rec.returncode}:\n{rec_out}")
+    check(mon.returncode == 0, f"monitor.py exited {mon.returncode}:\n{mon.stdout}\n{mon.stderr}")
+    procs.check_alive()
+
+    with open(tmp / "poses.csv") as f:
+        rows = list(csv.DictReader(f))
+    robots = {int(r["robot"]) for r in rows}
+    check(robots == set(range(1, N_ROBOTS + 1)), f"record_run.py recorded robots {sorted(robots)}")
+    check(len(rows) >= N_ROBOTS * 50, f"record_run.py recorded only {len(rows)} poses in 4 s")
+    for r in rows:
+        k = float(r["t"]) / DT
+        check(abs(k - round(k)) < 1e-6, f"record_run.py: t = {r['t']} is not a step")
+        check(math.isfinite(float(r["x"])) and math.isfinite(float(r["y"])), f"record_run.py: {r}")
+
+    with open(tmp / "monitor.csv") as f:
+        mrows = list(csv.DictReader(f))
+    check({int(r["robot"]) for r in mrows} == set(range(1, N_ROBOTS + 1)), "monitor.py CSV lacks robots")
+    v = [float(r["speed_mps"]) for r in mrows]
+    check(max(v) <= MAX_SPEED * math.sqrt(2) + 1e-6 and max(v) > 0, f"monitor.py speeds {min(v)}..{max(v)}")
+    png = (tmp / "monitor.png").read_bytes()
+    check(png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000, "monitor.py did not write a PNG plot")
+    check("m/s" in mon.stdout and "sim" in mon.stdout, f"monitor.py printed no live line:\n{mon.stdout}")
+    print(f"record_run.py: {len(rows)} poses; monitor.py: {len(mrows)} speed samples, PNG {len(png)} B ({tmp})")
+
+
+if __name__ == "__main__":
+    run_test("tools", body)
