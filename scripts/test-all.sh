@@ -11,3 +11,4 @@ echo "== cargo test"
 cargo test --workspace --all-targets
 echo "== doc tests"
 cargo test --workspace --doc
+echo "== interop (rclpy on Fast DDS)"; bash tests/interop/run.sh
