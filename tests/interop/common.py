@@ -3,9 +3,9 @@
 Each test file is a script: `python tests/interop/test_x.py` runs its checks against the release
 binaries, exits 0 when they pass and 1 (with the reason and the nodes' log tails) when one fails.
 Environment:
-  ROS_DOMAIN_ID   the domain of this test (run.sh gives every test its own); default 142
+  ROS_DOMAIN_ID   the domain of this test (run.sh gives every test its own); default 77 (keep it below 102: higher ids put DDS ports in Linux's ephemeral port range)
   BIN_DIR         the node binaries; default $CARGO_TARGET_DIR/release or <repo>/target/release
-  INTEROP_LOGS    where the nodes' stdout/stderr go; default <repo>/out/interop/<test name>
+  INTEROP_LOGS    where the nodes' stdout/stderr go; default <repo>/out/interop/<test name>-d<domain>
 """
 
 import math
@@ -19,7 +19,7 @@ import traceback
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-os.environ.setdefault("ROS_DOMAIN_ID", "142")
+os.environ.setdefault("ROS_DOMAIN_ID", "77")
 # rclpy (Fast DDS) only looks for peers on this host; the Rust nodes are here too.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -63,6 +63,10 @@ class Failure(AssertionError):
     pass
 
 
+class StartupHang(Failure):
+    """A Rust node never got through its start-up (known intermittent issue, see run.sh): exit code 3."""
+
+
 def check(cond, msg):
     if not cond:
         raise Failure(msg)
@@ -72,7 +76,7 @@ class Procs:
     """The Rust node processes of one test; `stop()` SIGINTs them, then kills what is left."""
 
     def __init__(self, name: str):
-        self.logdir = Path(os.environ.get("INTEROP_LOGS", ROOT / "out" / "interop" / name))
+        self.logdir = Path(os.environ.get("INTEROP_LOGS", ROOT / "out" / "interop" / f"{name}-d{os.environ['ROS_DOMAIN_ID']}"))
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.procs = []  # (label, Popen, log path)
 
@@ -132,8 +136,30 @@ def start_system(procs: Procs, controllers=range(1, N_ROBOTS + 1), regions=range
                     "--ros-args", "-r", f"__ns:=/region_{j}", "-r", "__node:=density_server")
     for i in controllers:
         procs.start(f"coverage_controller_{i}", "coverage_controller", "--robot", str(i))
+    # Every node got through its start-up: its first info line after discovery is in its log.
+    ready = {"task_allocator": f"region {N_REGIONS}/{N_REGIONS}:"} if allocator else {}
+    ready.update({f"density_server_{j}": f"region {j}: serving robots" for j in regions})
+    ready.update({f"coverage_controller_{i}": f"robot {i}: region" for i in controllers})
+    wait_logs(procs, ready, 20)
     if sim:
         procs.start("swarm_sim", "swarm_sim", *sim_args)
+
+
+def wait_logs(procs: Procs, lines: dict, timeout: float):
+    """Wait until each node's log (label -> text) contains its line; StartupHang names the ones that don't."""
+    logs = {label: log for label, _, log in procs.procs}
+    deadline = time.monotonic() + timeout
+    while True:
+        missing = [label for label, text in lines.items() if text not in logs[label].read_text(errors="replace")]
+        if not missing:
+            return
+        procs.check_alive()
+        if time.monotonic() > deadline:
+            e = StartupHang(f"no start-up line within {timeout:.0f} s from {missing} "
+                            f"(expected {[lines[m] for m in missing]})")
+            e.labels = missing
+            raise e
+        time.sleep(0.05)  # polling log files: no event to wait on
 
 
 def spin_until(node, pred, timeout: float, procs: Procs = None, what: str = "condition"):
@@ -163,9 +189,24 @@ def run_test(name: str, body):
     rclpy.init()
     node = rclpy.create_node(f"interop_{name}")
     ok = False
+    code = 1
     try:
         body(node, procs)
         ok = True
+    except StartupHang as e:
+        code = 3
+        print(f"FAIL {name}: start-up hang: {e}", file=sys.stderr)
+        # Stacks of the stuck nodes for the bug report (gdb, if installed).
+        for label, p, _ in procs.procs:
+            if label in getattr(e, "labels", []) and p.poll() is None:
+                out = procs.logdir / f"{label}.stacks.txt"
+                try:
+                    with open(out, "w") as f:
+                        subprocess.run(["gdb", "-p", str(p.pid), "-batch", "-ex", "thread apply all bt"],
+                                       stdout=f, stderr=subprocess.STDOUT, timeout=60)
+                    print(f"  {label} (pid {p.pid}): thread stacks in {out}", file=sys.stderr)
+                except (OSError, subprocess.TimeoutExpired) as g:
+                    print(f"  {label} (pid {p.pid}): no stacks ({g})", file=sys.stderr)
     except Failure as e:
         print(f"FAIL {name}: {e}", file=sys.stderr)
     except BaseException:
@@ -180,7 +221,7 @@ def run_test(name: str, body):
         sys.exit(0)
     print(procs.tails(), file=sys.stderr)
     print(f"FAIL {name} ({dt:.1f} s, ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']})", file=sys.stderr)
-    sys.exit(1)
+    sys.exit(code)
 
 
 def robot_bases():

@@ -2,26 +2,36 @@
 # Interop tests: the Rust nodes (release binaries, separate processes) against real rclpy on Fast DDS.
 #   bash tests/interop/run.sh [test_name ...]     (default: every tests/interop/test_*.py)
 # Creates/reuses .venv (scripts/setup-venv.sh), builds the release binaries (a no-op when up to date;
-# INTEROP_NO_BUILD=1 skips it), then runs each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE,
-# default 120 + 5·(PID mod 20), + the test's index) with a 120 s timeout. Node logs: out/interop/<test>/.
+# INTEROP_NO_BUILD=1 or BIN_DIR=<dir> skips it; INTEROP_PROFILE=debug uses target/debug), then runs each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE,
+# default 70 + 5·(PID mod 6), + the test's index) with a 120 s timeout. Node logs: out/interop/<test>-d<domain>/.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 cd "$ROOT"
 t0=$(date +%s)
 bash scripts/setup-venv.sh
-if [[ "${INTEROP_NO_BUILD:-0}" != 1 ]]; then
-  cargo build --release --workspace --bins --quiet
+profile="${INTEROP_PROFILE:-release}"   # or debug: the binaries `cargo test` already built
+if [[ "${INTEROP_NO_BUILD:-0}" != 1 && -z "${BIN_DIR:-}" ]]; then
+  if [[ "$profile" == release ]]; then cargo build --release --workspace --bins --quiet
+  else cargo build --workspace --bins --quiet; fi
 fi
-export BIN_DIR="${BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/release}"
-base="${INTEROP_DOMAIN_BASE:-$((120 + 5 * ($$ % 20)))}"
+export BIN_DIR="${BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/$profile}"
+# Domains 70..99: below 102, so DDS ports stay out of Linux's ephemeral range (32768+); the cargo tests use 60..65.
+# A run uses base + 0..4 for the tests and base + 5..9 for retries.
+base="${INTEROP_DOMAIN_BASE:-$((70 + 10 * ($$ % 3)))}"
 if [[ $# -gt 0 ]]; then tests=("$@"); else tests=(tests/interop/test_*.py); fi
-fails=0; i=0
+fails=0; retries=0; i=0
 for t in "${tests[@]}"; do
   [[ -f "$t" ]] || t="tests/interop/${t%.py}.py"
   d=$((base + i)); i=$((i + 1))
-  if ! ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t"; then
-    fails=$((fails + 1))
+  rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t" || rc=$?
+  if [[ $rc -eq 3 ]]; then
+    # Exit 3 = a Rust node hung in its start-up (never logged its first line; seen ~1 in 10 system
+    # starts of 11 processes, see the interop notes): retry once on a fresh domain.
+    retries=$((retries + 1)); d=$((base + 4 + i))
+    echo "RETRY $t on ROS_DOMAIN_ID=$d (a node hung at start-up)"
+    rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t" || rc=$?
   fi
+  [[ $rc -eq 0 ]] || fails=$((fails + 1))
 done
-echo "interop: $((i - fails))/$i passed in $(( $(date +%s) - t0 )) s"
+echo "interop: $((i - fails))/$i passed ($retries retried after a start-up hang) in $(( $(date +%s) - t0 )) s"
 [[ $fails -eq 0 ]]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import (DT, DT_NS, MAX_SPEED, N_ROBOTS, STREAM_QOS, check, finite, robot_bases, run_test,  # noqa: E402
-                    spin_until, stamp_ns, stamp_of)
+                    spin_until, stamp_ns, stamp_of, wait_logs)
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, TwistStamped  # noqa: E402
 
 STEPS = 50
@@ -41,6 +41,8 @@ def body(node, procs):
     procs.start("task_allocator", "task_allocator")
     procs.start(f"density_server_{region}", "density_server", "--region", str(region))
     procs.start("coverage_controller_1", "coverage_controller", "--robot", "1")
+    wait_logs(procs, {"task_allocator": "region 3/3:", f"density_server_{region}": f"region {region}: serving robots",
+                      "coverage_controller_1": "robot 1: region"}, 20)
     # Matched: the controller reads both topics, the density server /swarm/poses.
     spin_until(node, lambda: pose_pub.get_subscription_count() >= 1 and poses_pub.get_subscription_count() >= 2,
                30, procs, "the controller and density server to subscribe /robot_1/pose and /swarm/poses")
