@@ -182,11 +182,13 @@ def run_test(name: str, body):
     """Run `body(node, procs)` with an rclpy node on this test's domain; clean up whatever happens."""
     t0 = time.monotonic()
     procs = Procs(name)
-    # A SIGTERM (e.g. run.sh's timeout) still stops the nodes.
+    rclpy.init()
+
+    # A SIGTERM (e.g. run.sh's timeout) still stops the nodes (installed after rclpy.init, which
+    # installs its own SIGTERM handler).
     def on_term(*_):
         raise KeyboardInterrupt("SIGTERM")
     signal.signal(signal.SIGTERM, on_term)
-    rclpy.init()
     node = rclpy.create_node(f"interop_{name}")
     ok = False
     code = 1
