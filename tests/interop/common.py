@@ -171,7 +171,7 @@ def spin_until(node, pred, timeout: float, procs: Procs = None, what: str = "con
         if procs is not None:
             procs.check_alive()
         if time.monotonic() > deadline:
-            raise Failure(f"timed out after {timeout:.0f} s waiting for {what}")
+            raise Failure(f"timed out after {timeout:.0f} s waiting for {what() if callable(what) else what}")
         if node is None:
             time.sleep(0.05)  # polling a graph query: nothing to spin
         else:

@@ -31,14 +31,17 @@ def body(node, procs):
         c.twist.linear.x, c.twist.linear.y = U if i == 1 else (0.0, 0.0)
         pubs[i].publish(c)
 
+    procs.start("swarm_sim", "swarm_sim", "--mode", "realtime", "--duration", "60")
+    # Subscribe once rclpy has discovered the sim's pose writers (rclpy joins as a late reader).
+    spin_until(node, lambda: all(node.get_publishers_info_by_topic(f"/robot_{i}/pose") for i in range(1, N_ROBOTS + 1)),
+               30, procs, "swarm_sim's /robot_N/pose publishers in rclpy's graph")
     for i in range(1, N_ROBOTS + 1):
         node.create_subscription(PoseStamped, f"/robot_{i}/pose", lambda m, i=i: on_pose(i, m), STREAM_QOS)
-    procs.start("swarm_sim", "swarm_sim", "--mode", "realtime", "--duration", "60")
     spin_until(node, lambda: max(poses[1], default=0) >= STEPS, 40, procs,
                f"robot 1's pose of step {STEPS} (swarm_sim must start stepping on rclpy's commands)")
     p = poses[1]
     k0, k1 = min(p), max(p)
-    check(k0 == 0, f"first pose seen is of step {k0}, expected 0")
+    check(k0 == 0, f"first pose seen is of step {k0}, expected 0 (the sim waits for every robot's step-0 answer)")
     (x0, y0), (x1, y1) = p[k0], p[k1]
     dx, dy = x1 - x0, y1 - y0
     want = (U[0] * DT * (k1 - k0), U[1] * DT * (k1 - k0))

@@ -35,7 +35,6 @@ def body(node, procs):
             bad.append(f"cmd_vel stamp {s} ns is not a step")
         cmds.setdefault(s // DT_NS, (m.twist.linear.x, m.twist.linear.y))
 
-    node.create_subscription(TwistStamped, "/robot_1/cmd_vel", on_cmd, STREAM_QOS)
     pose_pub = node.create_publisher(PoseStamped, "/robot_1/pose", STREAM_QOS)
     poses_pub = node.create_publisher(PoseArray, "/swarm/poses", STREAM_QOS)
     procs.start("task_allocator", "task_allocator")
@@ -43,6 +42,7 @@ def body(node, procs):
     procs.start("coverage_controller_1", "coverage_controller", "--robot", "1")
     wait_logs(procs, {"task_allocator": "region 3/3:", f"density_server_{region}": f"region {region}: serving robots",
                       "coverage_controller_1": "robot 1: region"}, 20)
+    node.create_subscription(TwistStamped, "/robot_1/cmd_vel", on_cmd, STREAM_QOS)
     # Matched: the controller reads both topics, the density server /swarm/poses.
     spin_until(node, lambda: pose_pub.get_subscription_count() >= 1 and poses_pub.get_subscription_count() >= 2,
                30, procs, "the controller and density server to subscribe /robot_1/pose and /swarm/poses")

@@ -16,8 +16,8 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 
 def body(node, procs):
     seen = []
-    node.create_subscription(PoseStamped, f"/robot_{N_ROBOTS}/pose", lambda m: seen.append(m), STREAM_QOS)
     start_system(procs)
+    node.create_subscription(PoseStamped, f"/robot_{N_ROBOTS}/pose", lambda m: seen.append(m), STREAM_QOS)
     # Start the tools once the sim is stepping (its poses arrive here).
     spin_until(node, lambda: len(seen) >= 10, 40, procs, f"/robot_{N_ROBOTS}/pose from the running system")
     tmp = Path(tempfile.mkdtemp(prefix="interop-tools-"))

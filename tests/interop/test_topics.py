@@ -16,14 +16,16 @@ WANT = 100  # samples of each topic: 2 s of sim time at 50 Hz
 
 def body(node, procs):
     got = {"clock": [], "pose": [], "cmd": [], "poses": []}
+    # Subscribe once the nodes are up (like `ros2 topic echo` on a running system); see test_graph.py
+    # for what a participant that was there before the nodes can miss.
+    start_system(procs)
     node.create_subscription(Clock, "/clock", lambda m: got["clock"].append(m), STREAM_QOS)
     node.create_subscription(PoseStamped, "/robot_1/pose", lambda m: got["pose"].append(m), STREAM_QOS)
     node.create_subscription(TwistStamped, "/robot_1/cmd_vel", lambda m: got["cmd"].append(m), STREAM_QOS)
     node.create_subscription(PoseArray, "/swarm/poses", lambda m: got["poses"].append(m), STREAM_QOS)
-    start_system(procs)
     spin_until(node, lambda: all(len(v) >= WANT for v in got.values()), 40, procs,
-               f"{WANT} samples on each of /clock, /robot_1/pose, /robot_1/cmd_vel, /swarm/poses "
-               f"(have {{k: len(v) for k, v in got.items()}})")
+               lambda: f"{WANT} samples on each of /clock, /robot_1/pose, /robot_1/cmd_vel, /swarm/poses "
+                       f"(have {({k: len(v) for k, v in got.items()})})")
     print("received " + ", ".join(f"{k} {len(v)}" for k, v in got.items()))
 
     # /clock: steps k·dt, strictly increasing after the start-up re-sends of step 0.
@@ -48,8 +50,9 @@ def body(node, procs):
         check(abs(q.x**2 + q.y**2 + q.z**2 + q.w**2 - 1) < 1e-9, f"/robot_1/pose orientation not unit: {q}")
         pose_by_step[s // DT_NS] = (p.x, p.y)
     # Every pose stamp is a /clock value we saw (the sim publishes both for every step).
-    check(set(pose_by_step) <= {c // DT_NS for c in clock} | {min(pose_by_step)},
-          "/robot_1/pose stamps that are not /clock steps")
+    csteps = {c // DT_NS for c in clock}
+    inside = {k for k in pose_by_step if min(csteps) <= k <= max(csteps)}
+    check(len(inside) >= WANT // 2 and inside <= csteps, "/robot_1/pose stamps that are not /clock steps")
     # Speed from successive poses ≤ max speed (commands are clamped to |u_x|,|u_y| ≤ 1 m/s).
     ks = sorted(pose_by_step)
     for a, b in zip(ks, ks[1:]):
