@@ -2,8 +2,9 @@
 # Interop tests: the Rust nodes (release binaries, separate processes) against real rclpy on Fast DDS.
 #   bash tests/interop/run.sh [test_name ...]     (default: every tests/interop/test_*.py)
 # Creates/reuses .venv (scripts/setup-venv.sh), builds the release binaries (a no-op when up to date;
-# INTEROP_NO_BUILD=1 or BIN_DIR=<dir> skips it; INTEROP_PROFILE=debug uses target/debug), then runs each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE,
-# default 70 + 5·(PID mod 6), + the test's index) with a 120 s timeout. Node logs: out/interop/<test>-d<domain>/.
+# INTEROP_NO_BUILD=1 or BIN_DIR=<dir> skips it; INTEROP_PROFILE=debug uses target/debug), then runs
+# each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE, default 70/80/90 by PID, + the test's index)
+# with a 120 s timeout. Node logs: out/interop/<test>-d<domain>/.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 cd "$ROOT"
@@ -25,8 +26,8 @@ for t in "${tests[@]}"; do
   d=$((base + i)); i=$((i + 1))
   rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t" || rc=$?
   if [[ $rc -eq 3 ]]; then
-    # Exit 3 = a Rust node hung in its start-up (never logged its first line; seen ~1 in 10 system
-    # starts of 11 processes, see the interop notes): retry once on a fresh domain.
+    # Exit 3 = a Rust node hung in its start-up (never logged its first line and ignored SIGINT; seen
+    # in a few of ~70 system starts, a coverage_controller each time): retry once on a fresh domain.
     retries=$((retries + 1)); d=$((base + 4 + i))
     echo "RETRY $t on ROS_DOMAIN_ID=$d (a node hung at start-up)"
     rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t" || rc=$?
