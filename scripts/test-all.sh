@@ -12,3 +12,4 @@ echo "== cargo test"
 cargo test --workspace --lib --bins --tests --examples
 echo "== doc tests"
 cargo test --workspace --doc
+echo "== interop (rclpy on Fast DDS)"; bash tests/interop/run.sh
