@@ -235,6 +235,25 @@ fn fig5_sources<'r>(config: &Config, runs: &'r [(String, Vec<RunRecord>)]) -> Ve
 
 /// Builds a chart over `x` × `y` whose plotting area has equal scales on both axes (the
 /// shorter data range is widened symmetrically to fill the area).
+/// An equal-aspect chart of the field in metres with labelled x/y axes and no mesh (Figs 5 and 8).
+fn field_chart<'a, 'b>(area: &'a Area<'b>, min: [f64; 2], max: [f64; 2]) -> Result<Chart<'a, 'b>> {
+    let mut chart = equal_aspect_chart(area, min[0]..max[0], min[1]..max[1], 40, 48)?;
+    let fmt = ticks(max[0] - min[0]);
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_labels(6)
+        .y_labels(6)
+        .x_label_formatter(&fmt)
+        .y_label_formatter(&fmt)
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(font(14.0))
+        .axis_desc_style(font(15.0))
+        .draw()?;
+    Ok(chart)
+}
+
 fn equal_aspect_chart<'a, 'b>(
     area: &'a Area<'b>,
     x: Range<f64>,
@@ -280,21 +299,7 @@ fn fig5(path: &Path, config: &Config, scenario: &str, by_l: &[&RunRecord]) -> Re
     let ds = field.grid_size_m;
     for (rec, area) in by_l.iter().zip(body.split_evenly((rows, cols))) {
         let area = area.titled(&format!("ℓ = {}", rec.regions), font(20.0))?;
-        let mut chart =
-            equal_aspect_chart(&area, field.min_m[0]..field.max_m[0], field.min_m[1]..field.max_m[1], 40, 48)?;
-        let fmt = ticks(field.max_m[0] - field.min_m[0]);
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_labels(6)
-            .y_labels(6)
-            .x_label_formatter(&fmt)
-            .y_label_formatter(&fmt)
-            .x_desc("x (m)")
-            .y_desc("y (m)")
-            .label_style(font(14.0))
-            .axis_desc_style(font(15.0))
-            .draw()?;
+        let mut chart = field_chart(&area, field.min_m, field.max_m)?;
         // The field's grid lines and border.
         let (lo, hi) = ((field.min_m[0], field.min_m[1]), (field.max_m[0], field.max_m[1]));
         let grid = RGBColor(228, 228, 228);
@@ -580,20 +585,7 @@ fn fig8_png(path: &Path, f: &Fig8Data, interval_s: f64) -> Result<()> {
 
 fn fig8_panel(area: &Area, f: &Fig8Data, t: f64, values: &[Vec<f64>], interval_s: f64) -> Result<()> {
     let area = area.titled(&format!("t = {t:.0} s"), font(20.0))?;
-    let mut chart = equal_aspect_chart(&area, f.field_min[0]..f.field_max[0], f.field_min[1]..f.field_max[1], 40, 48)?;
-    let fmt = ticks(f.field_max[0] - f.field_min[0]);
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_labels(6)
-        .y_labels(6)
-        .x_label_formatter(&fmt)
-        .y_label_formatter(&fmt)
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .label_style(font(14.0))
-        .axis_desc_style(font(15.0))
-        .draw()?;
+    let mut chart = field_chart(&area, f.field_min, f.field_max)?;
     let (lo, hi) = ((f.field_min[0], f.field_min[1]), (f.field_max[0], f.field_max[1]));
     chart.draw_series(std::iter::once(Rectangle::new([lo, hi], RGBColor(245, 245, 245).filled())))?;
     // Heat map: one rectangle per non-zero raster cell.
