@@ -160,7 +160,9 @@ where
         }
         Command::Figures { config, dir } => {
             let cfg = load(&config)?;
-            let runs = read_runs(&dir)?;
+            let mut runs = read_runs(&dir)?;
+            // Panels follow the config's scenario order, as `swarm experiment` draws them.
+            runs.sort_by_key(|(name, _)| cfg.scenarios.iter().position(|s| &s.name == name).unwrap_or(usize::MAX));
             let summary = summarise(&cfg, &runs);
             write_summary(&dir, &summary)?;
             let ex = fig8_example(&cfg)?;
