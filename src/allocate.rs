@@ -1,9 +1,9 @@
 //! `swarm allocate`: layer 1 for one scenario, ℓ and start, printed and optionally as JSON.
 
-use crate::experiment::{allocate_start, prepare};
+use crate::experiment::{allocate_start, prepare, record_skeleton};
+use crate::record::RobotRecord;
 use anyhow::Result;
 use coverage_core::config::Config;
-use coverage_core::metrics::{centroid_distances, occupancy_ratios};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -16,7 +16,7 @@ pub struct AllocationReport {
     pub start: usize,
     pub grid_size_m: f64,
     pub region_list: Vec<RegionReport>,
-    pub robots: Vec<RobotReport>,
+    pub robots: Vec<RobotRecord>,
     pub efficiency_maco: f64,
     pub efficiency_optimum: Option<f64>,
     /// The optimum's allocation (region per robot), when computed.
@@ -39,16 +39,6 @@ pub struct RegionReport {
     pub occupancy: f64,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RobotReport {
-    pub id: usize,
-    pub base: [f64; 2],
-    pub radius_m: f64,
-    pub region: usize,
-    pub centroid_distance_m: f64,
-    pub deviation_m: f64,
-}
-
 /// Runs layer 1 for (scenario, ℓ, start).
 pub fn allocation_report(config: &Config, scenario: &str, l: usize, start: usize) -> Result<AllocationReport> {
     if start >= config.start_count() {
@@ -59,41 +49,32 @@ pub fn allocation_report(config: &Config, scenario: &str, l: usize, start: usize
     let (bases, a) = allocate_start(config, &sc, l, start);
     let maco_time_s = t0.elapsed().as_secs_f64();
     let field = config.field();
+    let dt = config.simulation.dt_s;
+    // The layer-1 part of a run record: regions with their robots, robots with their distances, φ^j.
+    let rec = record_skeleton(&field, &sc, l, start, &bases, &a, dt, config.simulation.duration_s);
     let regions = &sc.partitions[&l].partition.regions;
-    let alloc = &a.maco.region_of_robot;
-    let occ = occupancy_ratios(regions, &sc.radii, alloc);
-    let dist = centroid_distances(regions, &bases, alloc);
     Ok(AllocationReport {
         scenario: sc.name.clone(),
         regions: l,
         start,
         grid_size_m: field.grid_size,
-        region_list: regions
-            .iter()
+        region_list: rec
+            .region_list
+            .into_iter()
+            .zip(regions)
             .enumerate()
-            .map(|(j, r)| RegionReport {
+            .map(|(j, (g, r))| RegionReport {
                 index: j,
-                cells: r.grids.iter().map(|&g| [sc.targets[g].ix, sc.targets[g].iy]).collect(),
-                centres: r.grids.iter().map(|&g| field.cell_centre(sc.targets[g])).map(|h| [h.x, h.y]).collect(),
-                hull: r.hull.vertices.clone(),
-                area_m2: r.area,
-                centroid: [r.centroid.x, r.centroid.y],
-                robots: alloc.iter().enumerate().filter(|(_, &k)| k == j).map(|(i, _)| i).collect(),
-                occupancy: occ[j],
+                cells: r.grids.iter().map(|&k| [sc.targets[k].ix, sc.targets[k].iy]).collect(),
+                centres: g.grids.iter().map(|&k| rec.targets[k]).collect(),
+                hull: g.hull,
+                area_m2: g.area_m2,
+                centroid: g.centroid,
+                robots: g.robots,
+                occupancy: rec.occupancy[j],
             })
             .collect(),
-        robots: bases
-            .iter()
-            .enumerate()
-            .map(|(i, b)| RobotReport {
-                id: i,
-                base: [b.x, b.y],
-                radius_m: sc.radii[i],
-                region: alloc[i],
-                centroid_distance_m: dist[i].0,
-                deviation_m: dist[i].1,
-            })
-            .collect(),
+        robots: rec.robots,
         efficiency_maco: a.maco.efficiency,
         efficiency_optimum: a.optimum.as_ref().map(|o| o.efficiency),
         optimum_region_of_robot: a.optimum.as_ref().map(|o| o.region_of_robot.clone()),

@@ -21,8 +21,7 @@ impl MeanVar {
 }
 
 /// The paper's Table 3 totals, for comparison in the summary.
-pub const PAPER_TABLE3_UNIFORM: [f64; 6] = [377.0, 352.5, 324.0, 314.0, 284.5, 276.5];
-pub const PAPER_TABLE3_CLUSTERED: [f64; 6] = [372.0, 261.5, 191.5, 152.5, 151.5, 138.0];
+pub use coverage_core::targets::{PAPER_TABLE3_CLUSTERED, PAPER_TABLE3_UNIFORM};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {

@@ -14,10 +14,10 @@ use coverage_core::targets::{
 use coverage_core::{v2, Field, GridCell, Vec2};
 use std::time::Instant;
 
-const PAPER_U: [f64; 6] = [377.0, 352.5, 324.0, 314.0, 284.5, 276.5];
-const PAPER_C: [f64; 6] = [372.0, 261.5, 191.5, 152.5, 151.5, 138.0];
-const HOMOGENEOUS: [f64; 6] = [2.11; 6];
-const HETEROGENEOUS: [f64; 6] = [2.39, 2.19, 1.78, 1.69, 2.11, 2.03];
+use coverage_core::targets::{
+    PAPER_RADII_HETEROGENEOUS as HETEROGENEOUS, PAPER_RADII_HOMOGENEOUS as HOMOGENEOUS,
+    PAPER_TABLE3_CLUSTERED as PAPER_C, PAPER_TABLE3_UNIFORM as PAPER_U,
+};
 
 fn field() -> Field {
     Field { min: v2(-0.5, -0.5), max: v2(19.5, 19.5), grid_size: 1.0 }

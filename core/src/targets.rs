@@ -26,6 +26,13 @@ pub const PAPER_CLUSTERED_SEED: u64 = 12;
 /// Default K-means seed used with the two sets above for Table 3.
 pub const PAPER_KMEANS_SEED: u64 = 28;
 
+/// The paper's Table 3: total region area (m²) for ℓ = 1..6 on H^u and on H^c.
+pub const PAPER_TABLE3_UNIFORM: [f64; 6] = [377.0, 352.5, 324.0, 314.0, 284.5, 276.5];
+pub const PAPER_TABLE3_CLUSTERED: [f64; 6] = [372.0, 261.5, 191.5, 152.5, 151.5, 138.0];
+/// The paper's Table 1: sensing radii R_i (m) of the homogeneous and heterogeneous teams.
+pub const PAPER_RADII_HOMOGENEOUS: [f64; 6] = [2.11; 6];
+pub const PAPER_RADII_HETEROGENEOUS: [f64; 6] = [2.39, 2.19, 1.78, 1.69, 2.11, 2.03];
+
 /// Recipe for H^c: `count` grids clustered toward the field's four corners.
 /// The paper gives no recipe; the one chosen is documented on [`clustered_targets`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
