@@ -4,13 +4,14 @@
 
 use crate::cli::RosArgs;
 use crate::error::NodeError;
+use crate::params::{selection_specs, ParamSpec, ParamTable};
 use crate::plan::Plan;
 use crate::qos;
 use crate::ros::{fuse_shutdown, NodeClock, RosNode};
 use coverage_msgs::coverage_swarm_msgs::RegionAssignment;
 use coverage_msgs::rosgraph_msgs::Clock;
 use futures::StreamExt;
-use ros2_client::Context;
+use ros2_client::{Context, ParameterValue};
 use std::future::Future;
 
 pub const ASSIGNMENTS_TOPIC: &str = "/swarm/region_assignments";
@@ -26,6 +27,28 @@ pub struct AllocatorOutcome {
     pub assignments: Vec<RegionAssignment>,
 }
 
+/// The allocator's ROS parameters (all read-only: layer 1 is planned once, before deployment).
+pub fn allocator_param_table(plan: &Plan, opts: &AllocatorOptions) -> Result<ParamTable, NodeError> {
+    let a = &plan.selection.config.allocation;
+    let int = |v: usize| ParameterValue::Integer(v.min(i64::MAX as usize) as i64);
+    let mut specs = vec![
+        ParamSpec::fixed("kmeans_seed", ParameterValue::Integer(a.kmeans_seed as i64), "K-means initial centroids"),
+        ParamSpec::fixed("maco_seed", ParameterValue::Integer(a.maco.seed as i64), "M-ACO random seed"),
+        ParamSpec::fixed("maco_ants", int(a.maco.ants), "N, ants per iteration"),
+        ParamSpec::fixed("maco_iterations", int(a.maco.iterations), "M, iterations"),
+        ParamSpec::fixed("maco_evaporation", ParameterValue::Double(a.maco.evaporation), "ρ"),
+        ParamSpec::fixed(
+            "exhaustive_optimum",
+            ParameterValue::Boolean(a.exhaustive_optimum),
+            "also compute the optimum",
+        ),
+    ];
+    specs.extend(selection_specs(&plan.selection));
+    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
+    t.apply_overrides(&opts.ros.params)?;
+    Ok(t)
+}
+
 /// Publishes the plan's assignments and waits for `shutdown`.
 pub async fn run_task_allocator(
     ctx: &Context,
@@ -35,7 +58,9 @@ pub async fn run_task_allocator(
 ) -> Result<AllocatorOutcome, NodeError> {
     let mut shutdown = fuse_shutdown(shutdown);
     let (ns, name) = opts.ros.node_name("/", "task_allocator");
-    let mut node = RosNode::new(ctx, &ns, &name)?;
+    let table = allocator_param_table(plan, &opts)?;
+    // Layer 1 runs once before deployment: every parameter is read-only.
+    let (mut node, _param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
     let l = plan.l();
     let publisher = node.publisher::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(l))?;
     let mut clock = NodeClock { use_sim_time: opts.ros.use_sim_time, latest_clock: None };

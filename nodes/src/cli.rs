@@ -30,6 +30,9 @@ pub struct RosArgs {
     pub namespace: Option<String>,
     /// `-r __node:=name` (or `__name`).
     pub node_name: Option<String>,
+    /// Every other `-p name:=value`, in order; the node's [`crate::params::ParamTable`] checks
+    /// the names and parses the values.
+    pub params: Vec<(String, String)>,
 }
 
 impl RosArgs {
@@ -62,14 +65,12 @@ pub fn split_ros_args(argv: Vec<String>) -> (Vec<String>, Vec<String>) {
     (prog, ros)
 }
 
-/// Parameters every node accepts.
-pub const KNOWN_PARAMS: &[&str] = &["use_sim_time"];
-
-/// Parses the arguments after `--ros-args`: `-p/--param name:=value` (only `known` names),
+/// Parses the arguments after `--ros-args`: `-p/--param name:=value` (`use_sim_time` here, the
+/// rest into [`RosArgs::params`] for the node's parameter table),
 /// `-r/--remap __ns:=/x | __node:=y | __name:=y`, and the logging flags `--log-level L`,
 /// `--enable-rosout-logs`, `--disable-rosout-logs`, `--disable-stdout-logs` (accepted; logging
 /// is `RUST_LOG`). Everything else is an error.
-pub fn parse_ros_args(args: &[String], known: &[&str]) -> Result<RosArgs, NodeError> {
+pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, NodeError> {
     let mut out = RosArgs::default();
     let mut it = args.iter();
     let usage = |m: String| Err(NodeError::Usage(format!("--ros-args: {m}")));
@@ -80,10 +81,14 @@ pub fn parse_ros_args(args: &[String], known: &[&str]) -> Result<RosArgs, NodeEr
                 let Some((name, value)) = kv.split_once(":=") else {
                     return usage(format!("{a} {kv}: expected name:=value"));
                 };
-                if !known.contains(&name) {
-                    return usage(format!("unknown parameter '{name}' (this node accepts: {})", known.join(", ")));
+                let valid = name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+                    && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.');
+                if !valid {
+                    return usage(format!("{a} {kv}: '{name}' is not a parameter name"));
                 }
-                if name == "use_sim_time" {
+                if name != "use_sim_time" {
+                    out.params.push((name.to_owned(), value.to_owned()));
+                } else {
                     out.use_sim_time = match value.trim() {
                         "true" | "True" | "TRUE" => true,
                         "false" | "False" | "FALSE" => false,
@@ -186,7 +191,7 @@ pub async fn shutdown_signal() {
 pub fn parse_or_exit<C: clap::Parser>(argv: Vec<String>) -> (C, RosArgs) {
     let (prog, ros) = split_ros_args(argv);
     let cli = C::try_parse_from(prog).unwrap_or_else(|e| e.exit());
-    let ros = parse_ros_args(&ros, KNOWN_PARAMS).unwrap_or_else(|e| {
+    let ros = parse_ros_args(&ros).unwrap_or_else(|e| {
         eprintln!("error: {e}");
         std::process::exit(2)
     });
@@ -210,30 +215,39 @@ mod tests {
 
     #[test]
     fn ros_args_apply_sim_time_namespace_and_name() {
-        let r = parse_ros_args(
-            &s(&["-p", "use_sim_time:=True", "-r", "__ns:=/robot_3/", "-r", "__node:=ctl", "--log-level", "debug"]),
-            KNOWN_PARAMS,
-        )
+        let r = parse_ros_args(&s(&[
+            "-p",
+            "use_sim_time:=True",
+            "-r",
+            "__ns:=/robot_3/",
+            "-r",
+            "__node:=ctl",
+            "--log-level",
+            "debug",
+        ]))
         .unwrap();
         assert!(r.use_sim_time);
+        assert!(r.params.is_empty());
         assert_eq!(r.namespace.as_deref(), Some("/robot_3"));
         assert_eq!(r.node_name.as_deref(), Some("ctl"));
         assert_eq!(r.node_name("/", "x"), ("/robot_3".to_owned(), "ctl".to_owned()));
         assert_eq!(RosArgs::default().node_name("/a", "b"), ("/a".to_owned(), "b".to_owned()));
+        let r2 = parse_ros_args(&s(&["-p", "approach_gain_per_s:=2.0", "--param", "rate_hz:=10"])).unwrap();
+        assert_eq!(r2.params, vec![("approach_gain_per_s".into(), "2.0".into()), ("rate_hz".into(), "10".into())]);
     }
 
     #[test]
     fn ros_args_errors_are_clear() {
-        let e = parse_ros_args(&s(&["-p", "max_speed:=2"]), KNOWN_PARAMS).unwrap_err().to_string();
-        assert!(e.contains("unknown parameter 'max_speed'"), "{e}");
-        let e = parse_ros_args(&s(&["-p", "use_sim_time:=yes"]), KNOWN_PARAMS).unwrap_err().to_string();
+        let e = parse_ros_args(&s(&["-p", "max speed:=2"])).unwrap_err().to_string();
+        assert!(e.contains("'max speed' is not a parameter name"), "{e}");
+        let e = parse_ros_args(&s(&["-p", "use_sim_time:=yes"])).unwrap_err().to_string();
         assert!(e.contains("expected true or false"), "{e}");
-        let e = parse_ros_args(&s(&["-r", "/cmd_vel:=/x"]), KNOWN_PARAMS).unwrap_err().to_string();
+        let e = parse_ros_args(&s(&["-r", "/cmd_vel:=/x"])).unwrap_err().to_string();
         assert!(e.contains("not supported"), "{e}");
-        let e = parse_ros_args(&s(&["-r", "__node:=bad name"]), KNOWN_PARAMS).unwrap_err().to_string();
+        let e = parse_ros_args(&s(&["-r", "__node:=bad name"])).unwrap_err().to_string();
         assert!(e.contains("not a valid node name"), "{e}");
-        assert!(parse_ros_args(&s(&["-p"]), KNOWN_PARAMS).is_err());
-        assert!(parse_ros_args(&s(&["--frobnicate"]), KNOWN_PARAMS).is_err());
+        assert!(parse_ros_args(&s(&["-p"])).is_err());
+        assert!(parse_ros_args(&s(&["--frobnicate"])).is_err());
     }
 
     #[test]

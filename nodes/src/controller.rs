@@ -12,11 +12,12 @@ use crate::cli::RosArgs;
 use crate::conv::{patch_from_msg, positions, task_from_assignment, twist_stamped, vec2, StepClock, FRAME};
 use crate::density_server::{patch_topic, publish, POSES_TOPIC};
 use crate::error::NodeError;
+use crate::params::{as_f64, as_i64, selection_specs, ParamSpec, ParamTable, Rule};
 use crate::plan::Selection;
 use crate::qos;
 use crate::ros::{fuse_shutdown, RosNode};
 use coverage_core::cbf::CbfStats;
-use coverage_core::coverage::{control, ControlInputs, RobotTask};
+use coverage_core::coverage::{control, ControlInputs, ControllerParams, RobotTask};
 use coverage_core::density::{Patch, RasterGeom, RegionRaster};
 use coverage_core::geom::{v2, Vec2};
 use coverage_msgs::builtin_interfaces::Time;
@@ -25,7 +26,7 @@ use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
 use coverage_msgs::std_msgs::Header;
 use coverage_msgs::Validate;
 use futures::StreamExt;
-use ros2_client::Context;
+use ros2_client::{Context, ParameterValue};
 use std::collections::VecDeque;
 use std::future::Future;
 use std::time::{Duration, Instant};
@@ -83,6 +84,71 @@ fn ring_get<T>(r: &VecDeque<(u64, T)>, k: u64) -> Option<&T> {
     r.iter().find(|(s, _)| *s == k).map(|(_, v)| v)
 }
 
+/// The controller's ROS parameters: live gains and deadline, the rest read-only.
+pub fn controller_param_table(sel: &Selection, opts: &ControllerOptions) -> Result<ParamTable, NodeError> {
+    let p = sel.controller_params();
+    let radius = sel
+        .config
+        .scenario(&sel.scenario)
+        .and_then(|sc| sel.config.robot_sets.get(&sc.robots))
+        .and_then(|r| r.radii_m.get(opts.robot.wrapping_sub(1)).copied())
+        .unwrap_or(f64::NAN);
+    let mut specs = vec![
+        ParamSpec::live(
+            "approach_gain_per_s",
+            ParameterValue::Double(p.approach_gain),
+            Rule::positive_up_to(100.0),
+            "γ_p of the approach law u = γ_p (c^j − p) outside the region, 1/s",
+        ),
+        ParamSpec::live(
+            "barrier_gain",
+            ParameterValue::Double(p.cbf.barrier_gain),
+            Rule::positive_up_to(1000.0),
+            "γ of the CBF constraints (any γ > 0 keeps the safe set invariant), 1/s",
+        ),
+        ParamSpec::live(
+            "stale_after_ms",
+            ParameterValue::Integer(opts.stale_after.as_millis().min(i64::MAX as u128) as i64),
+            Rule::Integer { min: 1, max: 600_000 },
+            "wall time without own pose or patch before commanding zero, ms",
+        ),
+        ParamSpec::fixed("robot", ParameterValue::Integer(opts.robot as i64), "robot id N (1-based)"),
+        ParamSpec::fixed("radius_m", ParameterValue::Double(radius), "sensing radius R_i, m"),
+        ParamSpec::fixed(
+            "collision_distance_m",
+            ParameterValue::Double(p.cbf.collision_distance_m),
+            "D of the CBF (every robot must agree on it)",
+        ),
+        ParamSpec::fixed(
+            "max_speed_mps",
+            ParameterValue::Double(p.cbf.max_speed_mps),
+            "actuator box |u_x|, |u_y| (swarm_sim clamps to the same value)",
+        ),
+    ];
+    specs.extend(selection_specs(sel));
+    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
+    t.apply_overrides(&opts.ros.params)?;
+    Ok(t)
+}
+
+/// Applies a live parameter; false for a name that is not live here.
+fn apply_param(params: &mut ControllerParams, stale_after: &mut Duration, name: &str, v: &ParameterValue) -> bool {
+    match (name, as_f64(v), as_i64(v)) {
+        ("approach_gain_per_s", Some(x), _) => params.approach_gain = x,
+        ("barrier_gain", Some(x), _) => params.cbf.barrier_gain = x,
+        ("stale_after_ms", _, Some(ms)) => *stale_after = Duration::from_millis(ms.max(1) as u64),
+        _ => return false,
+    }
+    true
+}
+
+/// How often the staleness check runs for a deadline.
+fn stale_check_period(stale_after: Duration) -> tokio::time::Interval {
+    let mut t = tokio::time::interval((stale_after / 5).clamp(Duration::from_millis(5), Duration::from_millis(100)));
+    t.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    t
+}
+
 /// Runs robot `opts.robot`'s controller until `shutdown`.
 pub async fn run_coverage_controller(
     ctx: &Context,
@@ -97,10 +163,15 @@ pub async fn run_coverage_controller(
     let me = opts.robot - 1;
     let id = opts.robot as u32;
     let clock: StepClock = sel.clock;
-    let params = sel.controller_params();
+    let table = controller_param_table(sel, &opts)?;
+    let mut params = sel.controller_params();
+    let mut stale_after = opts.stale_after;
+    for s in table.specs() {
+        apply_param(&mut params, &mut stale_after, s.name, &s.value);
+    }
     let mut shutdown = fuse_shutdown(shutdown);
     let (ns, name) = opts.ros.node_name(&format!("/robot_{}", opts.robot), "coverage_controller");
-    let mut node = RosNode::new(ctx, &ns, &name)?;
+    let (mut node, mut param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(sel.regions))?;
     let pose_sub = node.subscription::<PoseStamped>(&pose_topic(opts.robot), &qos::stream())?;
     let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
@@ -111,9 +182,7 @@ pub async fn run_coverage_controller(
     let mut pose_stream = Box::pin(pose_sub.async_stream());
     let mut poses_stream = Box::pin(poses_sub.async_stream());
     let mut patch_stream = Box::pin(patch_sub.async_stream());
-    let check_every = (opts.stale_after / 5).clamp(Duration::from_millis(5), Duration::from_millis(100));
-    let mut stale_timer = tokio::time::interval(check_every);
-    stale_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut stale_timer = stale_check_period(stale_after);
 
     let mut out = ControllerOutcome::default();
     let mut task: Option<(RobotTask, Vec<usize>)> = None;
@@ -132,6 +201,12 @@ pub async fn run_coverage_controller(
         // Which step to try after this event.
         let trigger: Option<u64> = tokio::select! {
             _ = &mut shutdown => break,
+            Some(u) = param_rx.recv() => {
+                if apply_param(&mut params, &mut stale_after, &u.name, &u.value) && u.name == "stale_after_ms" {
+                    stale_timer = stale_check_period(stale_after);
+                }
+                None
+            }
             Some(r) = assign_stream.next() => match r {
                 Err(e) => { out.malformed_other += 1; log::warn!("{ASSIGNMENTS_TOPIC}: dropped a sample that does not decode: {e:?}"); None }
                 Ok((a, _)) => {
@@ -201,15 +276,15 @@ pub async fn run_coverage_controller(
                 if let (Some(first), false) = (last_pose_rx.or(last_patch_rx), stale) {
                     let pose_age = now.duration_since(last_pose_rx.unwrap_or(first));
                     let patch_age = now.duration_since(last_patch_rx.unwrap_or(first));
-                    let what = if pose_age > opts.stale_after { Some(("own pose", pose_age)) }
-                        else if patch_age > opts.stale_after { Some(("density patch", patch_age)) } else { None };
+                    let what = if pose_age > stale_after { Some(("own pose", pose_age)) }
+                        else if patch_age > stale_after { Some(("density patch", patch_age)) } else { None };
                     if let Some((what, age)) = what {
                         stale = true;
                         out.stale_events += 1;
                         let stamp = latest_pose_step.map_or(Time::ZERO, |k| clock.stamp(k));
                         log::warn!(
                             "robot {id}: stale input: last {what} {} ms ago (> {} ms): commanding zero velocity",
-                            age.as_millis(), opts.stale_after.as_millis()
+                            age.as_millis(), stale_after.as_millis()
                         );
                         publish(&cmd_pub, twist_stamped(v2(0.0, 0.0), stamp), "cmd_vel");
                         let st = status_msg(id, latest_pose_step.unwrap_or(0), stamp, false, 0.0, &out, age.as_secs_f64());

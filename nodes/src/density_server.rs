@@ -15,6 +15,7 @@ use crate::allocator::ASSIGNMENTS_TOPIC;
 use crate::cli::RosArgs;
 use crate::conv::{id_of, index_of, patch_msg, positions, StepClock, FRAME};
 use crate::error::NodeError;
+use crate::params::{selection_specs, ParamSpec, ParamTable};
 use crate::plan::Plan;
 use crate::qos;
 use crate::ros::{fuse_shutdown, RosNode};
@@ -26,7 +27,7 @@ use coverage_msgs::geometry_msgs::PoseArray;
 use coverage_msgs::std_msgs::Header;
 use coverage_msgs::Validate;
 use futures::StreamExt;
-use ros2_client::{Context, Publisher};
+use ros2_client::{Context, ParameterValue, Publisher};
 use std::future::Future;
 
 pub const POSES_TOPIC: &str = "/swarm/poses";
@@ -68,6 +69,19 @@ struct Team {
     patch_pubs: Vec<Publisher<DensityPatch>>,
 }
 
+/// The density server's ROS parameters (all read-only: the model is fixed by the config).
+pub fn density_param_table(plan: &Plan, opts: &DensityOptions) -> Result<ParamTable, NodeError> {
+    let d = &plan.selection.config.density;
+    let mut specs = vec![
+        ParamSpec::fixed("region", ParameterValue::Integer(opts.region as i64), "region J (1-based)"),
+        ParamSpec::fixed("resolution_m", ParameterValue::Double(d.resolution_m), "raster cell size, m"),
+    ];
+    specs.extend(selection_specs(&plan.selection));
+    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
+    t.apply_overrides(&opts.ros.params)?;
+    Ok(t)
+}
+
 /// Runs the density server of region `opts.region` until `shutdown`.
 pub async fn run_density_server(
     ctx: &Context,
@@ -86,7 +100,9 @@ pub async fn run_density_server(
     let mut state = DensityState::new(model);
     let mut shutdown = fuse_shutdown(shutdown);
     let (ns, name) = opts.ros.node_name("/", &format!("density_server_{}", opts.region));
-    let mut node = RosNode::new(ctx, &ns, &name)?;
+    let table = density_param_table(plan, &opts)?;
+    // No live parameters yet: every set other than the start value is rejected as read-only.
+    let (mut node, _param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(l))?;
     let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
     let status_pub = node.publisher::<RegionStatus>(&status_topic(opts.region), &qos::stream())?;

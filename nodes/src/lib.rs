@@ -20,6 +20,7 @@ pub mod controller;
 pub mod conv;
 pub mod density_server;
 pub mod error;
+pub mod params;
 pub mod plan;
 pub mod qos;
 pub mod ros;

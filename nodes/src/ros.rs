@@ -2,6 +2,7 @@
 //! `/clock` time for `use_sim_time`.
 
 use crate::error::NodeError;
+use crate::params::{ParamTable, ParamUpdates};
 use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::RosMessage;
 use ros2_client::{
@@ -26,12 +27,31 @@ pub struct RosNode {
 }
 
 impl RosNode {
+    /// A node without parameter services (test probes, helpers).
     pub fn new(ctx: &Context, namespace: &str, name: &str) -> Result<RosNode, NodeError> {
+        Self::with_options(ctx, namespace, name, Self::base_options().start_parameter_services(false))
+    }
+
+    /// A node that serves `params` (`ros2 param ...`); accepted live changes arrive on the
+    /// returned channel.
+    pub fn with_params(
+        ctx: &Context,
+        namespace: &str,
+        name: &str,
+        params: &ParamTable,
+    ) -> Result<(RosNode, ParamUpdates), NodeError> {
+        let (opts, rx) = params.node_options(Self::base_options());
+        Ok((Self::with_options(ctx, namespace, name, opts)?, rx))
+    }
+
+    fn base_options() -> NodeOptions {
+        NodeOptions::new().enable_rosout(true)
+    }
+
+    fn with_options(ctx: &Context, namespace: &str, name: &str, opts: NodeOptions) -> Result<RosNode, NodeError> {
         let nn = NodeName::new(namespace, name)
             .map_err(|e| NodeError::Usage(format!("node name {namespace}/{name}: {e:?}")))?;
-        let mut node = ctx
-            .new_node(nn, NodeOptions::new().enable_rosout(true).start_parameter_services(false))
-            .map_err(NodeError::ros)?;
+        let mut node = ctx.new_node(nn, opts).map_err(NodeError::ros)?;
         let spinner = node.spinner().map_err(NodeError::ros)?;
         let spin = tokio::spawn(async move {
             if let Err(e) = spinner.spin().await {

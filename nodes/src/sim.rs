@@ -21,7 +21,8 @@ use crate::controller::{cmd_topic, pose_topic};
 use crate::conv::{pose_array, pose_stamped, velocity, StepClock};
 use crate::density_server::{publish, status_topic, POSES_TOPIC};
 use crate::error::NodeError;
-use crate::plan::Plan;
+use crate::params::{as_bool, as_f64, as_i64, selection_specs, ParamSpec, ParamTable, Rule};
+use crate::plan::{Plan, Selection};
 use crate::qos;
 use crate::ros::{fuse_shutdown, RosNode};
 use coverage_core::experiment::{record_skeleton, Recorder};
@@ -32,7 +33,7 @@ use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
 use coverage_msgs::rosgraph_msgs::Clock;
 use coverage_msgs::Validate;
 use futures::stream::{select_all, StreamExt};
-use ros2_client::{Context, Publisher};
+use ros2_client::{Context, ParameterValue, Publisher};
 use std::future::Future;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -128,11 +129,74 @@ impl Pubs {
     }
 }
 
+/// swarm_sim's ROS parameters: live rate, deadline and progress; the rest read-only.
+pub fn sim_param_table(sel: &Selection, opts: &SimOptions) -> Result<ParamTable, NodeError> {
+    let cfg = &sel.config;
+    let mode = match opts.mode {
+        Mode::Lockstep => "lockstep",
+        Mode::Realtime => "realtime",
+    };
+    let record = opts.record.as_ref().map_or(String::new(), |p| p.display().to_string());
+    let mut specs = vec![
+        ParamSpec::live(
+            "rate_hz",
+            ParameterValue::Double(opts.rate_hz),
+            Rule::positive_up_to(1000.0),
+            "real-time mode: wall-clock step rate, Hz",
+        ),
+        ParamSpec::live(
+            "cmd_timeout_ms",
+            ParameterValue::Integer(opts.cmd_timeout.as_millis().min(i64::MAX as u128) as i64),
+            Rule::Integer { min: 1, max: 600_000 },
+            "a robot whose cmd_vel has not arrived for this long commands zero, ms",
+        ),
+        ParamSpec::live("progress", ParameterValue::Boolean(opts.progress), Rule::Any, "progress line on stderr"),
+        ParamSpec::fixed("mode", ParameterValue::String(mode.into()), "lockstep or realtime"),
+        ParamSpec::fixed(
+            "duration_s",
+            ParameterValue::Double(opts.duration_s.unwrap_or(cfg.simulation.duration_s)),
+            "sim seconds to run",
+        ),
+        ParamSpec::fixed(
+            "max_speed_mps",
+            ParameterValue::Double(cfg.control.cbf.max_speed_mps),
+            "actuator box |u_x|, |u_y|: commands are clamped to it",
+        ),
+        ParamSpec::fixed("robots", ParameterValue::Integer(sel.robots as i64), "team size n"),
+        ParamSpec::fixed("record", ParameterValue::String(record), "run record file ('' = none)"),
+    ];
+    specs.extend(selection_specs(sel));
+    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
+    t.apply_overrides(&opts.ros.params)?;
+    Ok(t)
+}
+
+/// Applies a live parameter; false for a name that is not live here.
+fn apply_param(opts: &mut SimOptions, name: &str, v: &ParameterValue) -> bool {
+    match name {
+        "rate_hz" => opts.rate_hz = as_f64(v).unwrap_or(opts.rate_hz),
+        "cmd_timeout_ms" => {
+            opts.cmd_timeout = as_i64(v).map_or(opts.cmd_timeout, |ms| Duration::from_millis(ms.max(1) as u64))
+        }
+        "progress" => opts.progress = as_bool(v).unwrap_or(opts.progress),
+        _ => return false,
+    }
+    true
+}
+
+/// The real-time ticker for `rate_hz`, first tick one period from now.
+fn step_ticker(rate_hz: f64) -> (Duration, tokio::time::Interval) {
+    let period = Duration::from_secs_f64(1.0 / rate_hz.max(1e-3));
+    let mut t = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
+    t.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    (period, t)
+}
+
 /// Runs the simulation until the duration is reached (or `shutdown`).
 pub async fn run_swarm_sim(
     ctx: &Context,
     plan: &Plan,
-    opts: SimOptions,
+    mut opts: SimOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<SimOutcome, NodeError> {
     let t0 = Instant::now();
@@ -154,8 +218,12 @@ pub async fn run_swarm_sim(
     let (bases, a) = plan.allocate();
     let mut shutdown = fuse_shutdown(shutdown);
 
+    let table = sim_param_table(sel, &opts)?;
+    for s in table.specs() {
+        apply_param(&mut opts, s.name, &s.value);
+    }
     let (ns, name) = opts.ros.node_name("/", "swarm_sim");
-    let mut node = RosNode::new(ctx, &ns, &name)?;
+    let (mut node, mut param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
     let q = qos::stream();
     let pubs = Pubs {
         clock: node.publisher::<Clock>("/clock", &q)?,
@@ -233,9 +301,7 @@ pub async fn run_swarm_sim(
     let mut deadline = tokio::time::Instant::now() + opts.startup_timeout;
     let mut resend = tokio::time::interval(opts.resend);
     resend.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let period = Duration::from_secs_f64(1.0 / opts.rate_hz.max(1e-3));
-    let mut ticker = tokio::time::interval(period);
-    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let (mut period, mut ticker) = step_ticker(opts.rate_hz);
     let mut last_tick: Option<tokio::time::Instant> = None;
 
     'run: loop {
@@ -243,6 +309,13 @@ pub async fn run_swarm_sim(
         let advance: bool = tokio::select! {
             biased;
             _ = &mut shutdown => break 'run,
+            Some(u) = param_rx.recv() => {
+                if apply_param(&mut opts, &u.name, &u.value) && u.name == "rate_hz" {
+                    (period, ticker) = step_ticker(opts.rate_hz);
+                    last_tick = None;
+                }
+                false
+            }
             Some(ev) = events.next() => {
                 match ev {
                     Event::Cmd(i, Err(e)) => { out.malformed += 1; log::warn!("{}: dropped a sample that does not decode: {e}", cmd_topic(i + 1)); }

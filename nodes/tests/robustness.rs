@@ -131,6 +131,8 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
     let cfg = config(duration);
     let plan = plan(cfg.clone(), l, 2);
     let clock = plan.selection.clock;
+    let release = Stop::new();
+    let hold = release.signal();
     let run = run_system(
         64,
         plan.clone(),
@@ -164,12 +166,19 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
             patch_pub.publish(bad).unwrap();
             // Also a pose whose stamp is not a step.
             pose_pub.publish(pose_stamped(v2(1.0, 1.0), coverage_msgs::builtin_interfaces::Time::new(0, 7))).unwrap();
-            drop((pose_pub, patch_pub));
-            node.shutdown().await;
-            drop(ctx);
+            // Keep the writers until the run is over: wait_for_subscription means this writer has
+            // matched the reader, not that the reader has matched this writer yet; a reader drops
+            // DATA from a writer it does not know, and only a live reliable writer repairs that.
+            tokio::spawn(async move {
+                hold.await;
+                drop((pose_pub, patch_pub));
+                node.shutdown().await;
+                drop(ctx);
+            });
         },
     )
     .await;
+    release.fire();
     assert!(run.sim.completed);
     assert_eq!(run.sim.steps, (duration / cfg.simulation.dt_s).round() as u64);
     let c1 = &run.controllers[0];

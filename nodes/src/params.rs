@@ -1,0 +1,362 @@
+//! ROS 2 parameters of the nodes, served by ros2-client's parameter services (`ros2 param
+//! list/get/set/describe`, rclpy's `AsyncParameterClient`).
+//!
+//! Each node declares a [`ParamTable`]: every tunable with its start value (from the config, the
+//! node's flags, then `--ros-args -p name:=value`), whether it is applied live, and its rule.
+//! A set through the services is validated here first (a rejected value comes back with the
+//! reason); read-only parameters accept only their start value. Accepted live values reach the
+//! node's loop as [`ParamUpdate`]s on a channel, so the loop applies them between steps (never in
+//! the middle of one).
+
+use crate::error::NodeError;
+use ros2_client::{NodeOptions, ParameterValue};
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+use tokio::sync::mpsc::{unbounded_channel, UnboundedReceiver, UnboundedSender};
+
+/// What values a parameter accepts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Rule {
+    /// A finite double with `min < v ≤ max` (`min_inclusive`: `min ≤ v ≤ max`).
+    Double { min: f64, max: f64, min_inclusive: bool },
+    /// An integer with `min ≤ v ≤ max`.
+    Integer { min: i64, max: i64 },
+    /// Any value of the declared type.
+    Any,
+}
+
+impl Rule {
+    /// `min < v ≤ max`.
+    pub const fn positive_up_to(max: f64) -> Rule {
+        Rule::Double { min: 0.0, max, min_inclusive: false }
+    }
+    /// `0 ≤ v ≤ max`.
+    pub const fn non_negative_up_to(max: f64) -> Rule {
+        Rule::Double { min: 0.0, max, min_inclusive: true }
+    }
+}
+
+/// One declared parameter.
+#[derive(Clone, Debug)]
+pub struct ParamSpec {
+    pub name: &'static str,
+    pub value: ParameterValue,
+    /// Applied while the node runs; otherwise read-only after start.
+    pub live: bool,
+    pub rule: Rule,
+    /// One line for the README / logs: what it is, in which unit.
+    pub doc: &'static str,
+}
+
+impl ParamSpec {
+    pub fn live(name: &'static str, value: ParameterValue, rule: Rule, doc: &'static str) -> ParamSpec {
+        ParamSpec { name, value, live: true, rule, doc }
+    }
+    pub fn fixed(name: &'static str, value: ParameterValue, doc: &'static str) -> ParamSpec {
+        ParamSpec { name, value, live: false, rule: Rule::Any, doc }
+    }
+}
+
+/// A live parameter's new value, for the node's loop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamUpdate {
+    pub name: String,
+    pub value: ParameterValue,
+}
+
+/// The receiving end the node's loop polls.
+pub type ParamUpdates = UnboundedReceiver<ParamUpdate>;
+
+/// A node's declared parameters.
+#[derive(Clone, Debug, Default)]
+pub struct ParamTable {
+    specs: Vec<ParamSpec>,
+}
+
+impl ParamTable {
+    /// The table with `use_sim_time` (read-only: our sim time is wired at start) appended.
+    pub fn new(mut specs: Vec<ParamSpec>, use_sim_time: bool) -> ParamTable {
+        specs.push(ParamSpec::fixed(
+            "use_sim_time",
+            ParameterValue::Boolean(use_sim_time),
+            "stamps from /clock (set at start with --ros-args -p use_sim_time:=true)",
+        ));
+        ParamTable { specs }
+    }
+
+    pub fn specs(&self) -> &[ParamSpec] {
+        &self.specs
+    }
+
+    fn spec(&self, name: &str) -> Option<&ParamSpec> {
+        self.specs.iter().find(|s| s.name == name)
+    }
+
+    /// The current (start) value of `name`.
+    pub fn value(&self, name: &str) -> Option<&ParameterValue> {
+        self.spec(name).map(|s| &s.value)
+    }
+
+    /// Applies `--ros-args -p name:=value` overrides (values parsed by the declared type, then
+    /// checked by the parameter's rule). `use_sim_time` is handled by the ROS-argument parser.
+    pub fn apply_overrides(&mut self, overrides: &[(String, String)]) -> Result<(), NodeError> {
+        for (name, text) in overrides {
+            if name == "use_sim_time" {
+                continue;
+            }
+            let names = self.specs.iter().map(|s| s.name).collect::<Vec<_>>().join(", ");
+            let Some(spec) = self.specs.iter_mut().find(|s| s.name == name) else {
+                return Err(NodeError::Usage(format!(
+                    "--ros-args -p {name}:={text}: unknown parameter '{name}' (this node has: {names})"
+                )));
+            };
+            let value = parse_as(&spec.value, text)
+                .and_then(|v| check_rule(spec.name, spec.rule, &v).map(|()| v))
+                .map_err(|e| NodeError::Usage(format!("--ros-args -p {name}:={text}: {e}")))?;
+            spec.value = value;
+        }
+        Ok(())
+    }
+
+    /// Whether a set of `name` to `value` is accepted while running; the error is the reason
+    /// `ros2 param set` shows.
+    pub fn check_set(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
+        let Some(spec) = self.spec(name) else {
+            return Err(format!("'{name}' is not a parameter of this node"));
+        };
+        if std::mem::discriminant(value) != std::mem::discriminant(&spec.value) {
+            return Err(format!("{name}: expected {}, got {}", type_name(&spec.value), describe(value)));
+        }
+        if !spec.live {
+            return if *value == spec.value {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{name} is read-only after start (it is {}); set it in the config or with --ros-args -p {name}:=... \
+                     and restart the node",
+                    describe(&spec.value)
+                ))
+            };
+        }
+        check_rule(name, spec.rule, value)
+    }
+
+    /// `base` with every parameter declared, the validator ([`ParamTable::check_set`]) and a set
+    /// action that forwards changed live values to the returned channel.
+    pub fn node_options(&self, base: NodeOptions) -> (NodeOptions, ParamUpdates) {
+        let (tx, rx) = unbounded_channel();
+        let mut opts = base.start_parameter_services(true);
+        for s in &self.specs {
+            opts = opts.declare_parameter(s.name, s.value.clone());
+        }
+        let table = self.clone();
+        let current: BTreeMap<String, ParameterValue> =
+            self.specs.iter().map(|s| (s.name.to_owned(), s.value.clone())).collect();
+        let forward = Forward { current: Mutex::new(current), tx };
+        let opts = opts
+            .parameter_validator(Box::new(move |name, value| table.check_set(name, value)))
+            .parameter_set_action(Box::new(move |name, value| {
+                forward.send(name, value);
+                Ok(())
+            }));
+        (opts, rx)
+    }
+}
+
+/// The set action's state: the values the loop knows, so only changes are sent.
+struct Forward {
+    current: Mutex<BTreeMap<String, ParameterValue>>,
+    tx: UnboundedSender<ParamUpdate>,
+}
+
+impl Forward {
+    fn send(&self, name: &str, value: &ParameterValue) {
+        let mut cur = self.current.lock().unwrap_or_else(|p| p.into_inner());
+        if cur.get(name) == Some(value) {
+            return;
+        }
+        cur.insert(name.to_owned(), value.clone());
+        log::info!("parameter {name} set to {}", describe(value));
+        // A closed channel means the node's loop has ended: nothing left to apply.
+        let _ = self.tx.send(ParamUpdate { name: name.to_owned(), value: value.clone() });
+    }
+}
+
+fn check_rule(name: &str, rule: Rule, value: &ParameterValue) -> Result<(), String> {
+    match (rule, value) {
+        (Rule::Any, _) => Ok(()),
+        (Rule::Double { min, max, min_inclusive }, ParameterValue::Double(v)) => {
+            let lower_ok = if min_inclusive { *v >= min } else { *v > min };
+            if v.is_finite() && lower_ok && *v <= max {
+                Ok(())
+            } else {
+                let lo = if min_inclusive { "[" } else { "(" };
+                Err(format!("{name} = {v}: must be a finite number in {lo}{min}, {max}]"))
+            }
+        }
+        (Rule::Integer { min, max }, ParameterValue::Integer(v)) => {
+            if (min..=max).contains(v) {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v}: must be an integer from {min} to {max}"))
+            }
+        }
+        (_, v) => Err(format!("{name}: unexpected value {}", describe(v))),
+    }
+}
+
+/// Parses command-line text as the type of `like` (an integer is accepted for a double).
+fn parse_as(like: &ParameterValue, text: &str) -> Result<ParameterValue, String> {
+    let t = text.trim();
+    match like {
+        ParameterValue::Boolean(_) => match t {
+            "true" | "True" | "TRUE" => Ok(ParameterValue::Boolean(true)),
+            "false" | "False" | "FALSE" => Ok(ParameterValue::Boolean(false)),
+            _ => Err("expected true or false".into()),
+        },
+        ParameterValue::Integer(_) => t.parse().map(ParameterValue::Integer).map_err(|_| "expected an integer".into()),
+        ParameterValue::Double(_) => t.parse().map(ParameterValue::Double).map_err(|_| "expected a number".into()),
+        ParameterValue::String(_) => Ok(ParameterValue::String(t.trim_matches(|c| c == '"' || c == '\'').to_owned())),
+        other => Err(format!("{} parameters cannot be set on the command line", type_name(other))),
+    }
+}
+
+fn type_name(v: &ParameterValue) -> &'static str {
+    match v {
+        ParameterValue::NotSet => "not set",
+        ParameterValue::Boolean(_) => "a boolean",
+        ParameterValue::Integer(_) => "an integer",
+        ParameterValue::Double(_) => "a double",
+        ParameterValue::String(_) => "a string",
+        ParameterValue::ByteArray(_) => "a byte array",
+        ParameterValue::BooleanArray(_) => "a boolean array",
+        ParameterValue::IntegerArray(_) => "an integer array",
+        ParameterValue::DoubleArray(_) => "a double array",
+        ParameterValue::StringArray(_) => "a string array",
+    }
+}
+
+/// "a double 2.5", "a string 'x'": for messages.
+pub fn describe(v: &ParameterValue) -> String {
+    match v {
+        ParameterValue::Boolean(b) => format!("a boolean {b}"),
+        ParameterValue::Integer(i) => format!("an integer {i}"),
+        ParameterValue::Double(d) => format!("a double {d}"),
+        ParameterValue::String(s) => format!("a string '{s}'"),
+        other => type_name(other).to_owned(),
+    }
+}
+
+/// The f64 of a Double (ints widened), for applying updates.
+pub fn as_f64(v: &ParameterValue) -> Option<f64> {
+    match v {
+        ParameterValue::Double(d) => Some(*d),
+        ParameterValue::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+/// The i64 of an Integer.
+pub fn as_i64(v: &ParameterValue) -> Option<i64> {
+    match v {
+        ParameterValue::Integer(i) => Some(*i),
+        _ => None,
+    }
+}
+
+/// The bool of a Boolean.
+pub fn as_bool(v: &ParameterValue) -> Option<bool> {
+    match v {
+        ParameterValue::Boolean(b) => Some(*b),
+        _ => None,
+    }
+}
+
+/// The scenario selection as read-only parameters (every node has them).
+pub fn selection_specs(sel: &crate::plan::Selection) -> Vec<ParamSpec> {
+    vec![
+        ParamSpec::fixed("scenario", ParameterValue::String(sel.scenario.clone()), "scenario name"),
+        ParamSpec::fixed("regions", ParameterValue::Integer(sel.regions as i64), "ℓ, the number of regions"),
+        ParamSpec::fixed("start", ParameterValue::Integer(sel.start as i64), "base-station set, 0-based"),
+        ParamSpec::fixed("dt_s", ParameterValue::Double(sel.dt_s()), "simulation step, s"),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ParameterValue as V;
+
+    fn table() -> ParamTable {
+        ParamTable::new(
+            vec![
+                ParamSpec::live("gain", V::Double(1.0), Rule::positive_up_to(10.0), "a gain"),
+                ParamSpec::live("rate_hz", V::Double(5.0), Rule::non_negative_up_to(50.0), "a rate"),
+                ParamSpec::live("timeout_ms", V::Integer(500), Rule::Integer { min: 1, max: 1000 }, "a deadline"),
+                ParamSpec::fixed("robot", V::Integer(3), "robot id"),
+                ParamSpec::fixed("mode", V::String("lockstep".into()), "mode"),
+            ],
+            false,
+        )
+    }
+
+    #[test]
+    fn live_values_are_checked_against_their_rule() {
+        let t = table();
+        assert!(t.check_set("gain", &V::Double(2.5)).is_ok());
+        assert!(t.check_set("gain", &V::Double(10.0)).is_ok());
+        let e = t.check_set("gain", &V::Double(0.0)).unwrap_err();
+        assert!(e.contains("gain = 0") && e.contains("(0, 10]"), "{e}");
+        assert!(t.check_set("gain", &V::Double(f64::NAN)).is_err());
+        assert!(t.check_set("rate_hz", &V::Double(0.0)).is_ok(), "inclusive minimum");
+        let e = t.check_set("timeout_ms", &V::Integer(0)).unwrap_err();
+        assert!(e.contains("from 1 to 1000"), "{e}");
+        let e = t.check_set("gain", &V::Integer(2)).unwrap_err();
+        assert!(e.contains("expected a double, got an integer 2"), "{e}");
+    }
+
+    #[test]
+    fn read_only_values_accept_only_their_start_value() {
+        let t = table();
+        assert!(t.check_set("robot", &V::Integer(3)).is_ok());
+        let e = t.check_set("robot", &V::Integer(4)).unwrap_err();
+        assert!(e.contains("robot is read-only after start") && e.contains("an integer 3"), "{e}");
+        assert!(t.check_set("use_sim_time", &V::Boolean(false)).is_ok());
+        assert!(t.check_set("use_sim_time", &V::Boolean(true)).unwrap_err().contains("read-only"));
+        assert!(t.check_set("nope", &V::Integer(1)).unwrap_err().contains("not a parameter"));
+    }
+
+    #[test]
+    fn overrides_parse_by_declared_type_and_name_what_is_wrong() {
+        let mut t = table();
+        let o = |n: &str, v: &str| vec![(n.to_owned(), v.to_owned())];
+        t.apply_overrides(&o("gain", "3")).unwrap();
+        assert_eq!(t.value("gain"), Some(&V::Double(3.0)));
+        t.apply_overrides(&o("mode", "'realtime'")).unwrap();
+        assert_eq!(t.value("mode"), Some(&V::String("realtime".into())));
+        // The start value of a read-only parameter may be set on the command line.
+        t.apply_overrides(&o("robot", "5")).unwrap();
+        assert!(t.check_set("robot", &V::Integer(5)).is_ok());
+        let e = t.apply_overrides(&o("gain", "11")).unwrap_err().to_string();
+        assert!(e.contains("-p gain:=11") && e.contains("(0, 10]"), "{e}");
+        let e = t.apply_overrides(&o("timeout_ms", "1.5")).unwrap_err().to_string();
+        assert!(e.contains("expected an integer"), "{e}");
+        let e = t.apply_overrides(&o("gian", "1")).unwrap_err().to_string();
+        assert!(e.contains("unknown parameter 'gian'") && e.contains("gain, rate_hz"), "{e}");
+    }
+
+    #[test]
+    fn set_action_forwards_only_changes() {
+        let t = table();
+        let (tx, mut rx) = unbounded_channel();
+        let cur = t.specs().iter().map(|s| (s.name.to_owned(), s.value.clone())).collect();
+        let f = Forward { current: Mutex::new(cur), tx };
+        f.send("gain", &V::Double(1.0)); // the start value: nothing to do
+        f.send("gain", &V::Double(2.0));
+        f.send("gain", &V::Double(2.0));
+        f.send("gain", &V::Double(1.0));
+        let got: Vec<ParamUpdate> = std::iter::from_fn(|| rx.try_recv().ok()).collect();
+        let vals: Vec<&V> = got.iter().map(|u| &u.value).collect();
+        assert_eq!(vals, vec![&V::Double(2.0), &V::Double(1.0)]);
+    }
+}
