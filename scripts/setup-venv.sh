@@ -9,14 +9,14 @@ ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 VENV="${VENV:-$ROOT/.venv}"
 PYTHON="${PYTHON:-python3}"
 PACKAGES=(ros-rclpy ros-geometry-msgs ros-std-msgs ros-rmw-fastrtps-cpp ros-nav-msgs
-          ros-visualization-msgs ros-rosgraph-msgs ros-builtin-interfaces matplotlib)
+          ros-visualization-msgs ros-rosgraph-msgs ros-builtin-interfaces ros-diagnostic-msgs matplotlib)
 FORCE=0
 [[ "${1:-}" == "--force" ]] && FORCE=1
 
 check() {
   "$VENV/bin/python" - <<'PY' 2>/dev/null
 import rclpy, geometry_msgs.msg, rosgraph_msgs.msg, std_msgs.msg, nav_msgs.msg, visualization_msgs.msg
-import builtin_interfaces.msg, matplotlib
+import builtin_interfaces.msg, diagnostic_msgs.msg, rcl_interfaces.msg, matplotlib
 rclpy.init()
 n = rclpy.create_node("setup_venv_check")
 n.destroy_node()

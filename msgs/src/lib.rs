@@ -24,6 +24,7 @@
 
 pub mod builtin_interfaces;
 pub mod coverage_swarm_msgs;
+pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod nav_msgs;
 pub mod rosgraph_msgs;

@@ -16,6 +16,7 @@ mod common;
 
 use common::{decode_wire, encode_payload, encode_wire, from_hex, CDR_LE_HEADER};
 use coverage_msgs::builtin_interfaces::{Duration, Time};
+use coverage_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use coverage_msgs::geometry_msgs::*;
 use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use coverage_msgs::rosgraph_msgs::Clock;
@@ -111,6 +112,10 @@ const TESTED: &[&str] = &[
     "visualization_msgs__Marker__text",
     "visualization_msgs__MarkerArray",
     "visualization_msgs__MarkerArray__empty",
+    "diagnostic_msgs__KeyValue",
+    "diagnostic_msgs__DiagnosticStatus",
+    "diagnostic_msgs__DiagnosticArray",
+    "diagnostic_msgs__DiagnosticArray__empty",
 ];
 
 #[test]
@@ -272,4 +277,24 @@ fn pose_array() {
     let (e, g) = golden::<PoseArray>("geometry_msgs__PoseArray__empty");
     assert!(e.poses.is_empty());
     assert_eq!(g.bytes.len(), 4 + 20);
+}
+
+#[test]
+fn diagnostic_msgs() {
+    let (kv, _) = golden::<KeyValue>("diagnostic_msgs__KeyValue");
+    assert_eq!(kv, KeyValue::new("zeta", "0.4375"));
+    let (s, _) = golden::<DiagnosticStatus>("diagnostic_msgs__DiagnosticStatus");
+    assert_eq!(s.level, DiagnosticStatus::WARN);
+    assert_eq!(s.values[1], KeyValue::new("qp_fallbacks", 2));
+    s.validate().unwrap();
+    let (a, _) = golden::<DiagnosticArray>("diagnostic_msgs__DiagnosticArray");
+    assert_eq!(a.status.len(), 2);
+    assert_eq!(a.status[0].level, DiagnosticStatus::OK);
+    assert_eq!(a.status[1], s);
+    assert_eq!(a.header.frame_id, "world");
+    let (e, _) = golden::<DiagnosticArray>("diagnostic_msgs__DiagnosticArray__empty");
+    assert!(e.status.is_empty());
+    let mut bad = s.clone();
+    bad.level = 7;
+    assert_eq!(bad.validate().unwrap_err().field(), "level");
 }

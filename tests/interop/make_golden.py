@@ -46,6 +46,7 @@ FILLS = (0x11, 0x22, 0x44)
 def build_messages():
     """Return a list of (file_stem, ros_type_name, message)."""
     from builtin_interfaces.msg import Duration, Time
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import (
         Point,
         Point32,
@@ -166,13 +167,24 @@ def build_messages():
     delete_all = Marker(header=header(0, 0, ""), ns="", id=0, type=Marker.ARROW, action=Marker.DELETEALL)
     add(MarkerArray(markers=[delete_all, strip, text]))
     add(MarkerArray(markers=[]), "empty")
+    add(KeyValue(key="zeta", value="0.4375"))
+    warn = DiagnosticStatus(level=DiagnosticStatus.WARN, name="coverage_swarm: robot_3", message="stale input",
+                            hardware_id="robot_3", values=[KeyValue(key="speed_mps", value="0.5"),
+                                                           KeyValue(key="qp_fallbacks", value="2")])
+    add(warn)
+    add(DiagnosticArray(header=header(4, 20_000_000, "world"),
+                        status=[DiagnosticStatus(level=DiagnosticStatus.OK, name="a", message="", hardware_id="",
+                                                 values=[]), warn]))
+    add(DiagnosticArray(header=header(0, 0, ""), status=[]), "empty")
     return out
 
 
 def to_plain(value):
     """Message -> JSON-compatible value, field names as in the .msg."""
     if hasattr(value, "get_fields_and_field_types"):
-        return {name: to_plain(getattr(value, name)) for name in value.get_fields_and_field_types()}
+        # An `octet` field (`byte` in .msg) is a 1-byte `bytes` in rclpy: a number in JSON.
+        return {name: getattr(value, name)[0] if t == "octet" else to_plain(getattr(value, name))
+                for name, t in value.get_fields_and_field_types().items()}
     if isinstance(value, (list, tuple, array.array)):
         return [to_plain(v) for v in value]
     if isinstance(value, (bytes, bytearray)):
@@ -203,7 +215,7 @@ def versions():
 
     names = ["ros-rclpy", "ros-rmw-fastrtps-cpp", "ros-fastcdr", "ros-fastdds", "ros-builtin-interfaces",
              "ros-std-msgs", "ros-geometry-msgs", "ros-rosgraph-msgs", "ros-nav-msgs", "ros-sensor-msgs",
-             "ros-visualization-msgs"]
+             "ros-visualization-msgs", "ros-diagnostic-msgs"]
     return {n: md.version(n) for n in names}
 
 
