@@ -3,12 +3,19 @@
 
     .venv/bin/python scripts/monitor.py [--robots N] [--every S] [--duration S] [--out PREFIX]
 
-Subscribes /clock (rosgraph_msgs/Clock) and /robot_N/pose (geometry_msgs/PoseStamped; robots 1..N with
---robots, else every /robot_N/pose topic that appears). About once a second it prints the sim time and,
-per robot, the speed from its last two poses (distance / stamp difference, m/s), the staleness (wall time
-since its last pose arrived, ms) and the position. On Ctrl-C (or after --duration s) it writes
-PREFIX.csv (wall_s, sim_s, robot, x, y, speed_mps: one row per pose after the first) and PREFIX.png
-(speed of every robot over sim time; matplotlib, Agg backend). Default PREFIX: out/monitor/monitor-<time>.
+Subscribes /clock (rosgraph_msgs/Clock), /robot_N/pose (geometry_msgs/PoseStamped; robots 1..N with
+--robots, else every /robot_N/pose topic that appears) and swarm_sim's /diagnostics
+(diagnostic_msgs/DiagnosticArray, 2 Hz by default: `ros2 param set /swarm_sim diagnostics_rate_hz 10`).
+About once a second it prints the sim time, total and per-region coverage ζ, and per robot the speed from
+its last two poses (distance / stamp difference, m/s), the staleness (wall time since its last pose
+arrived, ms), its actuator-clamp and QP-fallback counts and its diagnostic level. On Ctrl-C (or after
+--duration s) it writes
+  PREFIX.csv         wall_s, sim_s, robot, x, y, speed_mps (one row per pose after the first)
+  PREFIX-zeta.csv    wall_s, sim_s, region ('total' or J), zeta (one row per region per /diagnostics)
+  PREFIX-health.csv  wall_s, sim_s, robot, level, speed_mps, cmd_age_ms, clamped, cmd_timeouts, qp_solves,
+                     qp_fallbacks, stale_events (one row per robot per /diagnostics)
+  PREFIX.png         ζ(t) (total and per region) and every robot's speed over sim time (matplotlib, Agg)
+Default PREFIX: out/monitor/monitor-<time>.
 """
 import argparse
 import csv
@@ -20,6 +27,7 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -29,6 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                  history=HistoryPolicy.KEEP_LAST, depth=16)
 POSE_TOPIC = re.compile(r"^/robot_(\d+)/pose$")
+STATUS_NAME = re.compile(r"^coverage_swarm: (swarm|region_(\d+)|robot_(\d+))$")
+HEALTH_KEYS = ["speed_mps", "cmd_age_ms", "clamped", "cmd_timeouts", "qp_solves", "qp_fallbacks", "stale_events"]
+LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 
 
 def secs(stamp):
@@ -44,7 +55,12 @@ class Monitor:
         self.speed = {}  # robot -> m/s
         self.rows = []  # (wall_s, sim_s, robot, x, y, speed)
         self.subs = {}
+        self.zeta = {}  # 'total' or region J -> latest ζ
+        self.health = {}  # robot -> (level, {key: value})
+        self.zrows = []  # (wall_s, sim_s, region, zeta)
+        self.hrows = []  # (wall_s, sim_s, robot, level, *HEALTH_KEYS)
         node.create_subscription(Clock, "/clock", self.on_clock, QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS)
         if robots:
             for i in range(1, robots + 1):
                 self.subscribe(i)
@@ -54,6 +70,25 @@ class Monitor:
 
     def on_clock(self, m):
         self.sim = secs(m.clock)
+
+    def on_diagnostics(self, m):
+        now = time.monotonic() - self.t0
+        sim = secs(m.header.stamp)
+        for st in m.status:
+            n = STATUS_NAME.match(st.name)
+            if not n:
+                continue
+            kv = {v.key: v.value for v in st.values}
+            level = st.level[0] if isinstance(st.level, (bytes, bytearray)) else int(st.level)
+            if n[1] == "swarm" or n[2]:
+                region = "total" if n[1] == "swarm" else int(n[2])
+                z = float(kv.get("zeta", "nan"))
+                self.zeta[region] = z
+                self.zrows.append((now, sim, region, z))
+            else:
+                i = int(n[3])
+                self.health[i] = (LEVELS.get(level, str(level)), kv)
+                self.hrows.append((now, sim, i, LEVELS.get(level, str(level)), *[kv.get(k, "") for k in HEALTH_KEYS]))
 
     def subscribe(self, i):
         if i not in self.subs:
@@ -88,12 +123,33 @@ class Monitor:
             _, x, y, rx = self.last[i]
             v = self.speed.get(i)
             vs = "  —  " if v is None else f"{v:5.3f}"
-            parts.append(f"r{i}: {vs} m/s {1000 * (now - rx):5.0f} ms old ({x:6.2f},{y:6.2f})")
-        return f"sim {sim} | " + (" | ".join(parts) if parts else "no robots yet")
+            h = ""
+            if i in self.health:
+                level, kv = self.health[i]
+                h = f" clamp {kv.get('clamped', '?')} fb {kv.get('qp_fallbacks', '?')} {level}"
+            parts.append(f"r{i}: {vs} m/s {1000 * (now - rx):5.0f} ms old ({x:6.2f},{y:6.2f}){h}")
+        if "total" in self.zeta:
+            regions = " ".join(f"Q{j} {z:.3f}" for j, z in sorted((j, z) for j, z in self.zeta.items() if j != "total"))
+            zeta = f"ζ {self.zeta['total']:.4f} ({regions})"
+        else:
+            zeta = "ζ — (no /diagnostics yet)"
+        return f"sim {sim} | {zeta} | " + (" | ".join(parts) if parts else "no robots yet")
 
     def write(self, prefix):
         prefix.parent.mkdir(parents=True, exist_ok=True)
         csv_path, png_path = prefix.with_suffix(".csv"), prefix.with_suffix(".png")
+        zeta_path = prefix.with_name(prefix.name + "-zeta.csv")
+        health_path = prefix.with_name(prefix.name + "-health.csv")
+        with open(zeta_path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["wall_s", "sim_s", "region", "zeta"])
+            for r in self.zrows:
+                w.writerow([f"{r[0]:.4f}", f"{r[1]:.3f}", r[2], repr(r[3])])
+        with open(health_path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["wall_s", "sim_s", "robot", "level", *HEALTH_KEYS])
+            for r in self.hrows:
+                w.writerow([f"{r[0]:.4f}", f"{r[1]:.3f}", *r[2:]])
         with open(csv_path, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["wall_s", "sim_s", "robot", "x", "y", "speed_mps"])
@@ -102,20 +158,28 @@ class Monitor:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(9, 4.5))
+        fig, (zax, ax) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+        for region in ["total"] + sorted({r[2] for r in self.zrows if r[2] != "total"}):
+            pts = sorted((r[1], r[3]) for r in self.zrows if r[2] == region)
+            zax.plot([p[0] for p in pts], [p[1] for p in pts], label="ζ" if region == "total" else f"ζ^{region}",
+                     lw=2 if region == "total" else 1)
+        zax.set_ylabel("coverage ratio ζ")
+        zax.set_title("coverage-swarm: ζ from /diagnostics, speeds from /robot_N/pose")
+        zax.grid(alpha=0.3)
+        if self.zrows:
+            zax.legend(loc="upper right", fontsize=8, ncol=2)
         for i in sorted({r[2] for r in self.rows}):
             pts = sorted((r[1], r[5]) for r in self.rows if r[2] == i)
             ax.plot([p[0] for p in pts], [p[1] for p in pts], label=f"robot {i}", lw=1)
         ax.set_xlabel("sim time (s)")
         ax.set_ylabel("speed (m/s)")
-        ax.set_title("coverage-swarm: robot speeds from /robot_N/pose")
         ax.grid(alpha=0.3)
         if self.rows:
             ax.legend(loc="upper right", fontsize=8, ncol=2)
         fig.tight_layout()
         fig.savefig(png_path, dpi=110)
         plt.close(fig)
-        return csv_path, png_path
+        return csv_path, zeta_path, health_path, png_path
 
 
 def main():
@@ -141,8 +205,9 @@ def main():
             rclpy.spin_once(node, timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    csv_path, png_path = mon.write(prefix)
-    print(f"monitor: {len(mon.rows)} speed samples of {len(mon.subs)} robots -> {csv_path}, {png_path}", file=sys.stderr)
+    paths = mon.write(prefix)
+    print(f"monitor: {len(mon.rows)} speed samples of {len(mon.subs)} robots, {len(mon.zrows)} ζ and "
+          f"{len(mon.hrows)} health samples -> {', '.join(map(str, paths))}", file=sys.stderr)
     node.destroy_node()
     rclpy.try_shutdown()
 

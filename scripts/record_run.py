@@ -1,12 +1,17 @@
 #!/usr/bin/env python3
-"""Record the robots' poses of a running coverage-swarm system to CSV (standard ROS 2 types only).
+"""Record the robots' poses and the coverage ζ of a running coverage-swarm system to CSV (standard types only).
 
-    .venv/bin/python scripts/record_run.py [--robots N] [--duration S] [--out FILE]
+    .venv/bin/python scripts/record_run.py [--robots N] [--duration S] [--out FILE] [--zeta-out FILE]
 
 Subscribes /robot_N/pose (geometry_msgs/PoseStamped) for robots 1..N (--robots) or for every
 /robot_N/pose topic that appears (discovered while running), and writes one row per received pose:
-`t,robot,x,y` (t = the pose's stamp in seconds: sim time k·dt). Stops on Ctrl-C or after --duration
-seconds of wall time; the CSV is written either way. Uses ROS_DOMAIN_ID like any ROS 2 tool.
+`t,robot,x,y` (t = the pose's stamp in seconds: sim time k·dt). From swarm_sim's /diagnostics
+(diagnostic_msgs/DiagnosticArray) it writes ζ to the --zeta-out CSV (default: FILE with `-zeta` before
+the suffix): `t,region,zeta`, region `total` or J, t the sim time of the sample (2 Hz of wall time by
+default; `ros2 param set /swarm_sim diagnostics_rate_hz 20` for more). Stops on Ctrl-C or after
+--duration seconds of wall time; the CSVs are written either way. Uses ROS_DOMAIN_ID like any ROS 2 tool.
+
+In pandas: `pd.read_csv(FILE).pivot(index="t", columns="robot", values=["x", "y"])`.
 """
 import argparse
 import csv
@@ -17,6 +22,7 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -26,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                  history=HistoryPolicy.KEEP_LAST, depth=16)
 POSE_TOPIC = re.compile(r"^/robot_(\d+)/pose$")
+ZETA_NAME = re.compile(r"^coverage_swarm: (swarm|region_(\d+))$")
 
 
 def main():
@@ -33,14 +40,27 @@ def main():
     ap.add_argument("--robots", type=int, help="record robots 1..N (default: every /robot_N/pose discovered)")
     ap.add_argument("--duration", type=float, help="stop after S seconds of wall time (default: Ctrl-C)")
     ap.add_argument("--out", type=Path, help="CSV file (default out/records/poses-<time>.csv)")
+    ap.add_argument("--zeta-out", type=Path, help="ζ CSV file (default: --out with -zeta before the suffix)")
     a = ap.parse_args()
     out = a.out or ROOT / "out" / "records" / f"poses-{datetime.now():%Y%m%d-%H%M%S}.csv"
+    zeta_out = a.zeta_out or out.with_name(out.stem + "-zeta" + (out.suffix or ".csv"))
     out.parent.mkdir(parents=True, exist_ok=True)
+    zeta_out.parent.mkdir(parents=True, exist_ok=True)
 
     rclpy.init()
     node = rclpy.create_node("record_run")
     rows = []
+    zrows = []
     subs = {}
+
+    def on_diagnostics(m):
+        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        for st in m.status:
+            n = ZETA_NAME.match(st.name)
+            z = next((v.value for v in st.values if v.key == "zeta"), None)
+            if n and z is not None:
+                zrows.append((t, "total" if n[1] == "swarm" else int(n[2]), float(z)))
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, QOS)
 
     def subscribe(i):
         if i not in subs:
@@ -77,7 +97,13 @@ def main():
         w.writerow(["t", "robot", "x", "y"])
         for t, i, x, y in sorted(rows, key=lambda r: (r[0], r[1])):
             w.writerow([f"{t:.9f}".rstrip("0").rstrip(".") if t else "0", i, repr(x), repr(y)])
-    print(f"record_run: stopped after {reason}: {len(rows)} poses of {len(subs)} robots -> {out}", file=sys.stderr)
+    with open(zeta_out, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "region", "zeta"])
+        for t, region, z in zrows:
+            w.writerow([f"{t:.9f}".rstrip("0").rstrip(".") if t else "0", region, repr(z)])
+    print(f"record_run: stopped after {reason}: {len(rows)} poses of {len(subs)} robots -> {out}; "
+          f"{len(zrows)} ζ samples -> {zeta_out}", file=sys.stderr)
     node.destroy_node()
     rclpy.try_shutdown()
 

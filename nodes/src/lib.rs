@@ -19,6 +19,7 @@ pub mod cli;
 pub mod controller;
 pub mod conv;
 pub mod density_server;
+pub mod diagnostics;
 pub mod error;
 pub mod params;
 pub mod plan;

@@ -20,6 +20,7 @@ use crate::cli::RosArgs;
 use crate::controller::{cmd_topic, pose_topic};
 use crate::conv::{pose_array, pose_stamped, velocity, StepClock};
 use crate::density_server::{publish, status_topic, POSES_TOPIC};
+use crate::diagnostics::{Diagnostics, RobotHealth, SwarmHealth, DIAGNOSTICS_TOPIC};
 use crate::error::NodeError;
 use crate::params::{as_bool, as_f64, as_i64, selection_specs, ParamSpec, ParamTable, Rule};
 use crate::plan::{Plan, Selection};
@@ -29,6 +30,7 @@ use coverage_core::experiment::{record_skeleton, Recorder};
 use coverage_core::geom::{v2, Vec2};
 use coverage_core::record::RunRecord;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionStatus};
+use coverage_msgs::diagnostic_msgs::DiagnosticArray;
 use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
 use coverage_msgs::rosgraph_msgs::Clock;
 use coverage_msgs::Validate;
@@ -62,6 +64,8 @@ pub struct SimOptions {
     pub rate_hz: f64,
     /// Progress line on stderr about once a second.
     pub progress: bool,
+    /// `/diagnostics` publish rate (wall clock); 0 = off.
+    pub diagnostics_rate_hz: f64,
     pub ros: RosArgs,
 }
 
@@ -78,6 +82,7 @@ impl Default for SimOptions {
             resend: Duration::from_millis(250),
             rate_hz: 50.0,
             progress: false,
+            diagnostics_rate_hz: 2.0,
             ros: RosArgs::default(),
         }
     }
@@ -151,6 +156,12 @@ pub fn sim_param_table(sel: &Selection, opts: &SimOptions) -> Result<ParamTable,
             "a robot whose cmd_vel has not arrived for this long commands zero, ms",
         ),
         ParamSpec::live("progress", ParameterValue::Boolean(opts.progress), Rule::Any, "progress line on stderr"),
+        ParamSpec::live(
+            "diagnostics_rate_hz",
+            ParameterValue::Double(opts.diagnostics_rate_hz),
+            Rule::non_negative_up_to(100.0),
+            "/diagnostics publish rate (wall clock), Hz; 0 = off",
+        ),
         ParamSpec::fixed("mode", ParameterValue::String(mode.into()), "lockstep or realtime"),
         ParamSpec::fixed(
             "duration_s",
@@ -179,9 +190,18 @@ fn apply_param(opts: &mut SimOptions, name: &str, v: &ParameterValue) -> bool {
             opts.cmd_timeout = as_i64(v).map_or(opts.cmd_timeout, |ms| Duration::from_millis(ms.max(1) as u64))
         }
         "progress" => opts.progress = as_bool(v).unwrap_or(opts.progress),
+        "diagnostics_rate_hz" => opts.diagnostics_rate_hz = as_f64(v).unwrap_or(opts.diagnostics_rate_hz),
         _ => return false,
     }
     true
+}
+
+/// The `/diagnostics` timer (a rate of 0 keeps a slow timer whose ticks are ignored).
+fn diagnostics_timer(rate_hz: f64) -> tokio::time::Interval {
+    let period = Duration::from_secs_f64(1.0 / if rate_hz > 0.0 { rate_hz } else { 1.0 });
+    let mut t = tokio::time::interval(period);
+    t.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    t
 }
 
 /// The real-time ticker for `rate_hz`, first tick one period from now.
@@ -230,6 +250,11 @@ pub async fn run_swarm_sim(
         poses: (1..=n).map(|i| node.publisher::<PoseStamped>(&pose_topic(i), &q)).collect::<Result<_, _>>()?,
         all: node.publisher::<PoseArray>(POSES_TOPIC, &q)?,
     };
+    let diag_pub = node.publisher::<DiagnosticArray>(DIAGNOSTICS_TOPIC, &q)?;
+    let mut diag = Diagnostics::default();
+    let mut diag_timer = diagnostics_timer(opts.diagnostics_rate_hz);
+    let mut health: Vec<RobotHealth> = vec![RobotHealth::default(); n];
+    let mut last_cmd_rx: Vec<Option<Instant>> = vec![None; n];
     let cmd_subs =
         (1..=n).map(|i| node.subscription::<TwistStamped>(&cmd_topic(i), &q)).collect::<Result<Vec<_>, _>>()?;
     let status_subs =
@@ -314,6 +339,39 @@ pub async fn run_swarm_sim(
                     (period, ticker) = step_ticker(opts.rate_hz);
                     last_tick = None;
                 }
+                if u.name == "diagnostics_rate_hz" {
+                    diag_timer = diagnostics_timer(opts.diagnostics_rate_hz);
+                }
+                false
+            }
+            _ = diag_timer.tick() => {
+                if opts.diagnostics_rate_hz > 0.0 {
+                    for (i, h) in health.iter_mut().enumerate() {
+                        h.position = [pos[i].x, pos[i].y];
+                        h.cmd_age_s = last_cmd_rx[i].map(|t| t.elapsed().as_secs_f64());
+                        if let Some(c) = &last_ctl[i] {
+                            (h.qp_solves, h.qp_fallbacks, h.stale_events) = (c.qp_solves, c.qp_fallbacks, c.stale_events);
+                            (h.input_age_s, h.inside_region) = (c.input_age_s, c.inside_region);
+                        }
+                    }
+                    let sim_t = k as f64 * dt;
+                    let sh = SwarmHealth {
+                        mode: match opts.mode { Mode::Lockstep => "lockstep", Mode::Realtime => "realtime" },
+                        step: k,
+                        sim_time_s: sim_t,
+                        real_time_factor: sim_t / t0.elapsed().as_secs_f64().max(1e-9),
+                        zeta_parts: zeta_parts.clone(),
+                        cmd_timeouts: out.cmd_timeouts,
+                        status_timeouts: out.status_timeouts,
+                        nonfinite_cmds: out.nonfinite_cmds,
+                        malformed: out.malformed,
+                        stale_dropped: out.stale_dropped,
+                        missed_ticks: out.missed_ticks,
+                        cmd_timeout_s: opts.cmd_timeout.as_secs_f64(),
+                        robots: health.clone(),
+                    };
+                    publish(&diag_pub, diag.build(&sh, clock.stamp(k)), DIAGNOSTICS_TOPIC);
+                }
                 false
             }
             Some(ev) = events.next() => {
@@ -324,6 +382,7 @@ pub async fn run_swarm_sim(
                         match clock.step(&m.header.stamp) {
                             None => { out.malformed += 1; log::warn!("{topic}: dropped: stamp {:?} is not a step", m.header.stamp); }
                             Some(s) => {
+                                last_cmd_rx[i] = Some(Instant::now());
                                 let mut u = velocity(&m);
                                 if !(u.x.is_finite() && u.y.is_finite()) {
                                     out.nonfinite_cmds += 1;
@@ -331,6 +390,7 @@ pub async fn run_swarm_sim(
                                     u = v2(0.0, 0.0);
                                 } else if u.x.abs() > umax || u.y.abs() > umax {
                                     out.clamped += 1;
+                                    health[i].clamped += 1;
                                     log::debug!("{topic}: clamped ({}, {}) to ±{umax}", u.x, u.y);
                                     u = v2(u.x.clamp(-umax, umax), u.y.clamp(-umax, umax));
                                 }
@@ -388,6 +448,7 @@ pub async fn run_swarm_sim(
                 for (i, c) in cmds.iter_mut().enumerate() {
                     if c.is_none() {
                         out.cmd_timeouts += 1;
+                        health[i].cmd_timeouts += 1;
                         log::warn!("robot {}: no cmd_vel for step {k} within {:?}: commanding zero", i + 1, opts.cmd_timeout);
                         *c = Some(v2(0.0, 0.0));
                     }
@@ -454,6 +515,7 @@ pub async fn run_swarm_sim(
                     Some((_, u, at)) if at.elapsed() <= opts.cmd_timeout => *u,
                     Some(_) => {
                         out.cmd_timeouts += 1;
+                        health[i].cmd_timeouts += 1;
                         log::debug!("robot {}: latest cmd_vel older than {:?}: zero", i + 1, opts.cmd_timeout);
                         v2(0.0, 0.0)
                     }
@@ -463,6 +525,7 @@ pub async fn run_swarm_sim(
         };
         // Same operations, same order as World::apply.
         for (i, u) in us.iter().enumerate() {
+            health[i].speed_mps = u.norm();
             pos[i] += u * dt;
             travel[i] += u.norm() * dt;
         }
@@ -484,6 +547,7 @@ pub async fn run_swarm_sim(
     drop(events);
     drop((cmd_subs, status_subs, ctl_subs));
     drop(pubs);
+    drop(diag_pub);
     node.shutdown().await;
 
     rec.samples.t_s.shrink_to_fit();

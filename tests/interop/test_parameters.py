@@ -11,6 +11,7 @@
 """
 import json
 import math
+import rclpy
 import subprocess
 import sys
 import tempfile
@@ -33,7 +34,7 @@ EXPECTED = {
     "/region_1/density_server": SELECTION | {"region", "resolution_m"},
     "/robot_1/coverage_controller": SELECTION | {"approach_gain_per_s", "barrier_gain", "stale_after_ms", "robot",
                                                  "radius_m", "collision_distance_m", "max_speed_mps"},
-    "/swarm_sim": SELECTION | {"rate_hz", "cmd_timeout_ms", "progress", "mode", "duration_s", "max_speed_mps",
+    "/swarm_sim": SELECTION | {"rate_hz", "cmd_timeout_ms", "progress", "diagnostics_rate_hz", "mode", "duration_s", "max_speed_mps",
                                "robots", "record"},
 }
 GAIN = 0.02  # 1/s: small enough that γ_p (c − p) stays inside the ±1 m/s box
@@ -44,7 +45,6 @@ def call(node, fut, what, timeout=10.0):
     while not fut.done():
         if time.monotonic() > deadline:
             raise AssertionError(f"no answer to {what} within {timeout} s")
-        import rclpy
         rclpy.spin_once(node, timeout_sec=0.05)
     return fut.result()
 
@@ -59,7 +59,9 @@ class Client:
     def __init__(self, node, name):
         self.node, self.name = node, name
         self.c = AsyncParameterClient(node, name)
-        check(self.c.wait_for_services(timeout_sec=15.0), f"{name}: parameter services not found")
+        if not self.c.wait_for_services(timeout_sec=15.0):
+            seen = sorted(n for n, _ in node.get_service_names_and_types() if n.startswith(name + "/"))
+            raise AssertionError(f"{name}: parameter services not ready within 15 s (the graph lists {seen})")
 
     def list(self):
         return set(call(self.node, self.c.list_parameters(), f"{self.name} list_parameters").result.names)
@@ -100,10 +102,25 @@ def inside(p, hull, margin=0.05):
     return True
 
 
-def body(node, procs):
+def body(early, procs):
     from common import start_system
+    import rclpy
     alloc = allocation()
     start_system(procs, sim=False)
+    # A participant that joins the running system, as `ros2 param` does. (The test's first rclpy
+    # participant, which existed before the nodes, has been seen to never match some of their
+    # service endpoints although the graph lists them: see the interop notes in the README.)
+    ctx = rclpy.Context()
+    ctx.init()
+    node = rclpy.create_node("interop_parameters", context=ctx)
+    try:
+        checks(node, procs, alloc)
+    finally:
+        node.destroy_node()
+        ctx.try_shutdown()
+
+
+def checks(node, procs, alloc):
 
     # ---- list / get / describe on the nodes that are up ----
     clients = {name: Client(node, name) for name in ["/task_allocator"] +
@@ -154,7 +171,8 @@ def body(node, procs):
         node.create_subscription(TwistStamped, f"/robot_{i}/cmd_vel", lambda m, i=i: on_cmd(i, m), STREAM_QOS)
     clocks = []
     node.create_subscription(Clock, "/clock", lambda m: clocks.append(time.monotonic()), STREAM_QOS)
-    procs.start("swarm_sim", "swarm_sim", "--mode", "realtime", "--duration", "60")
+    # 5 Hz: a rate a loaded 2-core machine sustains with debug builds (the rate check below needs it).
+    procs.start("swarm_sim", "swarm_sim", "--mode", "realtime", "--duration", "600", "--rate", "5")
     spin_until(node, lambda: len(first) == N_ROBOTS, 30, procs, lambda: f"step-0 cmd_vel of all robots ({first})")
     outside = 0
     for r in alloc["robots"]:
@@ -174,24 +192,26 @@ def body(node, procs):
     sim = Client(node, "/swarm_sim")
     got = sim.list()
     check(got == EXPECTED["/swarm_sim"], f"/swarm_sim: parameters {sorted(got)}")
-    check(sim.get("rate_hz", "mode", "robots") == [50.0, "realtime", N_ROBOTS], "swarm_sim values")
+    check(sim.get("rate_hz", "mode", "robots") == [5.0, "realtime", N_ROBOTS], "swarm_sim values")
 
-    def rate(window=2.0):
-        t0 = time.monotonic()
-        spin_until(node, lambda: time.monotonic() - t0 > window, window + 5, procs, "a counting window")
-        return sum(1 for t in clocks if t >= t0) / window
-    before = rate()
-    res = sim.set("rate_hz", 10.0)
-    check(res.successful, f"set rate_hz = 10: '{res.reason}'")
+    def period(samples=8):
+        """Median wall interval between the next `samples` + 1 /clock arrivals, s."""
+        start = len(clocks)
+        spin_until(node, lambda: len(clocks) >= start + samples + 1, samples * 2 + 10, procs, "/clock samples")
+        ts = clocks[start:start + samples + 1]
+        gaps = sorted(b - a for a, b in zip(ts, ts[1:]))
+        return gaps[len(gaps) // 2]
+    before = period()
+    res = sim.set("rate_hz", 2.0)
+    check(res.successful, f"set rate_hz = 2: '{res.reason}'")
     res = sim.set("rate_hz", 0.0)
     check(not res.successful and "(0, 1000]" in res.reason, f"set rate_hz = 0: '{res.reason}'")
-    t_set = time.monotonic()
-    spin_until(node, lambda: time.monotonic() - t_set > 0.5, 5, procs, "the new rate to settle")
-    after = rate()
-    check(before > 35 and 6 < after < 14, f"/clock at {before:.1f} Hz before, {after:.1f} Hz after rate_hz := 10")
-    check(sim.get("rate_hz") == [10.0], "rate_hz reads back")
+    after = period(5)
+    check(0.15 < before < 0.25 and 0.4 < after < 0.6,
+          f"/clock every {before * 1e3:.0f} ms at 5 Hz, every {after * 1e3:.0f} ms after rate_hz := 2")
+    check(sim.get("rate_hz") == [2.0], "rate_hz reads back")
     procs.check_alive()
-    print(f"  {outside} robots checked against γ_p (c − p); /clock {before:.1f} Hz → {after:.1f} Hz")
+    print(f"  {outside} robots checked against γ_p (c − p); /clock every {before * 1e3:.0f} ms → {after * 1e3:.0f} ms")
 
 
 if __name__ == "__main__":

@@ -46,6 +46,22 @@ def body(node, procs):
     check({int(r["robot"]) for r in mrows} == set(range(1, N_ROBOTS + 1)), "monitor.py CSV lacks robots")
     v = [float(r["speed_mps"]) for r in mrows]
     check(max(v) <= MAX_SPEED * math.sqrt(2) + 1e-6 and max(v) > 0, f"monitor.py speeds {min(v)}..{max(v)}")
+    with open(tmp / "poses-zeta.csv") as f:
+        zrows = list(csv.DictReader(f))
+    check({r["region"] for r in zrows} >= {"total", "1", "2", "3"}, f"record_run.py ζ regions {zrows[:4]}")
+    check(all(0.0 <= float(r["zeta"]) <= 1.0 for r in zrows), "record_run.py ζ outside [0, 1]")
+    with open(tmp / "monitor-zeta.csv") as f:
+        mz = list(csv.DictReader(f))
+    total = [float(r["zeta"]) for r in mz if r["region"] == "total"]
+    check(len(total) >= 4 and all(0.0 < z <= 1.0 for z in total), f"monitor.py ζ samples {total}")
+    check(sorted(float(r["sim_s"]) for r in mz) == [float(r["sim_s"]) for r in mz], "monitor ζ rows in sim order")
+    with open(tmp / "monitor-health.csv") as f:
+        mh = list(csv.DictReader(f))
+    check({int(r["robot"]) for r in mh} == set(range(1, N_ROBOTS + 1)), "monitor.py health CSV lacks robots")
+    check(all(r["level"] in ("OK", "WARN") and int(r["qp_fallbacks"]) >= 0 and int(r["clamped"]) >= 0
+              and int(r["qp_solves"]) >= 0 for r in mh), f"monitor.py health rows {mh[:2]}")
+    check(max(int(r["qp_solves"]) for r in mh) > 0, "the controllers' QP counts never reached /diagnostics")
+    check("ζ 0." in mon.stdout and "fb " in mon.stdout, f"monitor.py printed no ζ / fallback counts:\n{mon.stdout}")
     png = (tmp / "monitor.png").read_bytes()
     check(png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000, "monitor.py did not write a PNG plot")
     check("m/s" in mon.stdout and "sim" in mon.stdout, f"monitor.py printed no live line:\n{mon.stdout}")
