@@ -7,6 +7,7 @@ COPY core ./core
 COPY msgs ./msgs
 COPY nodes ./nodes
 COPY src ./src
+COPY vendor ./vendor
 # Declared in the root manifest ([[bench]] scale): cargo refuses a manifest whose targets are missing.
 COPY benches ./benches
 COPY .cargo ./.cargo
