@@ -3,7 +3,7 @@
 #   bash tests/interop/run.sh [test_name ...]     (default: every tests/interop/test_*.py)
 # Creates/reuses .venv (scripts/setup-venv.sh), builds the release binaries (a no-op when up to date;
 # INTEROP_NO_BUILD=1 or BIN_DIR=<dir> skips it; INTEROP_PROFILE=debug uses target/debug), then runs
-# each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE, default 70/80/90 by PID, + the test's index)
+# each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE, default 70 or 85 by PID, + the test's index)
 # with a 120 s timeout. Node logs: out/interop/<test>-d<domain>/.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
@@ -17,18 +17,19 @@ if [[ "${INTEROP_NO_BUILD:-0}" != 1 && -z "${BIN_DIR:-}" ]]; then
 fi
 export BIN_DIR="${BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/$profile}"
 # Domains 70..99: below 102, so DDS ports stay out of Linux's ephemeral range (32768+); the cargo tests use 60..65.
-# A run uses base + 0..4 for the tests and base + 5..9 for retries.
-base="${INTEROP_DOMAIN_BASE:-$((70 + 10 * ($$ % 3)))}"
+# A run of n tests uses base + 0..n-1 for the tests and base + n..2n-1 for retries (at most 15 domains).
+base="${INTEROP_DOMAIN_BASE:-$((70 + 15 * ($$ % 2)))}"
 if [[ $# -gt 0 ]]; then tests=("$@"); else tests=(tests/interop/test_*.py); fi
+if [[ ${#tests[@]} -gt 7 ]]; then echo "run.sh: more than 7 tests: widen the domain ranges" >&2; exit 2; fi
 fails=0; retries=0; i=0
 for t in "${tests[@]}"; do
   [[ -f "$t" ]] || t="tests/interop/${t%.py}.py"
   d=$((base + i)); i=$((i + 1))
   rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t" || rc=$?
   if [[ $rc -eq 3 ]]; then
-    # Exit 3 = a Rust node hung in its start-up (never logged its first line and ignored SIGINT; seen
-    # in a few of ~70 system starts, a coverage_controller each time): retry once on a fresh domain.
-    retries=$((retries + 1)); d=$((base + 4 + i))
+    # Exit 3 = a Rust node hung in its start-up (never logged its first line). Cause found and fixed in
+    # vendor/rustdds (a discovery deadlock, PATCHED.md); the retry stays as a guard and is reported.
+    retries=$((retries + 1)); d=$((base + ${#tests[@]} + i - 1))
     echo "RETRY $t on ROS_DOMAIN_ID=$d (a node hung at start-up)"
     rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t" || rc=$?
   fi
