@@ -68,14 +68,9 @@ pub fn sensing_interval(rr: &RegionRaster, s: &Sensor<'_>, iy: i32) -> Option<(f
 pub fn sensing_interval_at(rr: &RegionRaster, s: &Sensor<'_>, iy: i32, y: f64) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = disc_hull_interval_at(rr, iy, s.position, s.radius, y)?;
     let dy = y - s.position.y;
-    let reach2 = 4.0 * s.radius * s.radius;
     for nb in s.neighbours {
         // In coordinates relative to p_i: ‖q'‖² ≤ ‖q' − n'‖²  ⇔  2 x' n'_x ≤ ‖n'‖² − 2 dy n'_y.
-        let n = nb - s.position;
-        let n2 = n.norm_squared();
-        if n2 > reach2 {
-            continue;
-        }
+        let Some((n, n2)) = voronoi_neighbour(s, nb) else { continue };
         let c = n2 - 2.0 * dy * n.y;
         if n.x > 0.0 {
             hi = hi.min(s.position.x + c / (2.0 * n.x));
@@ -89,6 +84,30 @@ pub fn sensing_interval_at(rr: &RegionRaster, s: &Sensor<'_>, iy: i32, y: f64) -
         }
     }
     Some((lo, hi))
+}
+
+/// `nb − p_i` and its squared norm if the neighbour `nb` bounds V_i, i.e. lies within 2R_i
+/// (a robot farther away can never be nearer to a point of B_i).
+#[inline]
+pub fn voronoi_neighbour(s: &Sensor<'_>, nb: &Vec2) -> Option<(Vec2, f64)> {
+    let n = nb - s.position;
+    let n2 = n.norm_squared();
+    (n2 <= 4.0 * s.radius * s.radius).then_some((n, n2))
+}
+
+/// V_i ∩ Q^j as a polygon: `hull` cut by the bisector of every neighbour within 2R_i (the same
+/// half-planes [`sensing_interval_at`] intersects row by row; for display). Empty if nothing is left.
+pub fn voronoi_cell(hull: &ConvexPolygon, s: &Sensor<'_>) -> ConvexPolygon {
+    let mut cell = hull.clone();
+    for nb in s.neighbours {
+        let Some((n, n2)) = voronoi_neighbour(s, nb) else { continue };
+        // ‖q − p‖² ≤ ‖q − nb‖²  ⇔  n·q ≤ n·p + ‖n‖²/2.
+        cell = cell.clip_half_plane(n, n.dot(&s.position) + 0.5 * n2);
+        if cell.is_empty() {
+            break;
+        }
+    }
+    cell
 }
 
 /// Columns of row `iy` whose centres lie in S_i (the cells eq (6) decays).
@@ -356,6 +375,36 @@ mod tests {
         for w in masses.windows(2) {
             assert!((w[0] - w[1]).abs() < 1e-9, "{masses:?}");
         }
+    }
+
+    #[test]
+    fn voronoi_cell_matches_the_sensing_rows() {
+        // The polygon V_i ∩ Q^j, cut by the disc on any horizontal line, is exactly the interval
+        // the controller integrates over; a neighbour beyond 2R_i does not cut it.
+        let (hull, m) = big_square();
+        let ps = [v2(4.0, 4.2), v2(5.1, 4.0), v2(4.4, 5.3), v2(9.5, 9.5)];
+        for (k, p) in ps.iter().enumerate() {
+            let nbs: Vec<Vec2> = ps.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, q)| *q).collect();
+            let s = Sensor { position: *p, radius: 1.3, neighbours: &nbs };
+            let cell = voronoi_cell(&hull, &s);
+            assert!(cell.contains(*p), "robot {k}: {:?}", cell.vertices);
+            assert!(cell.vertices.iter().all(|v| hull.contains(v2(v[0], v[1]))));
+            for t in 0..200 {
+                let y = p.y - 1.29 + 2.58 * t as f64 / 199.0;
+                let iy = ((y - m.geom.origin[1]) / m.geom.res).floor() as i32;
+                let want = sensing_interval_at(&m.raster, &s, iy, y);
+                let w = (1.3f64 * 1.3 - (y - p.y) * (y - p.y)).sqrt();
+                let got = cell.x_span_at(y).map(|(a, b)| (a.max(p.x - w), b.min(p.x + w))).filter(|(a, b)| a <= b);
+                match (want, got) {
+                    (Some((a, b)), Some((c, d))) => assert!((a - c).abs() < 1e-9 && (b - d).abs() < 1e-9, "y {y}"),
+                    (None, None) => {}
+                    (r, g) => panic!("robot {k} y {y}: rows {r:?} vs polygon {g:?}"),
+                }
+            }
+        }
+        // The lone far robot's cell is the whole region.
+        let lone = Sensor { position: ps[3], radius: 1.3, neighbours: &ps[..3] };
+        assert!((voronoi_cell(&hull, &lone).area() - 100.0).abs() < 1e-9);
     }
 
     #[test]

@@ -205,6 +205,38 @@ impl ConvexPolygon {
         (lo <= hi).then_some((lo, hi))
     }
 
+    /// The part of the polygon where `a · q ≤ c` (one Sutherland–Hodgman pass; convex stays
+    /// convex). Fewer than three vertices left: an empty polygon.
+    pub fn clip_half_plane(&self, a: Vec2, c: f64) -> ConvexPolygon {
+        let n = self.len();
+        let mut out: Vec<[f64; 2]> = Vec::with_capacity(n + 1);
+        let mut push = |q: Vec2| {
+            if out.last().is_none_or(|l| (l[0] - q.x).abs() > 1e-12 || (l[1] - q.y).abs() > 1e-12) {
+                out.push([q.x, q.y]);
+            }
+        };
+        for i in 0..n {
+            let (p, q) = (self.vertex(i), self.vertex((i + 1) % n));
+            let (fp, fq) = (a.dot(&p) - c, a.dot(&q) - c);
+            if fp <= 0.0 {
+                push(p);
+            }
+            if (fp < 0.0 && fq > 0.0) || (fp > 0.0 && fq < 0.0) {
+                push(p + (q - p) * (fp / (fp - fq)));
+            }
+        }
+        if out.len() > 1
+            && (out[0][0] - out[out.len() - 1][0]).abs() <= 1e-12
+            && (out[0][1] - out[out.len() - 1][1]).abs() <= 1e-12
+        {
+            out.pop();
+        }
+        if out.len() < 3 {
+            out.clear();
+        }
+        ConvexPolygon { vertices: out }
+    }
+
     /// Axis-aligned bounding box `(min, max)`.
     pub fn bounds(&self) -> (Vec2, Vec2) {
         let mut lo = v2(f64::INFINITY, f64::INFINITY);
@@ -261,6 +293,23 @@ mod tests {
         let t = ConvexPolygon::hull(&[v2(0., 0.), v2(2., 0.), v2(0., 2.)]);
         let (a, b) = t.x_span_at(1.0).unwrap();
         assert!((a - 0.0).abs() < 1e-12 && (b - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn half_plane_clip() {
+        let s = square(v2(0.0, 0.0), 1.0);
+        // Keep x ≤ 0.5: a 1.5 × 2 rectangle.
+        let c = s.clip_half_plane(v2(1.0, 0.0), 0.5);
+        assert_eq!(c.len(), 4, "{:?}", c.vertices);
+        assert!((c.area() - 3.0).abs() < 1e-12);
+        assert!(c.contains(v2(0.5, 1.0)) && !c.contains(v2(0.6, 0.0)));
+        // A diagonal cut through two corners leaves a triangle of half the area.
+        let t = s.clip_half_plane(v2(1.0, 1.0), 0.0);
+        assert_eq!(t.len(), 3, "{:?}", t.vertices);
+        assert!((t.area() - 2.0).abs() < 1e-12);
+        // Whole polygon kept, or nothing.
+        assert_eq!(s.clip_half_plane(v2(1.0, 0.0), 5.0), s);
+        assert!(s.clip_half_plane(v2(1.0, 0.0), -1.0).is_empty());
     }
 
     #[test]
