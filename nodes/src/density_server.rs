@@ -10,6 +10,10 @@
 //! answered) re-publish the cached patches and status instead of stepping again. Older steps
 //! are dropped (debug log). In real-time mode a gap (poses of k + m, m > 1) is caught up by
 //! m − 1 extra updates with the last known sensing sets.
+//!
+//! For RViz it also publishes φ after the update as `/region_J/density_grid` (OccupancyGrid,
+//! transient local, keep-last 1), throttled to `grid_rate_hz` of wall time inside the step loop
+//! and built only while a subscriber is matched.
 
 use crate::allocator::ASSIGNMENTS_TOPIC;
 use crate::cli::RosArgs;
@@ -18,27 +22,38 @@ use crate::error::NodeError;
 use crate::plan::Plan;
 use crate::qos;
 use crate::ros::{fuse_shutdown, RosNode};
+use crate::viz::{self, grid_topic};
 use coverage_core::coverage::Sensor;
 use coverage_core::density::{DensityState, Patch};
 use coverage_core::geom::Vec2;
 use coverage_msgs::coverage_swarm_msgs::{DensityPatch, RegionAssignment, RegionStatus};
 use coverage_msgs::geometry_msgs::PoseArray;
+use coverage_msgs::nav_msgs::OccupancyGrid;
 use coverage_msgs::std_msgs::Header;
 use coverage_msgs::Validate;
 use futures::StreamExt;
 use ros2_client::{Context, Publisher};
 use std::future::Future;
+use std::time::{Duration, Instant};
 
 pub const POSES_TOPIC: &str = "/swarm/poses";
 
 /// Largest patch sample the server sends without warning (Fast DDS loses ~1 MB samples).
 pub const PATCH_LIMIT_BYTES: usize = 64 * 1024;
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct DensityOptions {
     /// Region J, 1-based.
     pub region: usize,
+    /// `/region_J/density_grid` publications per second of wall time at most (0: none).
+    pub grid_rate_hz: f64,
     pub ros: RosArgs,
+}
+
+impl Default for DensityOptions {
+    fn default() -> Self {
+        DensityOptions { region: 0, grid_rate_hz: 2.0, ros: RosArgs::default() }
+    }
 }
 
 /// Counters of one server run.
@@ -52,6 +67,8 @@ pub struct DensityOutcome {
     pub malformed: u64,
     /// Extra updates made to catch up a gap (real-time mode).
     pub caught_up: u64,
+    /// Density grids published.
+    pub grids: u64,
 }
 
 pub fn status_topic(region: usize) -> String {
@@ -79,6 +96,9 @@ pub async fn run_density_server(
     let Some(j) = index_of(opts.region as u32).filter(|&j| j < l) else {
         return Err(NodeError::Usage(format!("--region {}: must be between 1 and ℓ = {l}", opts.region)));
     };
+    if !(opts.grid_rate_hz.is_finite() && opts.grid_rate_hz >= 0.0) {
+        return Err(NodeError::Usage(format!("--grid-rate-hz {}: must be ≥ 0", opts.grid_rate_hz)));
+    }
     let n = plan.selection.robots;
     let clock: StepClock = plan.selection.clock;
     let model = plan.prepared.partitions[&l].models[j].clone();
@@ -90,6 +110,23 @@ pub async fn run_density_server(
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(l))?;
     let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
     let status_pub = node.publisher::<RegionStatus>(&status_topic(opts.region), &qos::stream())?;
+    let grid_pub = if opts.grid_rate_hz > 0.0 {
+        Some(node.publisher::<OccupancyGrid>(&grid_topic(opts.region), &qos::latched(1))?)
+    } else {
+        None
+    };
+    let grid_period = Duration::from_secs_f64(1.0 / opts.grid_rate_hz.max(1e-6));
+    let grid_factor = viz::grid_factor(geom.nx, geom.ny, viz::SAMPLE_LIMIT_BYTES);
+    if grid_pub.is_some() && grid_factor > 1 {
+        log::info!(
+            "region {}: {}×{} raster: density grid downsampled by {grid_factor} to stay under {} B",
+            opts.region,
+            geom.nx,
+            geom.ny,
+            viz::SAMPLE_LIMIT_BYTES
+        );
+    }
+    let mut next_grid = Instant::now();
     let mut assign_stream = Box::pin(assign_sub.async_stream());
     let mut poses_stream = Box::pin(poses_sub.async_stream());
 
@@ -206,11 +243,26 @@ pub async fn run_density_server(
         out.steps += 1;
         cache = Some((k, patches, status));
         last_pos = Some(pos);
+        if let Some(gp) = &grid_pub {
+            let now = Instant::now();
+            if now >= next_grid {
+                next_grid = now + grid_period;
+                if gp.get_subscription_count(&node.node) > 0 {
+                    publish(
+                        gp,
+                        viz::density_grid(&state, clock.stamp(state.step_index()), grid_factor),
+                        "density grid",
+                    );
+                    out.grids += 1;
+                }
+            }
+        }
     }
     drop(assign_stream);
     drop(poses_stream);
     drop(team);
     drop(status_pub);
+    drop(grid_pub);
     drop(assign_sub);
     drop(poses_sub);
     node.shutdown().await;

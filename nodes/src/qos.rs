@@ -8,6 +8,10 @@
 //!   memory for 16 samples at most; `WhenFull::Wait(100 ms)` (the ros2-client default) so a full
 //!   send window blocks briefly rather than dropping silently. A reliable writer also matches
 //!   best-effort readers (e.g. `ros2 topic echo` with sensor QoS).
+//! - [`display`]: reliable, volatile, keep-last 1 — `/swarm/markers` (republished at a few Hz: a
+//!   slow display gets the newest sample, never a backlog).
+//! - `latched(1)` — `/region_J/density_grid`: RViz's Map display (transient local by default) and
+//!   late subscribers get the latest grid at once.
 
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::QosProfile;
@@ -31,6 +35,14 @@ pub fn latched(depth: usize) -> QosProfile {
         .history(History::KeepLast { depth: depth.max(1) })
 }
 
+/// Reliable, volatile, keep-last 1.
+pub fn display() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -47,5 +59,9 @@ mod tests {
         assert_eq!(l.durability, Durability::TransientLocal);
         assert_eq!(l.history, History::KeepLast { depth: 3 });
         assert_eq!(latched(0).history, History::KeepLast { depth: 1 });
+        let d = display();
+        assert!(matches!(d.reliability, Reliability::Reliable { .. }));
+        assert_eq!(d.durability, Durability::Volatile);
+        assert_eq!(d.history, History::KeepLast { depth: 1 });
     }
 }

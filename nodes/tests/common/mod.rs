@@ -64,7 +64,9 @@ pub fn spawn_allocator(ctx: &Context, plan: &Arc<Plan>, stop: &Stop) -> JoinHand
 pub fn spawn_density(ctx: &Context, plan: &Arc<Plan>, region: usize, stop: &Stop) -> JoinHandle<DensityOutcome> {
     let (ctx, plan, sig) = (ctx.clone(), plan.clone(), stop.signal());
     tokio::spawn(async move {
-        run_density_server(&ctx, &plan, DensityOptions { region, ros: RosArgs::default() }, sig).await.expect("density")
+        run_density_server(&ctx, &plan, DensityOptions { region, ..DensityOptions::default() }, sig)
+            .await
+            .expect("density")
     })
 }
 

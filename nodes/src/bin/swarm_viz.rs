@@ -1,0 +1,49 @@
+//! RViz markers of the running swarm: regions, robots, sensing circles, Voronoi cells, trails.
+
+use clap::Parser;
+use coverage_nodes::bin_support::main_with;
+use coverage_nodes::cli::{parse_or_exit, shutdown_signal, ScenarioArgs};
+use coverage_nodes::error::NodeError;
+use coverage_nodes::plan::Selection;
+use coverage_nodes::viz::{run_swarm_viz, VizOptions};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "swarm_viz", about = "Assignments + poses → /swarm/markers (visualization_msgs/MarkerArray) for RViz")]
+struct Cli {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// MarkerArrays per second of wall time.
+    #[arg(long, value_name = "HZ", default_value_t = 5.0)]
+    rate_hz: f64,
+    /// Length of the robots' trajectories, sim seconds.
+    #[arg(long, value_name = "S", default_value_t = 20.0)]
+    trail_s: f64,
+}
+
+fn main() -> ExitCode {
+    let (cli, ros): (Cli, _) = parse_or_exit(std::env::args().collect());
+    let opts = VizOptions { rate_hz: cli.rate_hz, trail_s: cli.trail_s, ros };
+    let (rate_hz, trail_s) = (opts.rate_hz, opts.trail_s);
+    main_with(
+        "swarm_viz",
+        || {
+            let positive = |v: f64| v.is_finite() && v > 0.0;
+            if !(positive(rate_hz) && positive(trail_s)) {
+                return Err(NodeError::Usage("--rate-hz and --trail-s must be positive numbers".into()));
+            }
+            Selection::load(&cli.scenario)
+        },
+        |ctx, sel| async move {
+            let r = run_swarm_viz(&ctx, &sel, opts, shutdown_signal()).await;
+            if let Ok(o) = &r {
+                log::info!(
+                    "swarm_viz: {} marker arrays published, {} malformed samples dropped",
+                    o.published,
+                    o.malformed
+                );
+            }
+            (ctx, r)
+        },
+    )
+}
