@@ -13,7 +13,8 @@
 //!
 //! For RViz it also publishes φ after the update as `/region_J/density_grid` (OccupancyGrid,
 //! transient local, keep-last 1), throttled to `grid_rate_hz` of wall time inside the step loop
-//! and built only while a subscriber is matched.
+//! and built only while a subscriber of the topic is discovered (`Node::subscription_count`:
+//! `Publisher::get_subscription_count` logs an error for a writer that never matched).
 
 use crate::allocator::ASSIGNMENTS_TOPIC;
 use crate::cli::RosArgs;
@@ -110,8 +111,9 @@ pub async fn run_density_server(
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(l))?;
     let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
     let status_pub = node.publisher::<RegionStatus>(&status_topic(opts.region), &qos::stream())?;
+    let grid_name = grid_topic(opts.region);
     let grid_pub = if opts.grid_rate_hz > 0.0 {
-        Some(node.publisher::<OccupancyGrid>(&grid_topic(opts.region), &qos::latched(1))?)
+        Some(node.publisher::<OccupancyGrid>(&grid_name, &qos::latched(1))?)
     } else {
         None
     };
@@ -247,7 +249,7 @@ pub async fn run_density_server(
             let now = Instant::now();
             if now >= next_grid {
                 next_grid = now + grid_period;
-                if gp.get_subscription_count(&node.node) > 0 {
+                if node.node.subscription_count(&grid_name) > 0 {
                     publish(
                         gp,
                         viz::density_grid(&state, clock.stamp(state.step_index()), grid_factor),

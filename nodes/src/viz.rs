@@ -4,7 +4,9 @@
 //! The builders are pure (state / assignments / positions → message), so they are tested without
 //! DDS; the geometry is coverage-core's (`region_row`, `voronoi_cell`). The node subscribes the
 //! assignments and poses, keeps the robots' recent positions, and at `rate_hz` of wall time
-//! publishes one MarkerArray — built only while a subscriber is matched.
+//! publishes one MarkerArray — built only while a subscriber of the topic is discovered
+//! (`Node::subscription_count`, a look-up in the participant's discovery data; ros2-client's
+//! per-writer `Publisher::get_subscription_count` logs an error until the first match).
 
 use crate::allocator::ASSIGNMENTS_TOPIC;
 use crate::cli::RosArgs;
@@ -436,7 +438,7 @@ pub async fn run_swarm_viz(
                 }
             },
             _ = ticker.tick() => {
-                if markers_pub.get_subscription_count(&node.node) == 0 {
+                if node.node.subscription_count(MARKERS_TOPIC) == 0 {
                     out.unmatched_ticks += 1;
                     continue;
                 }
