@@ -20,6 +20,7 @@ COPY --from=builder /src/target/release/swarm \
      /src/target/release/task_allocator \
      /src/target/release/density_server \
      /src/target/release/coverage_controller \
+     /src/target/release/swarm_viz \
      /opt/coverage_swarm/bin/
 COPY config /opt/coverage_swarm/config
 COPY launch_specs /opt/coverage_swarm/launch_specs

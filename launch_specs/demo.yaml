@@ -1,12 +1,14 @@
 # Demo: clustered heterogeneous, ℓ = 3, real-time 50 Hz for 30 s (watch /swarm/poses, /region_J/status).
 # Generated layout: one task_allocator, one density_server per region, one coverage_controller per
-# robot, swarm_sim last (exit_on_done: the launch ends when it exits 0). Robot/region numbers 1-based.
+# robot, swarm_viz (RViz markers; viz:=false leaves it out), swarm_sim last (exit_on_done: the launch
+# ends when it exits 0). Robot/region numbers 1-based.
 launch:
   - arg: { name: "config", default: "$(dirname)/../config/paper.yaml" }
   - arg: { name: "scenario", default: "clustered-heterogeneous" }
   - arg: { name: "regions", default: "3", description: "ℓ; this spec has 3 density_server entries" }
   - arg: { name: "start", default: "0", description: "base-station set, 0-based" }
   - arg: { name: "duration", default: "30" }
+  - arg: { name: "viz", default: "true", description: "start swarm_viz (/swarm/markers for RViz)" }
   - arg: { name: "stale_after_ms", default: "500" }
   - node:
       pkg: "coverage_swarm"
@@ -86,6 +88,13 @@ launch:
           args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 6 --stale-after-ms $(var stale_after_ms)"
           param:
             - { name: "use_sim_time", value: false }
+  - node:
+      pkg: "coverage_swarm"
+      exec: "swarm_viz"
+      name: "swarm_viz"
+      namespace: "/"
+      if: "$(var viz)"
+      args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start)"
   - node:
       pkg: "coverage_swarm"
       exec: "swarm_sim"

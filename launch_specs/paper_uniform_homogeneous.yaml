@@ -1,6 +1,7 @@
 # Paper run: uniform targets, homogeneous team, ℓ = 3, lockstep over DDS, full 120 s, run record.
 # Generated layout: one task_allocator, one density_server per region, one coverage_controller per
-# robot, swarm_sim last (exit_on_done: the launch ends when it exits 0). Robot/region numbers 1-based.
+# robot, swarm_viz (RViz markers; viz:=false leaves it out), swarm_sim last (exit_on_done: the launch
+# ends when it exits 0). Robot/region numbers 1-based.
 launch:
   - arg: { name: "config", default: "$(dirname)/../config/paper.yaml" }
   - arg: { name: "scenario", default: "uniform-homogeneous" }
@@ -8,6 +9,7 @@ launch:
   - arg: { name: "start", default: "0", description: "base-station set, 0-based" }
   - arg: { name: "duration", default: "120" }
   - arg: { name: "record", default: "out/dds/runs/uniform-homogeneous.jsonl" }
+  - arg: { name: "viz", default: "true", description: "start swarm_viz (/swarm/markers for RViz)" }
   - arg: { name: "stale_after_ms", default: "2000" }
   - node:
       pkg: "coverage_swarm"
@@ -87,6 +89,13 @@ launch:
           args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 6 --stale-after-ms $(var stale_after_ms)"
           param:
             - { name: "use_sim_time", value: false }
+  - node:
+      pkg: "coverage_swarm"
+      exec: "swarm_viz"
+      name: "swarm_viz"
+      namespace: "/"
+      if: "$(var viz)"
+      args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start)"
   - node:
       pkg: "coverage_swarm"
       exec: "swarm_sim"

@@ -10,10 +10,13 @@
 //!   best-effort readers (e.g. `ros2 topic echo` with sensor QoS).
 //! - [`display`]: reliable, volatile, keep-last 1 — `/swarm/markers` (republished at a few Hz: a
 //!   slow display gets the newest sample, never a backlog).
+//! - [`sampled`]: best-effort, volatile, keep-last `depth` — swarm_viz's reader of `/swarm/poses`,
+//!   drained a few times a second: the sim's writer needs no acknowledgements from it, and a lost
+//!   sample only coarsens a trajectory.
 //! - `latched(1)` — `/region_J/density_grid`: RViz's Map display (transient local by default) and
 //!   late subscribers get the latest grid at once.
 
-use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::QosProfile;
 
 /// Depth of the per-step streams.
@@ -43,10 +46,17 @@ pub fn display() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+/// Best-effort, volatile, keep-last `depth` (≥ 1).
+pub fn sampled(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(Reliability::BestEffort)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: depth.max(1) })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ros2_client::qos::Reliability;
 
     #[test]
     fn streams_are_reliable_volatile_and_assignments_latched() {
@@ -63,5 +73,9 @@ mod tests {
         assert!(matches!(d.reliability, Reliability::Reliable { .. }));
         assert_eq!(d.durability, Durability::Volatile);
         assert_eq!(d.history, History::KeepLast { depth: 1 });
+        let s = sampled(64);
+        assert_eq!(s.reliability, Reliability::BestEffort);
+        assert_eq!(s.durability, Durability::Volatile);
+        assert_eq!(s.history, History::KeepLast { depth: 64 });
     }
 }

@@ -356,6 +356,9 @@ impl Default for VizOptions {
 /// Trajectory points are kept this far apart in sim time (80 points for 20 s).
 pub const TRAIL_EVERY_S: f64 = 0.25;
 
+/// Pose samples kept between two ticks (older ones only thin the trajectories out).
+const POSES_DEPTH: usize = 128;
+
 /// Counters of one swarm_viz run.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct VizOutcome {
@@ -386,10 +389,10 @@ pub async fn run_swarm_viz(
     let (ns, name) = opts.ros.node_name("/", "swarm_viz");
     let mut node = RosNode::new(ctx, &ns, &name)?;
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(l))?;
-    let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
+    // Sampled, not streamed: drained at each tick, so this node does not wake for every step.
+    let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::sampled(POSES_DEPTH))?;
     let markers_pub = node.publisher::<MarkerArray>(MARKERS_TOPIC, &qos::display())?;
     let mut assign_stream = Box::pin(assign_sub.async_stream());
-    let mut poses_stream = Box::pin(poses_sub.async_stream());
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(1.0 / opts.rate_hz));
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
 
@@ -421,23 +424,29 @@ pub async fn run_swarm_viz(
                     }
                 }
             },
-            Some(r) = poses_stream.next() => match r {
-                Err(e) => { out.malformed += 1; log::warn!("{POSES_TOPIC}: dropped a sample that does not decode: {e:?}"); }
-                Ok((p, _)) => {
-                    if let Err(e) = p.validate() {
-                        out.malformed += 1;
-                        log::warn!("{POSES_TOPIC}: dropped: {e}");
-                    } else if p.poses.len() != n {
-                        out.malformed += 1;
-                        log::warn!("{POSES_TOPIC}: dropped: {} poses, expected {n}", p.poses.len());
-                    } else {
-                        let pos = positions(&p);
-                        trails.push(p.header.stamp.to_secs_f64(), &pos);
-                        latest = Some((p.header.stamp, pos));
+            _ = ticker.tick() => {
+                let mut drained = 0;
+                for _ in 0..POSES_DEPTH {
+                    drained += 1;
+                    match poses_sub.take() {
+                        Ok(None) => break,
+                        Err(e) => { out.malformed += 1; log::warn!("{POSES_TOPIC}: dropped a sample that does not decode: {e:?}"); }
+                        Ok(Some((p, _))) => {
+                            if let Err(e) = p.validate() {
+                                out.malformed += 1;
+                                log::warn!("{POSES_TOPIC}: dropped: {e}");
+                            } else if p.poses.len() != n {
+                                out.malformed += 1;
+                                log::warn!("{POSES_TOPIC}: dropped: {} poses, expected {n}", p.poses.len());
+                            } else {
+                                let pos = positions(&p);
+                                trails.push(p.header.stamp.to_secs_f64(), &pos);
+                                latest = Some((p.header.stamp, pos));
+                            }
+                        }
                     }
                 }
-            },
-            _ = ticker.tick() => {
+                log::debug!("{POSES_TOPIC}: {} samples since the last tick, latest {:?}", drained - 1, latest.as_ref().map(|l| l.0));
                 if node.node.subscription_count(MARKERS_TOPIC) == 0 {
                     out.unmatched_ticks += 1;
                     continue;
@@ -453,7 +462,7 @@ pub async fn run_swarm_viz(
             }
         }
     }
-    drop((assign_stream, poses_stream));
+    drop(assign_stream);
     drop((assign_sub, poses_sub));
     drop(markers_pub);
     node.shutdown().await;

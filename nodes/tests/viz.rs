@@ -4,6 +4,7 @@
 mod common;
 
 use common::*;
+use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::nav_msgs::OccupancyGrid;
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray};
 use coverage_nodes::density_server::{run_density_server, DensityOptions};
@@ -31,46 +32,57 @@ async fn swarm_viz_and_density_grids_reach_a_subscriber() {
         }));
     }
     let ctls: Vec<_> = (1..=n).map(|i| spawn_controller(&ctx, &plan, i, Duration::from_secs(60), &stop)).collect();
+    // swarm_viz in its own participant, as its own process would be.
     let viz = {
-        let (c, p, s) = (ctx.clone(), plan.clone(), stop.signal());
+        let (c, p, s) = (context(domain).unwrap(), plan.clone(), stop.signal());
         tokio::spawn(async move {
-            run_swarm_viz(&c, &p.selection, VizOptions { rate_hz: 20.0, ..VizOptions::default() }, s)
-                .await
-                .expect("viz")
+            let o = VizOptions { rate_hz: 20.0, ..VizOptions::default() };
+            let out = run_swarm_viz(&c, &p.selection, o, s).await.expect("viz");
+            drop(c);
+            out
         })
     };
 
-    // The display: its own participant; both subscriptions matched before the run starts.
+    // The display: its own participant; both publishers discovered before the run starts.
     let probe_ctx = context(domain).unwrap();
     let mut probe = RosNode::new(&probe_ctx, "/", "test_rviz_probe").unwrap();
     let markers = probe.subscription::<MarkerArray>(MARKERS_TOPIC, &qos::display()).unwrap();
     let grid = probe.subscription::<OccupancyGrid>(&grid_topic(1), &qos::latched(1)).unwrap();
-    let within = |what: &'static str| move |_| panic!("{what} within 20 s");
-    tokio::time::timeout(Duration::from_secs(20), markers.wait_for_publisher(&probe.node))
-        .await
-        .unwrap_or_else(within("markers publisher"));
-    tokio::time::timeout(Duration::from_secs(20), grid.wait_for_publisher(&probe.node))
-        .await
-        .unwrap_or_else(within("grid publisher"));
+    // Polled: `Subscription::wait_for_publisher` hung here in 3 of 10 runs (it re-checks only on graph
+    // events, which the node's 8-deep status channel drops during a discovery burst).
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
+    let mut poll = tokio::time::interval(Duration::from_millis(10));
+    while probe.node.publisher_count(MARKERS_TOPIC) == 0 || probe.node.publisher_count(&grid_topic(1)) == 0 {
+        assert!(tokio::time::Instant::now() < deadline, "markers and grid publishers discovered within 20 s");
+        poll.tick().await;
+    }
     let assignments = wait_for_assignments(&ctx, l).await;
 
     let sim = run_swarm_sim(&ctx, &plan, SimOptions::default(), std::future::pending()).await.expect("sim");
     assert!(sim.completed);
     assert_eq!((sim.cmd_timeouts, sim.status_timeouts), (0, 0));
 
-    // swarm_viz keeps publishing the latest state: wait for the array of the final step.
-    let end = plan.selection.clock.stamp(sim.steps);
+    // swarm_viz keeps publishing its latest state, which no longer changes once the sim has stopped:
+    // read until two arrays in a row carry the same stamp after step 0 (the sim re-sends step 0
+    // during start-up; the reader holds older arrays than the newest, despite keep-last 1; and
+    // poses are sampled best-effort, so that need not be the final step). Its robots stand where the
+    // sim had them at that step.
     let mut ms = Box::pin(markers.async_stream());
+    let mut prev = None;
     let m = loop {
         let (m, _) = tokio::time::timeout(Duration::from_secs(20), ms.next())
             .await
-            .expect("the final step's MarkerArray within 20 s")
+            .expect("a MarkerArray within 20 s")
             .unwrap()
             .unwrap();
-        if m.markers.first().is_some_and(|k| k.header.stamp == end) {
+        let stamp = m.markers[0].header.stamp;
+        if prev == Some(stamp) && stamp != Time::ZERO {
             break m;
         }
+        prev = Some(stamp);
     };
+    let k = plan.selection.clock.step(&m.markers[0].header.stamp).expect("stamped with a step") as usize;
+    assert!(k > 0 && k as u64 <= sim.steps, "step {k} of {}", sim.steps);
     assert_eq!(m.markers.iter().filter(|k| k.ns == NS_HULLS).count(), l);
     let count = |ns: &str| m.markers.iter().filter(|k| k.ns == ns && k.action == Marker::ADD).count();
     assert_eq!((count(NS_ROBOTS), count(NS_VORONOI)), (n, n));
@@ -78,9 +90,10 @@ async fn swarm_viz_and_density_grids_reach_a_subscriber() {
         let h = m.markers.iter().find(|k| k.ns == NS_HULLS && k.id == a.region_index as i32).unwrap();
         assert_eq!(h.points.len(), a.hull.len() + 1);
     }
-    let last = sim.record.samples.x.iter().zip(&sim.record.samples.y).map(|(x, y)| (x[x.len() - 1], y[y.len() - 1]));
-    for (i, (x, y)) in last.enumerate() {
-        let r = m.markers.iter().find(|k| k.ns == NS_ROBOTS && k.id == i as i32 + 1).unwrap();
+    let (xs, ys) = (&sim.record.samples.x, &sim.record.samples.y);
+    for i in 0..n {
+        let r = m.markers.iter().find(|m| m.ns == NS_ROBOTS && m.id == i as i32 + 1).unwrap();
+        let (x, y) = (xs[i][k], ys[i][k]);
         assert!((r.pose.position.x - x).abs() < 1e-5 && (r.pose.position.y - y).abs() < 1e-5, "robot {}", i + 1);
     }
 
