@@ -1,7 +1,7 @@
 //! `swarm_sim`: the robots' kinematics ṗ = u, the simulation clock and the run record.
 //!
-//! Lockstep (default): at step k it publishes `/clock`, every `/robot_N/pose` and
-//! `/swarm/poses` (stamp k·dt), then waits for every robot's `/robot_N/cmd_vel` stamped k·dt
+//! Lockstep (default): at step k it publishes `/swarm/poses`, `/clock` and every
+//! `/robot_N/pose` (stamp k·dt), then waits for every robot's `/robot_N/cmd_vel` stamped k·dt
 //! and every region's `/region_J/status` of step k. A robot that misses `cmd_timeout` commands
 //! zero (logged, counted); a missing status leaves ζ^j at its last value (logged, counted).
 //! Then p ← p + u·dt in id order, travel += ‖u‖·dt, min pairwise distance, k + 1: the same
@@ -118,13 +118,14 @@ struct Pubs {
 }
 
 impl Pubs {
+    /// `/swarm/poses` first: it is what the density servers (the next hop of the step) wait for.
     fn step(&self, clock: &StepClock, k: u64, pos: &[Vec2]) {
         let stamp = clock.stamp(k);
+        publish(&self.all, pose_array(pos, stamp), POSES_TOPIC);
         publish(&self.clock, Clock { clock: stamp }, "/clock");
         for (p, x) in self.poses.iter().zip(pos) {
             publish(p, pose_stamped(*x, stamp), "pose");
         }
-        publish(&self.all, pose_array(pos, stamp), POSES_TOPIC);
     }
 }
 
