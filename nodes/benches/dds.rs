@@ -165,11 +165,7 @@ async fn scale(n: usize, duration: f64) -> Result<(Duration, Duration, u64, u64)
     for i in 1..=n {
         let (c, p, s) = (ctx.clone(), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
-            let o = coverage_nodes::controller::ControllerOptions {
-                robot: i,
-                stale_after: Duration::from_millis(500),
-                ros: Default::default(),
-            };
+            let o = coverage_nodes::controller::ControllerOptions::new(i, Duration::from_millis(500));
             let _ = coverage_nodes::controller::run_coverage_controller(&c, &p.selection, o, s).await;
         }));
     }

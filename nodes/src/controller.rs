@@ -1,7 +1,12 @@
 //! `coverage_controller` of robot N: on its patch of step k, its pose of step k and the swarm's
 //! poses of step k, runs `coverage::control` (teammates = the other robots of its region in id
 //! order, others = every other robot in id order) and publishes `/robot_N/cmd_vel` stamped
-//! with the pose's stamp, plus `/robot_N/controller_status`.
+//! with the pose's stamp, plus `/robot_N/controller_status` when its counters change and every
+//! `status_every` steps.
+//!
+//! Its own pose comes from `/swarm/poses` (entry N, the same values the simulator publishes on
+//! `/robot_N/pose`): one subscription less per robot and step. [`PoseSource::Topic`] subscribes
+//! `/robot_N/pose` instead, for a robot localised by something that publishes only its own pose.
 //!
 //! Staleness: when its own pose or its patch has not arrived for `stale_after` of wall time
 //! (after the first input), it publishes one zero command (stamped with the latest pose stamp
@@ -30,13 +35,42 @@ use std::collections::VecDeque;
 use std::future::Future;
 use std::time::{Duration, Instant};
 
+/// Where a controller takes its own position from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum PoseSource {
+    /// Entry N of `/swarm/poses` (which the controller reads anyway for its neighbours).
+    #[default]
+    Swarm,
+    /// `/robot_N/pose` (an extra subscription; for a robot whose own pose is published elsewhere).
+    Topic,
+}
+
+/// Steps between two ControllerStatus samples when no counter changed (1 s of sim time at 50 Hz).
+pub const STATUS_EVERY: u64 = 50;
+
 #[derive(Clone, Debug)]
 pub struct ControllerOptions {
     /// Robot N, 1-based.
     pub robot: usize,
     /// Inputs older than this (wall time) → zero command once.
     pub stale_after: Duration,
+    pub pose_source: PoseSource,
+    /// A ControllerStatus every this many steps (≥ 1), and whenever a counter or `inside_region` changes.
+    pub status_every: u64,
     pub ros: RosArgs,
+}
+
+impl ControllerOptions {
+    /// Robot `robot` with the defaults (pose from `/swarm/poses`, status every [`STATUS_EVERY`] steps).
+    pub fn new(robot: usize, stale_after: Duration) -> ControllerOptions {
+        ControllerOptions {
+            robot,
+            stale_after,
+            pose_source: PoseSource::Swarm,
+            status_every: STATUS_EVERY,
+            ros: RosArgs::default(),
+        }
+    }
 }
 
 /// Counters of one controller run.
@@ -102,13 +136,19 @@ pub async fn run_coverage_controller(
     let (ns, name) = opts.ros.node_name(&format!("/robot_{}", opts.robot), "coverage_controller");
     let mut node = RosNode::new(ctx, &ns, &name)?;
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(sel.regions))?;
-    let pose_sub = node.subscription::<PoseStamped>(&pose_topic(opts.robot), &qos::stream())?;
+    let pose_sub = match opts.pose_source {
+        PoseSource::Topic => Some(node.subscription::<PoseStamped>(&pose_topic(opts.robot), &qos::stream())?),
+        PoseSource::Swarm => None,
+    };
     let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
     let patch_sub = node.subscription::<DensityPatch>(&patch_topic(opts.robot), &qos::stream())?;
     let cmd_pub = node.publisher::<TwistStamped>(&cmd_topic(opts.robot), &qos::stream())?;
     let status_pub = node.publisher::<ControllerStatus>(&controller_status_topic(opts.robot), &qos::stream())?;
     let mut assign_stream = Box::pin(assign_sub.async_stream());
-    let mut pose_stream = Box::pin(pose_sub.async_stream());
+    let mut pose_stream = match &pose_sub {
+        Some(s) => s.async_stream().boxed(),
+        None => futures::stream::pending().boxed(),
+    };
     let mut poses_stream = Box::pin(poses_sub.async_stream());
     let mut patch_stream = Box::pin(patch_sub.async_stream());
     let check_every = (opts.stale_after / 5).clamp(Duration::from_millis(5), Duration::from_millis(100));
@@ -127,6 +167,7 @@ pub async fn run_coverage_controller(
     let mut stale = false;
     let mut raster: Option<RegionRaster> = None;
     let mut scratch = Vec::new();
+    let mut last_status: Option<(u64, u64, u64, bool)> = None;
 
     loop {
         // Which step to try after this event.
@@ -173,7 +214,17 @@ pub async fn run_coverage_controller(
                     match (why, clock.step(&p.header.stamp)) {
                         (Some(w), _) => { out.malformed_other += 1; log::warn!("{POSES_TOPIC}: dropped: {w}"); None }
                         (None, None) => { out.malformed_other += 1; log::warn!("{POSES_TOPIC}: dropped: stamp is not a step"); None }
-                        (None, Some(k)) => { ring_push(&mut all, k, positions(&p)); Some(k) }
+                        (None, Some(k)) => {
+                            let ps = positions(&p);
+                            if opts.pose_source == PoseSource::Swarm {
+                                let now = Instant::now();
+                                last_pose_rx = Some(now);
+                                latest_pose_step = Some(latest_pose_step.map_or(k, |s| s.max(k)));
+                                ring_push(&mut own, k, (ps[me], now));
+                            }
+                            ring_push(&mut all, k, ps);
+                            Some(k)
+                        }
                     }
                 }
             },
@@ -252,8 +303,14 @@ pub async fn run_coverage_controller(
         stale = false;
         let stamp = clock.stamp(k);
         publish(&cmd_pub, twist_stamped(o.cbf.u, stamp), "cmd_vel");
-        let age = Instant::now().duration_since((*patch_rx).min(pose_rx)).as_secs_f64();
-        publish(&status_pub, status_msg(id, k, stamp, o.inside, o.integrals.mass, &out, age), "controller_status");
+        // The counters (and inside_region) as of the last status sent: a change is sent at once, so
+        // the latest status always carries the current counters (the sim's run record uses them).
+        let counters = (out.stats.solves, out.stats.fallbacks, out.stale_events, o.inside);
+        if k.is_multiple_of(opts.status_every.max(1)) || last_status != Some(counters) {
+            let age = Instant::now().duration_since((*patch_rx).min(pose_rx)).as_secs_f64();
+            publish(&status_pub, status_msg(id, k, stamp, o.inside, o.integrals.mass, &out, age), "controller_status");
+            last_status = Some(counters);
+        }
         answered = Some((k, o.cbf.u));
     }
     drop((assign_stream, pose_stream, poses_stream, patch_stream));

@@ -6,9 +6,10 @@ use common::*;
 use coverage_core::density::DensityState;
 use coverage_core::experiment::build_world;
 use coverage_core::geom::v2;
+use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment};
 use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
-use coverage_nodes::controller::{cmd_topic, controller_status_topic, pose_topic};
+use coverage_nodes::controller::{cmd_topic, controller_status_topic, pose_topic, ControllerOptions, PoseSource};
 use coverage_nodes::conv::{patch_msg, pose_array, pose_stamped, twist_stamped, velocity};
 use coverage_nodes::density_server::{patch_topic, POSES_TOPIC};
 use coverage_nodes::qos;
@@ -53,18 +54,27 @@ async fn every_controller_gets_its_assignment_including_late_joiners() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn controller_whose_pose_stream_stops_commands_zero_once() {
+    // One after the other (not as two tests running at once): the discovery of two such set-ups
+    // in parallel on a loaded machine can lag by more than the staleness limit.
+    inputs_stop(63, PoseSource::Swarm).await;
+    inputs_stop(66, PoseSource::Topic).await;
+}
+
+/// Robot 1's controller (own pose from `source`) gets three steps of input, then nothing.
+async fn inputs_stop(domain: u16, source: PoseSource) {
     let cfg = config(1.0);
     let plan = plan(cfg.clone(), 3, 0);
-    let ctx = context(63).unwrap();
+    let ctx = context(domain).unwrap();
     let stop = Stop::new();
     let stale = Duration::from_millis(300);
-    let ctl = spawn_controller(&ctx, &plan, 1, stale, &stop);
+    let opts = ControllerOptions { pose_source: source, ..ControllerOptions::new(1, stale) };
+    let ctl = spawn_controller_with(&ctx, &plan, opts, &stop);
 
     // The test plays allocator, density server and simulator for robot 1.
     let (bases, a) = plan.allocate();
     let assignments = plan.region_assignments(&bases, &a, Default::default());
     // Its own participant (see the malformed-message test on wait_for_subscription).
-    let feeder_ctx = context(63).unwrap();
+    let feeder_ctx = context(domain).unwrap();
     let mut node = RosNode::new(&feeder_ctx, "/", "test_feeder").unwrap();
     let q = qos::stream();
     let apub =
@@ -84,25 +94,38 @@ async fn controller_whose_pose_stream_stops_commands_zero_once() {
     let clock = plan.selection.clock;
     let mut cmds = Box::pin(cmd_sub.async_stream());
     let mut statuses = Box::pin(status_sub.async_stream());
-    pose_pub.wait_for_subscription(&node.node).await;
+    if source == PoseSource::Topic {
+        pose_pub.wait_for_subscription(&node.node).await;
+    }
     patch_pub.wait_for_subscription(&node.node).await;
     all_pub.wait_for_subscription(&node.node).await;
     let radius = plan.prepared.radii[0];
     for k in 0..3u64 {
         let stamp = clock.stamp(k);
         let patch = state.patch(bases[0], radius);
-        patch_pub.publish(patch_msg(&patch, &model.geom, k, stamp, 0, j)).unwrap();
-        all_pub.publish(pose_array(w.positions(), stamp)).unwrap();
-        pose_pub.publish(pose_stamped(bases[0], stamp)).unwrap();
-        let (c, _) =
-            tokio::time::timeout(Duration::from_secs(10), cmds.next()).await.expect("a command").unwrap().unwrap();
-        assert_eq!(c.header.stamp, stamp, "answers the pose it got");
+        let t0 = std::time::Instant::now();
+        // Re-sent until answered (the controller's side of the match may lag behind ours).
+        let c = loop {
+            if source == PoseSource::Topic {
+                pose_pub.publish(pose_stamped(bases[0], stamp)).unwrap();
+            }
+            patch_pub.publish(patch_msg(&patch, &model.geom, k, stamp, 0, j)).unwrap();
+            all_pub.publish(pose_array(w.positions(), stamp)).unwrap();
+            match tokio::time::timeout(Duration::from_millis(250), cmds.next()).await {
+                Ok(Some(Ok((c, _)))) if c.header.stamp == stamp => break c,
+                _ => assert!(t0.elapsed() < Duration::from_secs(10), "no command for step {k} within 10 s"),
+            }
+        };
         assert!(velocity(&c).norm() > 0.0, "robot 1 starts outside its region and moves");
     }
-    // Inputs stop: one zero command, then silence.
-    let (c, _) =
-        tokio::time::timeout(Duration::from_secs(5), cmds.next()).await.expect("zero command").unwrap().unwrap();
-    assert_eq!(velocity(&c), v2(0.0, 0.0));
+    // Inputs stop: one zero command (skipping answers to re-sent step 2), then silence.
+    let c = loop {
+        let (c, _) =
+            tokio::time::timeout(Duration::from_secs(5), cmds.next()).await.expect("zero command").unwrap().unwrap();
+        if velocity(&c) == v2(0.0, 0.0) {
+            break c;
+        }
+    };
     assert_eq!(c.header.stamp, clock.stamp(2));
     let stale_status = loop {
         let (s, _) =
@@ -131,6 +154,7 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
     let cfg = config(duration);
     let plan = plan(cfg.clone(), l, 2);
     let clock = plan.selection.clock;
+    let (n, plan_l) = (plan.selection.robots, plan.l());
     let run = run_system(
         64,
         plan.clone(),
@@ -142,29 +166,44 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
             let ctx = context(64).unwrap();
             let mut node = RosNode::new(&ctx, "/", "test_vandal").unwrap();
             let q = qos::stream();
-            let pose_pub = node.publisher::<PoseStamped>(&pose_topic(1), &q).unwrap();
+            let poses_pub = node.publisher::<PoseArray>(POSES_TOPIC, &q).unwrap();
             let patch_pub = node.publisher::<DensityPatch>(&patch_topic(1), &q).unwrap();
-            pose_pub.wait_for_subscription(&node.node).await;
             patch_pub.wait_for_subscription(&node.node).await;
-            // A NaN pose and a patch whose values do not fill width × height, both for step 1.
-            pose_pub.publish(pose_stamped(v2(f64::NAN, 1.0), clock.stamp(1))).unwrap();
-            let mut bad = DensityPatch {
-                step: 1,
-                robot_id: 1,
-                region_index: 1,
-                resolution_m: 0.1,
-                raster_nx: 10,
-                raster_ny: 10,
-                width: 3,
-                height: 3,
-                values: vec![0.5; 4],
-                ..Default::default()
-            };
-            bad.header.stamp = clock.stamp(1);
-            patch_pub.publish(bad).unwrap();
-            // Also a pose whose stamp is not a step.
-            pose_pub.publish(pose_stamped(v2(1.0, 1.0), coverage_msgs::builtin_interfaces::Time::new(0, 7))).unwrap();
-            drop((pose_pub, patch_pub));
+            // Every controller and density server reads the arrays: wait until all have matched.
+            let readers = n + plan_l;
+            let t0 = std::time::Instant::now();
+            while poses_pub.get_subscription_count(&node.node) < readers {
+                assert!(t0.elapsed() < Duration::from_secs(30), "{readers} /swarm/poses readers within 30 s");
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+            // A reader drops samples of a writer it has not matched yet (its side of discovery may
+            // lag), so the bad samples are sent a few times.
+            for _ in 0..10 {
+                // A pose array with a NaN and a patch whose values do not fill width × height, for step 1.
+                let mut nan = pose_array(&vec![v2(1.0, 1.0); n], clock.stamp(1));
+                nan.poses[0].position.x = f64::NAN;
+                poses_pub.publish(nan).unwrap();
+                let mut bad = DensityPatch {
+                    step: 1,
+                    robot_id: 1,
+                    region_index: 1,
+                    resolution_m: 0.1,
+                    raster_nx: 10,
+                    raster_ny: 10,
+                    width: 3,
+                    height: 3,
+                    values: vec![0.5; 4],
+                    ..Default::default()
+                };
+                bad.header.stamp = clock.stamp(1);
+                patch_pub.publish(bad).unwrap();
+                // Also a pose array whose stamp is not a step, and one of the wrong length.
+                poses_pub.publish(pose_array(&vec![v2(1.0, 1.0); n], Time::new(0, 7))).unwrap();
+                poses_pub.publish(pose_array(&[v2(1.0, 1.0)], clock.stamp(1))).unwrap();
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+            tokio::time::sleep(Duration::from_millis(200)).await;
+            drop((poses_pub, patch_pub));
             node.shutdown().await;
             drop(ctx);
         },
@@ -172,9 +211,14 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
     .await;
     assert!(run.sim.completed);
     assert_eq!(run.sim.steps, (duration / cfg.simulation.dt_s).round() as u64);
-    let c1 = &run.controllers[0];
-    assert!(c1.malformed_pose >= 2, "{c1:?}");
-    assert!(c1.malformed_patch >= 1, "{c1:?}");
+    // Every controller and density server read and dropped the three kinds of bad arrays.
+    for c in &run.controllers {
+        assert!(c.malformed_other >= 3, "{c:?}");
+    }
+    for d in &run.densities {
+        assert!(d.malformed >= 3, "{d:?}");
+    }
+    assert!(run.controllers[0].malformed_patch >= 1, "{:?}", run.controllers[0]);
     assert_eq!(run.sim.cmd_timeouts, 0);
     // Nothing else changed: the trajectory is still the headless one.
     let (bases, a) = plan.allocate();

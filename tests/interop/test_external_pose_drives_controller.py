@@ -5,8 +5,8 @@ No swarm_sim: task_allocator, the density server of robot 1's region and coverag
 processes; rclpy plays the simulator for them. For k = 0, 1, …: it publishes /swarm/poses (all robots,
 the others parked at their bases) and /robot_1/pose stamped k·0.02 s, waits for the controller's
 /robot_1/cmd_vel stamped with that stamp, and integrates robot 1 with it (p += u·dt).
-The density server needs /swarm/poses to publish the robot's patch; the controller needs its pose,
-the swarm's poses, its patch and its region assignment.
+The density server needs /swarm/poses to publish the robot's patch; the controller (started with
+--pose-source topic) needs its pose, the swarm's poses, its patch and its region assignment.
 """
 import math
 import sys
@@ -39,7 +39,8 @@ def body(node, procs):
     poses_pub = node.create_publisher(PoseArray, "/swarm/poses", STREAM_QOS)
     procs.start("task_allocator", "task_allocator")
     procs.start(f"density_server_{region}", "density_server", "--region", str(region))
-    procs.start("coverage_controller_1", "coverage_controller", "--robot", "1")
+    # --pose-source topic: the controller reads its own pose from /robot_1/pose, not /swarm/poses.
+    procs.start("coverage_controller_1", "coverage_controller", "--robot", "1", "--pose-source", "topic")
     wait_logs(procs, {"task_allocator": "region 3/3:", f"density_server_{region}": f"region {region}: serving robots",
                       "coverage_controller_1": "robot 1: region"}, 20)
     node.create_subscription(TwistStamped, "/robot_1/cmd_vel", on_cmd, STREAM_QOS)

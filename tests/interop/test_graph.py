@@ -78,8 +78,9 @@ def body(node, procs):
                   f"{topic}: publishers {pubs}, expected ({node_name}, {ns}, {ALL_TOPICS[topic]})")
         subs = [(i.node_name, i.node_namespace) for i in late.get_subscriptions_info_by_topic("/robot_1/cmd_vel")]
         check(("swarm_sim", "/") in subs, f"/robot_1/cmd_vel: subscribers {subs}, expected swarm_sim")
-        subs = [(i.node_name, i.node_namespace) for i in late.get_subscriptions_info_by_topic("/robot_1/pose")]
-        check(("coverage_controller", "/robot_1") in subs, f"/robot_1/pose: subscribers {subs}")
+        # Controllers take their own pose from /swarm/poses (--pose-source swarm, the default).
+        subs = [(i.node_name, i.node_namespace) for i in late.get_subscriptions_info_by_topic("/swarm/poses")]
+        check(("coverage_controller", "/robot_1") in subs, f"/swarm/poses: subscribers {subs}")
         print(f"graph: {len(EXPECTED_NODES)} nodes, {len(ALL_TOPICS)} topics as expected; /clock types {topics['/clock']}")
     finally:
         late.destroy_node()

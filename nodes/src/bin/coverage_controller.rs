@@ -3,7 +3,7 @@
 use clap::Parser;
 use coverage_nodes::bin_support::main_with;
 use coverage_nodes::cli::{parse_or_exit, shutdown_signal, ScenarioArgs};
-use coverage_nodes::controller::{run_coverage_controller, ControllerOptions};
+use coverage_nodes::controller::{run_coverage_controller, ControllerOptions, PoseSource, STATUS_EVERY};
 use coverage_nodes::error::NodeError;
 use coverage_nodes::plan::Selection;
 use std::process::ExitCode;
@@ -20,11 +20,23 @@ struct Cli {
     /// Wall time after which a missing own pose / patch makes the robot command zero (once).
     #[arg(long, value_name = "MS", default_value_t = 500)]
     stale_after_ms: u64,
+    /// Own position from /swarm/poses (swarm) or from /robot_N/pose (topic: a robot localised elsewhere).
+    #[arg(long, value_enum, default_value = "swarm")]
+    pose_source: PoseSource,
+    /// A /robot_N/controller_status every STEPS steps, and whenever a counter changes.
+    #[arg(long, value_name = "STEPS", default_value_t = STATUS_EVERY, value_parser = clap::value_parser!(u64).range(1..))]
+    status_every: u64,
 }
 
 fn main() -> ExitCode {
     let (cli, ros): (Cli, _) = parse_or_exit(std::env::args().collect());
-    let opts = ControllerOptions { robot: cli.robot, stale_after: Duration::from_millis(cli.stale_after_ms), ros };
+    let opts = ControllerOptions {
+        robot: cli.robot,
+        stale_after: Duration::from_millis(cli.stale_after_ms),
+        pose_source: cli.pose_source,
+        status_every: cli.status_every,
+        ros,
+    };
     main_with(
         "coverage_controller",
         || {

@@ -75,11 +75,17 @@ pub fn spawn_controller(
     stale_after: Duration,
     stop: &Stop,
 ) -> JoinHandle<ControllerOutcome> {
+    spawn_controller_with(ctx, plan, ControllerOptions::new(robot, stale_after), stop)
+}
+
+pub fn spawn_controller_with(
+    ctx: &Context,
+    plan: &Arc<Plan>,
+    opts: ControllerOptions,
+    stop: &Stop,
+) -> JoinHandle<ControllerOutcome> {
     let (ctx, plan, sig) = (ctx.clone(), plan.clone(), stop.signal());
-    tokio::spawn(async move {
-        let o = ControllerOptions { robot, stale_after, ros: RosArgs::default() };
-        run_coverage_controller(&ctx, &plan.selection, o, sig).await.expect("controller")
-    })
+    tokio::spawn(async move { run_coverage_controller(&ctx, &plan.selection, opts, sig).await.expect("controller") })
 }
 
 /// Waits (bounded) until a fresh latched subscriber has all ℓ assignments.
