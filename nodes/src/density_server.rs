@@ -20,7 +20,7 @@ use crate::allocator::ASSIGNMENTS_TOPIC;
 use crate::cli::RosArgs;
 use crate::conv::{id_of, index_of, patch_msg, positions, StepClock, FRAME};
 use crate::error::NodeError;
-use crate::params::{selection_specs, ParamSpec, ParamTable};
+use crate::params::{as_f64, selection_specs, ParamSpec, ParamTable, Rule};
 use crate::plan::Plan;
 use crate::qos;
 use crate::ros::{fuse_shutdown, RosNode};
@@ -87,10 +87,16 @@ struct Team {
     patch_pubs: Vec<Publisher<DensityPatch>>,
 }
 
-/// The density server's ROS parameters (all read-only: the model is fixed by the config).
+/// The density server's ROS parameters: the grid rate is live; the model is fixed by the config.
 pub fn density_param_table(plan: &Plan, opts: &DensityOptions) -> Result<ParamTable, NodeError> {
     let d = &plan.selection.config.density;
     let mut specs = vec![
+        ParamSpec::live(
+            "grid_rate_hz",
+            ParameterValue::Double(opts.grid_rate_hz),
+            Rule::non_negative_up_to(50.0),
+            "/region_J/density_grid publish rate (wall clock), Hz; 0 = off",
+        ),
         ParamSpec::fixed("region", ParameterValue::Integer(opts.region as i64), "region J (1-based)"),
         ParamSpec::fixed("resolution_m", ParameterValue::Double(d.resolution_m), "raster cell size, m"),
     ];
@@ -104,7 +110,7 @@ pub fn density_param_table(plan: &Plan, opts: &DensityOptions) -> Result<ParamTa
 pub async fn run_density_server(
     ctx: &Context,
     plan: &Plan,
-    opts: DensityOptions,
+    mut opts: DensityOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<DensityOutcome, NodeError> {
     let l = plan.l();
@@ -122,20 +128,17 @@ pub async fn run_density_server(
     let mut shutdown = fuse_shutdown(shutdown);
     let (ns, name) = opts.ros.node_name("/", &format!("density_server_{}", opts.region));
     let table = density_param_table(plan, &opts)?;
-    // No live parameters yet: every set other than the start value is rejected as read-only.
-    let (mut node, _param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
+    opts.grid_rate_hz = table.value("grid_rate_hz").and_then(as_f64).unwrap_or(opts.grid_rate_hz);
+    let (mut node, mut param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(l))?;
     let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
     let status_pub = node.publisher::<RegionStatus>(&status_topic(opts.region), &qos::stream())?;
     let grid_name = grid_topic(opts.region);
-    let grid_pub = if opts.grid_rate_hz > 0.0 {
-        Some(node.publisher::<OccupancyGrid>(&grid_name, &qos::latched(1))?)
-    } else {
-        None
-    };
-    let grid_period = Duration::from_secs_f64(1.0 / opts.grid_rate_hz.max(1e-6));
+    // Always created (the rate is live); nothing is built or sent while the rate is 0 or no one subscribes.
+    let grid_pub = Some(node.publisher::<OccupancyGrid>(&grid_name, &qos::latched(1))?);
+    let mut grid_period = Duration::from_secs_f64(1.0 / opts.grid_rate_hz.max(1e-6));
     let grid_factor = viz::grid_factor(geom.nx, geom.ny, viz::SAMPLE_LIMIT_BYTES);
-    if grid_pub.is_some() && grid_factor > 1 {
+    if grid_factor > 1 {
         log::info!(
             "region {}: {}×{} raster: density grid downsampled by {grid_factor} to stay under {} B",
             opts.region,
@@ -158,6 +161,14 @@ pub async fn run_density_server(
     loop {
         let poses: Option<(u64, PoseArray)> = tokio::select! {
             _ = &mut shutdown => break,
+            Some(u) = param_rx.recv() => {
+                if let ("grid_rate_hz", Some(hz)) = (u.name.as_str(), as_f64(&u.value)) {
+                    opts.grid_rate_hz = hz;
+                    grid_period = Duration::from_secs_f64(1.0 / hz.max(1e-6));
+                    next_grid = Instant::now();
+                }
+                None
+            }
             Some(r) = assign_stream.next() => {
                 match r {
                     Err(e) => { out.malformed += 1; log::warn!("{ASSIGNMENTS_TOPIC}: dropped a sample that does not decode: {e:?}"); }
@@ -261,7 +272,7 @@ pub async fn run_density_server(
         out.steps += 1;
         cache = Some((k, patches, status));
         last_pos = Some(pos);
-        if let Some(gp) = &grid_pub {
+        if let Some(gp) = grid_pub.as_ref().filter(|_| opts.grid_rate_hz > 0.0) {
             let now = Instant::now();
             if now >= next_grid {
                 next_grid = now + grid_period;

@@ -13,6 +13,7 @@ use crate::cli::RosArgs;
 use crate::conv::{positions, vec2, FRAME};
 use crate::density_server::{publish, POSES_TOPIC};
 use crate::error::NodeError;
+use crate::params::{as_f64, selection_specs, ParamSpec, ParamTable, Rule};
 use crate::plan::Selection;
 use crate::qos;
 use crate::ros::{fuse_shutdown, RosNode};
@@ -27,7 +28,7 @@ use coverage_msgs::std_msgs::{ColorRGBA, Header};
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray};
 use coverage_msgs::Validate;
 use futures::StreamExt;
-use ros2_client::Context;
+use ros2_client::{Context, ParameterValue};
 use std::collections::VecDeque;
 use std::future::Future;
 use std::time::Duration;
@@ -370,11 +371,28 @@ pub struct VizOutcome {
     pub malformed: u64,
 }
 
+/// swarm_viz's ROS parameters: the marker rate is live, the trail length is read-only.
+pub fn viz_param_table(sel: &Selection, opts: &VizOptions) -> Result<ParamTable, NodeError> {
+    let mut specs = vec![
+        ParamSpec::live(
+            "rate_hz",
+            ParameterValue::Double(opts.rate_hz),
+            Rule::positive_up_to(50.0),
+            "/swarm/markers publish rate (wall clock), Hz",
+        ),
+        ParamSpec::fixed("trail_s", ParameterValue::Double(opts.trail_s), "trajectory length, sim s"),
+    ];
+    specs.extend(selection_specs(sel));
+    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
+    t.apply_overrides(&opts.ros.params)?;
+    Ok(t)
+}
+
 /// Runs `swarm_viz` until `shutdown`.
 pub async fn run_swarm_viz(
     ctx: &Context,
     sel: &Selection,
-    opts: VizOptions,
+    mut opts: VizOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<VizOutcome, NodeError> {
     let positive = |v: f64| v.is_finite() && v > 0.0;
@@ -387,7 +405,10 @@ pub async fn run_swarm_viz(
     let (n, l) = (sel.robots, sel.regions);
     let mut shutdown = fuse_shutdown(shutdown);
     let (ns, name) = opts.ros.node_name("/", "swarm_viz");
-    let mut node = RosNode::new(ctx, &ns, &name)?;
+    let table = viz_param_table(sel, &opts)?;
+    opts.rate_hz = table.value("rate_hz").and_then(as_f64).unwrap_or(opts.rate_hz);
+    opts.trail_s = table.value("trail_s").and_then(as_f64).unwrap_or(opts.trail_s);
+    let (mut node, mut param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(l))?;
     // Sampled, not streamed: drained at each tick, so this node does not wake for every step.
     let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::sampled(POSES_DEPTH))?;
@@ -404,6 +425,13 @@ pub async fn run_swarm_viz(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
+            Some(u) = param_rx.recv() => {
+                if let ("rate_hz", Some(hz)) = (u.name.as_str(), as_f64(&u.value)) {
+                    opts.rate_hz = hz;
+                    ticker = tokio::time::interval(Duration::from_secs_f64(1.0 / hz));
+                    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+                }
+            }
             Some(r) = assign_stream.next() => match r {
                 Err(e) => { out.malformed += 1; log::warn!("{ASSIGNMENTS_TOPIC}: dropped a sample that does not decode: {e:?}"); }
                 Ok((a, _)) => {

@@ -31,7 +31,7 @@ SELECTION = {"scenario", "regions", "start", "dt_s", "use_sim_time"}
 EXPECTED = {
     "/task_allocator": SELECTION | {"kmeans_seed", "maco_seed", "maco_ants", "maco_iterations", "maco_evaporation",
                                     "exhaustive_optimum"},
-    "/region_1/density_server": SELECTION | {"region", "resolution_m"},
+    "/region_1/density_server": SELECTION | {"region", "resolution_m", "grid_rate_hz"},
     "/robot_1/coverage_controller": SELECTION | {"approach_gain_per_s", "barrier_gain", "stale_after_ms", "robot",
                                                  "radius_m", "collision_distance_m", "max_speed_mps"},
     "/swarm_sim": SELECTION | {"rate_hz", "cmd_timeout_ms", "progress", "diagnostics_rate_hz", "mode", "duration_s", "max_speed_mps",

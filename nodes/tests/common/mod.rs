@@ -4,7 +4,6 @@
 use coverage_core::config::Config;
 use coverage_msgs::coverage_swarm_msgs::RegionAssignment;
 use coverage_nodes::allocator::{run_task_allocator, AllocatorOptions, ASSIGNMENTS_TOPIC};
-use coverage_nodes::cli::RosArgs;
 use coverage_nodes::controller::{run_coverage_controller, ControllerOptions, ControllerOutcome};
 use coverage_nodes::density_server::{run_density_server, DensityOptions, DensityOutcome};
 use coverage_nodes::plan::{Plan, Selection};
