@@ -9,6 +9,8 @@
 //! Step 0 is re-sent every `resend` until everyone has answered it once (start-up: late
 //! subscribers miss volatile samples), within `startup_timeout`.
 //!
+//! `/clock` goes out with every step's poses, or every `clock_every` steps.
+//!
 //! Real-time: steps on a wall timer of `1/rate_hz` (tokio interval with
 //! `MissedTickBehavior::Skip`: a late tick is not bursted to catch up; the missed ticks are
 //! counted and sim time falls behind wall time) using the latest command per robot.
@@ -59,6 +61,9 @@ pub struct SimOptions {
     pub resend: Duration,
     /// Real-time mode step rate.
     pub rate_hz: f64,
+    /// Publish `/clock` every this many steps (1: every step). Every ros2-client node's spinner
+    /// subscribes `/clock`, so each sample is one delivery per node of the graph.
+    pub clock_every: u64,
     /// Progress line on stderr about once a second.
     pub progress: bool,
     pub ros: RosArgs,
@@ -76,6 +81,7 @@ impl Default for SimOptions {
             startup_timeout: Duration::from_secs(60),
             resend: Duration::from_millis(250),
             rate_hz: 50.0,
+            clock_every: 1,
             progress: false,
             ros: RosArgs::default(),
         }
@@ -113,6 +119,8 @@ enum Event {
 
 struct Pubs {
     clock: Publisher<Clock>,
+    /// `/clock` at steps that are multiples of this.
+    clock_every: u64,
     poses: Vec<Publisher<PoseStamped>>,
     all: Publisher<PoseArray>,
 }
@@ -122,7 +130,9 @@ impl Pubs {
     fn step(&self, clock: &StepClock, k: u64, pos: &[Vec2]) {
         let stamp = clock.stamp(k);
         publish(&self.all, pose_array(pos, stamp), POSES_TOPIC);
-        publish(&self.clock, Clock { clock: stamp }, "/clock");
+        if k.is_multiple_of(self.clock_every) {
+            publish(&self.clock, Clock { clock: stamp }, "/clock");
+        }
         for (p, x) in self.poses.iter().zip(pos) {
             publish(p, pose_stamped(*x, stamp), "pose");
         }
@@ -160,6 +170,7 @@ pub async fn run_swarm_sim(
     let q = qos::stream();
     let pubs = Pubs {
         clock: node.publisher::<Clock>("/clock", &q)?,
+        clock_every: opts.clock_every.max(1),
         poses: (1..=n).map(|i| node.publisher::<PoseStamped>(&pose_topic(i), &q)).collect::<Result<_, _>>()?,
         all: node.publisher::<PoseArray>(POSES_TOPIC, &q)?,
     };

@@ -5,7 +5,9 @@ mod common;
 use common::*;
 use coverage_core::experiment::{build_world, run_one};
 use coverage_core::geom::{v2, ConvexPolygon};
+use coverage_msgs::rosgraph_msgs::Clock;
 use coverage_nodes::sim::SimOptions;
+use futures::StreamExt;
 use std::time::Duration;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -73,8 +75,30 @@ async fn robots_enter_regions_zeta_falls_and_no_collision() {
     let cfg = config(duration);
     let d_min = cfg.control.cbf.collision_distance_m;
     let plan = plan(cfg, l, start);
-    let opts = SimOptions { keep_trajectory: true, ..SimOptions::default() };
+    // A sparser /clock (every 10 steps) changes nothing else: a probe checks the stamps it gets.
+    let opts = SimOptions { keep_trajectory: true, clock_every: 10, ..SimOptions::default() };
+    let clocks = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let probe = {
+        let clocks = clocks.clone();
+        tokio::spawn(async move {
+            let ctx = coverage_nodes::ros::context(61).unwrap();
+            let mut node = coverage_nodes::ros::RosNode::new(&ctx, "/", "test_clock_probe").unwrap();
+            let sub = node.subscription::<Clock>("/clock", &coverage_nodes::qos::stream()).unwrap();
+            let mut st = Box::pin(sub.async_stream());
+            while let Some(Ok((c, _))) = st.next().await {
+                clocks.lock().unwrap().push(c.clock);
+            }
+        })
+    };
     let run = run_system(61, plan.clone(), opts, Duration::from_secs(60), |_| async {}).await;
+    probe.abort();
+    let clock = plan.selection.clock;
+    let got = clocks.lock().unwrap().clone();
+    assert!(got.len() >= 10, "/clock samples: {}", got.len());
+    for t in &got {
+        let k = clock.step(t).unwrap_or_else(|| panic!("/clock {t:?} is not a step"));
+        assert_eq!(k % 10, 0, "/clock of step {k} with clock_every = 10");
+    }
     let r = &run.sim.record;
     assert!(run.sim.completed);
     // Every robot ends inside its region's hull.

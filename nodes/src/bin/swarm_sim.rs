@@ -33,6 +33,10 @@ struct Cli {
     /// Real-time mode step rate.
     #[arg(long, value_name = "HZ", default_value_t = 50.0)]
     rate: f64,
+    /// Publish /clock every STEPS steps (1: every step). Each sample reaches every node (ros2-client's
+    /// spinner subscribes /clock in each), so a sparser clock makes a lockstep run faster.
+    #[arg(long, value_name = "STEPS", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    clock_every: u64,
     /// No progress lines on stderr.
     #[arg(long)]
     quiet: bool,
@@ -52,6 +56,7 @@ fn main() -> ExitCode {
         cmd_timeout: Duration::from_millis(cli.cmd_timeout_ms),
         startup_timeout: Duration::from_secs_f64(cli.startup_timeout),
         rate_hz: cli.rate,
+        clock_every: cli.clock_every,
         progress: !cli.quiet,
         ros,
         ..SimOptions::default()
