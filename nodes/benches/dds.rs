@@ -1,22 +1,34 @@
-//! DDS benchmarks (prints figures; not a timed test). Run: `cargo bench -p coverage-nodes`.
+//! DDS benchmarks (prints figures; not a timed test). Run: `cargo bench -p coverage-nodes` (release
+//! profile; the node binaries are the release ones cargo builds for the bench).
 //!
 //! 1. Lockstep, every node a separate process (the release binaries), 6-robot paper scenario
-//!    (clustered-heterogeneous, ℓ = 3): real-time factor = sim seconds / wall seconds of swarm_sim.
+//!    (clustered-heterogeneous, ℓ = 3): real-time factor = sim seconds / wall seconds of swarm_sim
+//!    (start-up included), and CPU per step of each kind of process (Linux `/proc`). Once with
+//!    `/clock` on every step (the default) and once with `--clock-every 50`.
 //! 2. Real-time 50 Hz: swarm_sim in this process, the other nodes as separate processes:
 //!    pose → cmd_vel latency per robot (p50/p99), missed ticks.
 //! 3. Scale: every node in this process (one shared participant), n robots at 50 Hz: the largest
 //!    n whose p99 latency stays below one period (20 ms) with ≤ 1 % missed ticks.
+//!
+//! Environment: `BENCH_PARTS` (default `lockstep,realtime,scale`), `BENCH_REPEATS` (3; the median
+//! is printed with every run), `BENCH_LOCKSTEP_S` (120), `BENCH_REALTIME_S` (10), `BENCH_SCALE_N`
+//! (`10,25,50,75,100`). DDS domains 40–59 (below the test and interop domains, and below 102 so
+//! the DDS ports stay out of Linux's ephemeral port range).
 
 use coverage_nodes::plan::Selection;
 use coverage_nodes::sim::{run_swarm_sim, Mode, SimOptions};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const SCENARIO: &str = "clustered-heterogeneous";
 
 fn config_path() -> String {
     format!("{}/../config/paper.yaml", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
 fn spawn(exe: &str, args: &[String], domain: u16) -> Child {
@@ -29,30 +41,44 @@ fn spawn(exe: &str, args: &[String], domain: u16) -> Child {
         .expect("spawn node")
 }
 
-fn others(domain: u16, l: usize, n: usize) -> Vec<Child> {
-    let sel = |extra: &[&str]| {
-        let mut v: Vec<String> = ["--config", &config_path(), "--scenario", SCENARIO, "--regions", &l.to_string()]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v
-    };
-    let mut c = vec![spawn(env!("CARGO_BIN_EXE_task_allocator"), &sel(&[]), domain)];
+fn scenario_args(l: usize, extra: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = ["--config", &config_path(), "--scenario", SCENARIO, "--regions", &l.to_string()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    v.extend(extra.iter().map(|s| s.to_string()));
+    v
+}
+
+/// Allocator, density servers, controllers: (kind, child).
+fn others(domain: u16, l: usize, n: usize) -> Vec<(&'static str, Child)> {
+    let mut c = vec![("allocator", spawn(env!("CARGO_BIN_EXE_task_allocator"), &scenario_args(l, &[]), domain))];
     for j in 1..=l {
-        c.push(spawn(env!("CARGO_BIN_EXE_density_server"), &sel(&["--region", &j.to_string()]), domain));
+        let args = scenario_args(l, &["--region", &j.to_string()]);
+        c.push(("density", spawn(env!("CARGO_BIN_EXE_density_server"), &args, domain)));
     }
     for i in 1..=n {
-        c.push(spawn(env!("CARGO_BIN_EXE_coverage_controller"), &sel(&["--robot", &i.to_string()]), domain));
+        let args = scenario_args(l, &["--robot", &i.to_string()]);
+        c.push(("controller", spawn(env!("CARGO_BIN_EXE_coverage_controller"), &args, domain)));
     }
     c
 }
 
-fn stop(children: Vec<Child>) {
-    for mut c in children {
+fn stop(children: Vec<(&'static str, Child)>) {
+    for (_, mut c) in children {
         let _ = Command::new("kill").arg("-TERM").arg(c.id().to_string()).status();
         let _ = c.wait();
     }
+}
+
+/// CPU seconds (user + system) a process has used so far, from `/proc` (None elsewhere).
+fn cpu_s(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0) // USER_HZ is 100 on Linux
 }
 
 fn pct(v: &mut [Duration], p: f64) -> Duration {
@@ -63,45 +89,107 @@ fn pct(v: &mut [Duration], p: f64) -> Duration {
     v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
-fn lockstep_processes(duration: f64) {
-    let domain = 150;
-    let mut kids = others(domain, 3, 6);
-    let args: Vec<String> = [
-        "--config",
-        &config_path(),
-        "--scenario",
-        SCENARIO,
-        "--regions",
-        "3",
-        "--duration",
-        &duration.to_string(),
-        "--quiet",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let t0 = Instant::now();
-    let status = Command::new(env!("CARGO_BIN_EXE_swarm_sim"))
-        .args(&args)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RUST_LOG", "info")
-        .stderr(Stdio::piped())
-        .output()
-        .expect("swarm_sim");
-    let wall = t0.elapsed().as_secs_f64();
-    kids.push(spawn("true", &[], domain));
-    stop(kids);
-    let err = String::from_utf8_lossy(&status.stderr);
-    let summary = err.lines().rfind(|l| l.contains("steps in")).unwrap_or("").to_owned();
-    println!(
-        "[lockstep, 11 processes] {duration} s of sim: swarm_sim exit {:?}, process wall {wall:.2} s",
-        status.status.code()
-    );
-    println!("    {summary}");
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
-async fn realtime_in_process_sim(duration: f64) {
-    let domain = 151;
+struct LockstepRun {
+    factor: f64,
+    /// CPU ms per step: sim, density servers, controllers, allocator, total.
+    cpu: [f64; 5],
+}
+
+fn lockstep_once(domain: u16, duration: f64, extra: &[&str]) -> Option<LockstepRun> {
+    let mut kids = others(domain, 3, 6);
+    // Let the other nodes finish their start-up (plan, participant) before the sim starts.
+    std::thread::sleep(Duration::from_secs(2));
+    let before: Vec<Option<f64>> = kids.iter().map(|(_, c)| cpu_s(c.id())).collect();
+    let mut args = scenario_args(3, &["--duration", &duration.to_string(), "--quiet"]);
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_swarm_sim"))
+        .args(&args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("RUST_LOG", "swarm_sim=info,warn")
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("swarm_sim");
+    let sim_pid = sim.id();
+    let mut sim_cpu = None;
+    while sim.try_wait().ok().flatten().is_none() {
+        sim_cpu = cpu_s(sim_pid).or(sim_cpu);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let after: Vec<Option<f64>> = kids.iter().map(|(_, c)| cpu_s(c.id())).collect();
+    let kinds: Vec<&str> = kids.iter().map(|(k, _)| *k).collect();
+    kids.push(("none", spawn("true", &[], domain)));
+    let out = sim.wait_with_output().expect("swarm_sim output");
+    stop(kids);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let Some(summary) = err.lines().rfind(|l| l.contains("steps in")) else {
+        println!("    run failed (exit {:?}): {}", out.status.code(), err.lines().last().unwrap_or(""));
+        return None;
+    };
+    // "… 6000 steps in 15.20 s wall (7.9× real time) …"
+    let num_before = |tag: &str| -> Option<f64> {
+        let i = summary.find(tag)?;
+        summary[..i].split_whitespace().last()?.trim_start_matches('(').parse().ok()
+    };
+    let (steps, wall) = (num_before(" steps in")?, num_before(" s wall")?);
+    let factor = steps * 0.02 / wall;
+    let mut cpu = [f64::NAN; 5];
+    if let Some(s) = sim_cpu {
+        cpu = [s * 1e3 / steps, 0.0, 0.0, 0.0, 0.0];
+        for ((k, b), a) in kinds.iter().zip(&before).zip(&after) {
+            if let (Some(b), Some(a)) = (b, a) {
+                let slot = match *k {
+                    "density" => 1,
+                    "controller" => 2,
+                    _ => 3,
+                };
+                cpu[slot] += (a - b) * 1e3 / steps;
+            }
+        }
+        cpu[4] = cpu[..4].iter().sum();
+    }
+    Some(LockstepRun { factor, cpu })
+}
+
+fn lockstep_processes(duration: f64, repeats: usize) {
+    let variants: [(&str, &[&str]); 2] = [("/clock every step", &[]), ("--clock-every 50", &["--clock-every", "50"])];
+    for (vi, (label, extra)) in variants.iter().enumerate() {
+        println!("[lockstep, 11 processes, {duration} s of sim, {label}]");
+        let mut runs = Vec::new();
+        for r in 0..repeats {
+            let domain = 40 + (vi * repeats + r) as u16 % 10;
+            if let Some(run) = lockstep_once(domain, duration, extra) {
+                println!(
+                    "    run {}: {:5.2}× real time; CPU ms/step: swarm_sim {:.2}, density servers {:.2}, controllers {:.2}, \
+                     allocator {:.2}, total {:.2}",
+                    r + 1,
+                    run.factor,
+                    run.cpu[0],
+                    run.cpu[1],
+                    run.cpu[2],
+                    run.cpu[3],
+                    run.cpu[4]
+                );
+                runs.push(run);
+            }
+        }
+        println!(
+            "    median of {}: {:.2}× real time, {:.2} ms CPU per step",
+            runs.len(),
+            median(runs.iter().map(|r| r.factor).collect()),
+            median(runs.iter().map(|r| r.cpu[4]).collect())
+        );
+    }
+}
+
+async fn realtime_in_process_sim(domain: u16, duration: f64) -> (Vec<Vec<Duration>>, u64, u64) {
     let kids = others(domain, 3, 6);
     let sel = Selection::load(&coverage_nodes::cli::ScenarioArgs {
         config: config_path().into(),
@@ -115,32 +203,55 @@ async fn realtime_in_process_sim(duration: f64) {
     let opts = SimOptions { mode: Mode::Realtime, duration_s: Some(duration), ..SimOptions::default() };
     let out = run_swarm_sim(&ctx, &plan, opts, std::future::pending()).await.unwrap();
     stop(kids);
-    println!(
-        "[real-time 50 Hz, nodes as processes, sim in-process] {} steps, missed ticks {}",
-        out.steps, out.missed_ticks
-    );
-    for (i, l) in out.latencies.iter().enumerate() {
-        let mut l = l.clone();
-        let n = l.len();
-        println!(
-            "    robot {}: pose→cmd_vel p50 {:.3} ms, p99 {:.3} ms ({n} samples)",
-            i + 1,
-            pct(&mut l, 0.5).as_secs_f64() * 1e3,
-            pct(&mut l, 0.99).as_secs_f64() * 1e3
-        );
-    }
     drop(ctx);
+    (out.latencies, out.missed_ticks, out.steps)
 }
 
-async fn scale(n: usize, duration: f64) -> Result<(Duration, Duration, u64, u64), String> {
-    let domain = 152 + (n % 60) as u16;
+fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize) {
+    println!("[real-time 50 Hz, {duration} s, nodes as processes, sim in-process]");
+    let mut p99s = Vec::new();
+    let mut p50s = Vec::new();
+    for r in 0..repeats {
+        let (lat, missed, steps) = rt.block_on(realtime_in_process_sim(50 + r as u16, duration));
+        let per: Vec<String> = lat
+            .iter()
+            .map(|l| {
+                let mut l = l.clone();
+                format!("{:.2}/{:.2}", pct(&mut l, 0.5).as_secs_f64() * 1e3, pct(&mut l, 0.99).as_secs_f64() * 1e3)
+            })
+            .collect();
+        let mut all: Vec<Duration> = lat.iter().flatten().copied().collect();
+        let (p50, p99) = (pct(&mut all, 0.5).as_secs_f64() * 1e3, pct(&mut all, 0.99).as_secs_f64() * 1e3);
+        println!(
+            "    run {}: {steps} steps, missed ticks {missed}; pose→cmd_vel all robots p50 {p50:.2} ms, p99 {p99:.2} ms; \
+             per robot p50/p99 ms: {}",
+            r + 1,
+            per.join(" ")
+        );
+        p50s.push(p50);
+        p99s.push(p99);
+    }
+    println!("    median of {}: p50 {:.2} ms, p99 {:.2} ms", p99s.len(), median(p50s), median(p99s));
+}
+
+/// `participants` Contexts (DDS participants, each with its own event-loop thread) in this
+/// process; the sim uses the first, node k the (k mod participants)-th.
+async fn scale(
+    n: usize,
+    duration: f64,
+    participants: usize,
+    clock_every: u64,
+) -> Result<(Duration, Duration, u64, u64), String> {
+    let domain = 54 + (n % 6) as u16;
     let mut cfg = coverage_nodes::plan::load_config(std::path::Path::new(&config_path())).unwrap();
     cfg.robot_sets.get_mut("heterogeneous").unwrap().radii_m = vec![1.0; n];
     cfg.field.max_m = [39.5, 39.5];
     let l = (n / 10).max(1);
     let sel = Selection::new(cfg, SCENARIO, Some(l), 0).unwrap();
     let plan = Arc::new(sel.prepare().unwrap());
-    let ctx = coverage_nodes::ros::context(domain).unwrap();
+    let ctxs: Vec<_> = (0..participants.max(1)).map(|_| coverage_nodes::ros::context(domain).unwrap()).collect();
+    let ctx_of = |k: usize| ctxs[k % ctxs.len()].clone();
+    let ctx = ctx_of(0);
     let (tx, _) = tokio::sync::watch::channel(false);
     let sig = |tx: &tokio::sync::watch::Sender<bool>| {
         let mut rx = tx.subscribe();
@@ -150,27 +261,34 @@ async fn scale(n: usize, duration: f64) -> Result<(Duration, Duration, u64, u64)
     };
     let mut tasks = Vec::new();
     {
-        let (c, p, s) = (ctx.clone(), plan.clone(), sig(&tx));
+        let (c, p, s) = (ctx_of(1), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
             let _ = coverage_nodes::allocator::run_task_allocator(&c, &p, Default::default(), s).await;
         }));
     }
     for j in 1..=l {
-        let (c, p, s) = (ctx.clone(), plan.clone(), sig(&tx));
+        let (c, p, s) = (ctx_of(1 + j), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
             let o = coverage_nodes::density_server::DensityOptions { region: j, ..Default::default() };
             let _ = coverage_nodes::density_server::run_density_server(&c, &p, o, s).await;
         }));
     }
     for i in 1..=n {
-        let (c, p, s) = (ctx.clone(), plan.clone(), sig(&tx));
+        let (c, p, s) = (ctx_of(1 + l + i), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
             let o = coverage_nodes::controller::ControllerOptions::new(i, Duration::from_millis(500));
             let _ = coverage_nodes::controller::run_coverage_controller(&c, &p.selection, o, s).await;
         }));
     }
-    let opts = SimOptions { mode: Mode::Realtime, duration_s: Some(duration), ..SimOptions::default() };
+    let opts = SimOptions { mode: Mode::Realtime, duration_s: Some(duration), clock_every, ..SimOptions::default() };
+    let (cpu0, t0) = (cpu_s(std::process::id()), std::time::Instant::now());
     let out = run_swarm_sim(&ctx, &plan, opts, std::future::pending()).await;
+    if let (Some(a), Some(b)) = (cpu0, cpu_s(std::process::id())) {
+        println!(
+            "    (n = {n}: this process used {:.0} % CPU during the run)",
+            (b - a) / t0.elapsed().as_secs_f64() * 100.0
+        );
+    }
     let _ = tx.send(true);
     for t in tasks {
         let _ = t.await;
@@ -179,7 +297,7 @@ async fn scale(n: usize, duration: f64) -> Result<(Duration, Duration, u64, u64)
     let mut all: Vec<Duration> = out.latencies.iter().flatten().copied().collect();
     let p50 = pct(&mut all, 0.5);
     let p99 = pct(&mut all, 0.99);
-    drop(ctx);
+    drop((ctx, ctxs));
     Ok((p50, p99, out.missed_ticks, out.steps))
 }
 
@@ -192,24 +310,35 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return; // cargo's bench discovery
     }
-    let lockstep_s: f64 = std::env::var("BENCH_LOCKSTEP_S").ok().and_then(|v| v.parse().ok()).unwrap_or(120.0);
-    lockstep_processes(lockstep_s);
+    coverage_nodes::cli::init_logging();
+    let parts: String = env_or("BENCH_PARTS", "lockstep,realtime,scale".to_string());
+    let repeats: usize = env_or("BENCH_REPEATS", 3usize).max(1);
+    if parts.contains("lockstep") {
+        lockstep_processes(env_or("BENCH_LOCKSTEP_S", 120.0), repeats);
+    }
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
-    rt.block_on(realtime_in_process_sim(10.0));
-    for n in [10usize, 25, 50, 75, 100] {
-        let (p50, p99, missed, steps) = match rt.block_on(scale(n, 6.0)) {
-            Ok(r) => r,
-            Err(e) => {
-                println!("[scale, all in one process] n = {n:3}: failed: {e}");
-                break;
-            }
-        };
-        let ok = p99 < Duration::from_millis(20) && missed * 100 <= steps;
-        println!(
-            "[scale, all in one process] n = {n:3}: p50 {:.3} ms, p99 {:.3} ms, missed ticks {missed}/{steps} → {}",
-            p50.as_secs_f64() * 1e3,
-            p99.as_secs_f64() * 1e3,
-            if ok { "sustains 50 Hz" } else { "does NOT sustain 50 Hz" }
-        );
+    if parts.contains("realtime") {
+        realtime(&rt, env_or("BENCH_REALTIME_S", 10.0), repeats);
+    }
+    if parts.contains("scale") {
+        let ns: String = env_or("BENCH_SCALE_N", "10,25,50,75,100".to_string());
+        let participants: usize = env_or("BENCH_SCALE_PARTICIPANTS", 1);
+        let clock_every: u64 = env_or("BENCH_SCALE_CLOCK_EVERY", 1);
+        for n in ns.split(',').filter_map(|s| s.trim().parse::<usize>().ok()) {
+            let (p50, p99, missed, steps) = match rt.block_on(scale(n, 6.0, participants, clock_every)) {
+                Ok(r) => r,
+                Err(e) => {
+                    println!("[scale, all in one process] n = {n:3}: failed: {e}");
+                    break;
+                }
+            };
+            let ok = p99 < Duration::from_millis(20) && missed * 100 <= steps;
+            println!(
+                "[scale, all in one process] n = {n:3}: p50 {:.3} ms, p99 {:.3} ms, missed ticks {missed}/{steps} → {}",
+                p50.as_secs_f64() * 1e3,
+                p99.as_secs_f64() * 1e3,
+                if ok { "sustains 50 Hz" } else { "does NOT sustain 50 Hz" }
+            );
+        }
     }
 }
