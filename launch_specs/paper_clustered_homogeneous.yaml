@@ -1,6 +1,6 @@
 # Paper run: clustered targets, homogeneous team, ℓ = 3, lockstep over DDS, full 120 s, run record.
 # Generated layout: one task_allocator, one density_server per region, one coverage_controller per
-# robot, swarm_viz (RViz markers; viz:=false leaves it out), swarm_sim last (exit_on_done: the launch
+# robot, swarm_viz (RViz markers; only with viz:=true), swarm_sim last (exit_on_done: the launch
 # ends when it exits 0). Robot/region numbers 1-based.
 launch:
   - arg: { name: "config", default: "$(dirname)/../config/paper.yaml" }
@@ -9,7 +9,7 @@ launch:
   - arg: { name: "start", default: "0", description: "base-station set, 0-based" }
   - arg: { name: "duration", default: "120" }
   - arg: { name: "record", default: "out/dds/runs/clustered-homogeneous.jsonl" }
-  - arg: { name: "viz", default: "true", description: "start swarm_viz (/swarm/markers for RViz)" }
+  - arg: { name: "viz", default: "false", description: "start swarm_viz (/swarm/markers for RViz; costs lockstep speed)" }
   - arg: { name: "stale_after_ms", default: "2000" }
   - node:
       pkg: "coverage_swarm"

@@ -43,12 +43,15 @@ fn selection_args(extra: &[&str]) -> Vec<String> {
     v
 }
 
-fn spawn(exe: &str, args: &[String], domain: u16) -> Child {
+/// Starts a node with its output in `log`.
+fn spawn(exe: &str, args: &[String], domain: u16, log: &std::path::Path) -> Child {
+    let f = std::fs::File::create(log).expect("node log");
     Command::new(exe)
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
+        .env("RUST_LOG", "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error")
+        .stdout(f.try_clone().expect("log"))
+        .stderr(f)
         .spawn()
         .expect("spawn node")
 }
@@ -148,14 +151,16 @@ async fn display(domain: u16, markers: Arc<AtomicU64>, grids: Arc<AtomicU64>, re
     let ms = node.subscription::<MarkerArray>(MARKERS_TOPIC, &qos::display()).unwrap();
     let gs: Vec<_> =
         (1..=L).map(|j| node.subscription::<OccupancyGrid>(&grid_topic(j), &qos::latched(1)).unwrap()).collect();
-    let wait = async {
-        ms.wait_for_publisher(&node.node).await;
-        for g in &gs {
-            g.wait_for_publisher(&node.node).await;
+    // Polled: `wait_for_publisher` can miss the graph event it waits for (see nodes/README.md).
+    let topics: Vec<String> = std::iter::once(MARKERS_TOPIC.to_owned()).chain((1..=L).map(grid_topic)).collect();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut poll = tokio::time::interval(Duration::from_millis(10));
+    while topics.iter().any(|t| node.node.publisher_count(t) == 0) {
+        if Instant::now() > deadline {
+            println!("    display: publishers not discovered within 30 s");
+            break;
         }
-    };
-    if tokio::time::timeout(Duration::from_secs(30), wait).await.is_err() {
-        println!("    display: publishers not matched within 30 s");
+        poll.tick().await;
     }
     let _ = ready.send(());
     let mut streams = futures::stream::select_all(gs.iter().map(|g| g.async_stream().map(|_| ()).boxed()));
@@ -183,20 +188,22 @@ struct Run {
 }
 
 /// One lockstep run of `duration` sim seconds on `domain`.
-fn lockstep(rt: &tokio::runtime::Runtime, setup: Setup, domain: u16, duration: f64, tick_hz: f64) -> Run {
-    let mut kids = vec![spawn(env!("CARGO_BIN_EXE_task_allocator"), &selection_args(&[]), domain)];
+fn lockstep(rt: &tokio::runtime::Runtime, setup: Setup, domain: u16, duration: f64, tick_hz: f64) -> Option<Run> {
+    let dir = std::env::temp_dir().join(format!("coverage-viz-bench-{}/d{domain}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = |label: &str| dir.join(format!("{label}.log"));
+    let mut kids =
+        vec![spawn(env!("CARGO_BIN_EXE_task_allocator"), &selection_args(&[]), domain, &log("task_allocator"))];
     for j in 1..=L {
-        kids.push(spawn(env!("CARGO_BIN_EXE_density_server"), &selection_args(&["--region", &j.to_string()]), domain));
+        let args = selection_args(&["--region", &j.to_string()]);
+        kids.push(spawn(env!("CARGO_BIN_EXE_density_server"), &args, domain, &log(&format!("density_server_{j}"))));
     }
     for i in 1..=N {
-        kids.push(spawn(
-            env!("CARGO_BIN_EXE_coverage_controller"),
-            &selection_args(&["--robot", &i.to_string(), "--stale-after-ms", "2000"]),
-            domain,
-        ));
+        let args = selection_args(&["--robot", &i.to_string(), "--stale-after-ms", "2000"]);
+        kids.push(spawn(env!("CARGO_BIN_EXE_coverage_controller"), &args, domain, &log(&format!("controller_{i}"))));
     }
     if setup != Setup::NoViz {
-        kids.push(spawn(env!("CARGO_BIN_EXE_swarm_viz"), &selection_args(&[]), domain));
+        kids.push(spawn(env!("CARGO_BIN_EXE_swarm_viz"), &selection_args(&[]), domain, &log("swarm_viz")));
     }
     let (markers, grids) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
     let disp = (setup == Setup::VizWatched).then(|| {
@@ -205,46 +212,65 @@ fn lockstep(rt: &tokio::runtime::Runtime, setup: Setup, domain: u16, duration: f
         let _ = rt.block_on(rx);
         h
     });
+    // The sim with a watchdog: RustDDS sometimes deadlocks a process at start-up (its discovery thread
+    // blocks on a full channel while holding the discovery DB lock); such a run is reported and skipped.
     let t0 = Instant::now();
-    let out = Command::new(env!("CARGO_BIN_EXE_swarm_sim"))
+    let sim_log = log("swarm_sim");
+    let f = std::fs::File::create(&sim_log).unwrap();
+    let _rt = rt.enter();
+    let mut sim = tokio::process::Command::new(env!("CARGO_BIN_EXE_swarm_sim"))
         .args(selection_args(&["--duration", &duration.to_string(), "--quiet"]))
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RUST_LOG", "info")
-        .stderr(Stdio::piped())
-        .output()
+        .env("RUST_LOG", "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error")
+        .stdout(Stdio::null())
+        .stderr(f)
+        .spawn()
         .expect("swarm_sim");
+    let limit = Duration::from_secs_f64(90.0 + duration);
+    let status = rt.block_on(async { tokio::time::timeout(limit, sim.wait()).await });
     let wall = t0.elapsed().as_secs_f64();
     if let Some(h) = disp {
         h.abort();
         let _ = rt.block_on(h);
     }
+    let dead: Vec<u32> =
+        kids.iter_mut().filter_map(|c| c.try_wait().ok().flatten().is_some().then_some(c.id())).collect();
     let cpu_density: f64 = kids[1..=L].iter().map(|c| cpu_s(c, tick_hz)).sum();
     let cpu_viz = if setup == Setup::NoViz { 0.0 } else { cpu_s(&kids[kids.len() - 1], tick_hz) };
     stop(kids);
-    let err = String::from_utf8_lossy(&out.stderr);
+    let ok = matches!(status, Ok(Ok(s)) if s.success());
+    if !ok {
+        let _ = rt.block_on(sim.kill());
+    }
+    let err = std::fs::read_to_string(&sim_log).unwrap_or_default();
     let rtf = err
         .lines()
         .rfind(|l| l.contains("steps in"))
         .and_then(|l| l.split('(').nth(1))
         .and_then(|s| s.split('×').next())
-        .and_then(|s| s.trim().parse::<f64>().ok())
-        .unwrap_or(f64::NAN);
-    if !out.status.success() || rtf.is_nan() {
-        println!("    swarm_sim exit {:?}:\n{err}", out.status.code());
+        .and_then(|s| s.trim().parse::<f64>().ok());
+    if !ok || rtf.is_none() || !dead.is_empty() {
+        println!(
+            "    run skipped: swarm_sim {}; nodes that exited early (pids) {dead:?}; logs in {}",
+            if status.is_err() { "hung (killed)".to_owned() } else { format!("ended {status:?}") },
+            dir.display()
+        );
+        return None;
     }
-    Run {
+    let rtf = rtf.unwrap_or(f64::NAN);
+    Some(Run {
         rtf,
         wall,
         cpu_density,
         cpu_viz,
         markers: markers.load(Ordering::Relaxed),
         grids: grids.load(Ordering::Relaxed),
-    }
+    })
 }
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 fn main() {
@@ -270,6 +296,7 @@ fn main() {
         for (s, &setup) in setups.iter().enumerate() {
             let o = lockstep(&rt, setup, domain, duration, tick_hz);
             domain += 1;
+            let Some(o) = o else { continue };
             println!(
                 "[lockstep {duration} s, run {}] {setup:?}: {:.2}× real time (process wall {:.2} s); CPU density servers \
                  {:.2} s, swarm_viz {:.2} s{}",

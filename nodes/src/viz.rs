@@ -27,7 +27,7 @@ use coverage_msgs::std_msgs::{ColorRGBA, Header};
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray};
 use coverage_msgs::Validate;
 use futures::StreamExt;
-use ros2_client::Context;
+use ros2_client::{Context, Subscription};
 use std::collections::VecDeque;
 use std::future::Future;
 use std::time::Duration;
@@ -364,10 +364,47 @@ const POSES_DEPTH: usize = 128;
 pub struct VizOutcome {
     /// MarkerArrays published.
     pub published: u64,
-    /// Ticks skipped because no subscriber was matched.
+    /// Ticks that built nothing because no subscriber was discovered.
     pub unmatched_ticks: u64,
     /// Malformed samples dropped (assignments, poses).
     pub malformed: u64,
+}
+
+/// Takes the pose samples received since the last tick (at most `POSES_DEPTH`): valid ones extend
+/// the trails and become the latest; others are dropped with a warning. Returns how many were taken.
+fn take_poses(
+    sub: &Subscription<PoseArray>,
+    n: usize,
+    trails: &mut Trails,
+    latest: &mut Option<(Time, Vec<Vec2>)>,
+    out: &mut VizOutcome,
+) -> usize {
+    let mut taken = 0;
+    while taken < POSES_DEPTH {
+        let p = match sub.take() {
+            Ok(None) => break,
+            Ok(Some((p, _))) => p,
+            Err(e) => {
+                taken += 1;
+                out.malformed += 1;
+                log::warn!("{POSES_TOPIC}: dropped a sample that does not decode: {e:?}");
+                continue;
+            }
+        };
+        taken += 1;
+        if let Err(e) = p.validate() {
+            out.malformed += 1;
+            log::warn!("{POSES_TOPIC}: dropped: {e}");
+        } else if p.poses.len() != n {
+            out.malformed += 1;
+            log::warn!("{POSES_TOPIC}: dropped: {} poses, expected {n}", p.poses.len());
+        } else {
+            let pos = positions(&p);
+            trails.push(p.header.stamp.to_secs_f64(), &pos);
+            *latest = Some((p.header.stamp, pos));
+        }
+    }
+    taken
 }
 
 /// Runs `swarm_viz` until `shutdown`.
@@ -425,28 +462,8 @@ pub async fn run_swarm_viz(
                 }
             },
             _ = ticker.tick() => {
-                let mut drained = 0;
-                for _ in 0..POSES_DEPTH {
-                    drained += 1;
-                    match poses_sub.take() {
-                        Ok(None) => break,
-                        Err(e) => { out.malformed += 1; log::warn!("{POSES_TOPIC}: dropped a sample that does not decode: {e:?}"); }
-                        Ok(Some((p, _))) => {
-                            if let Err(e) = p.validate() {
-                                out.malformed += 1;
-                                log::warn!("{POSES_TOPIC}: dropped: {e}");
-                            } else if p.poses.len() != n {
-                                out.malformed += 1;
-                                log::warn!("{POSES_TOPIC}: dropped: {} poses, expected {n}", p.poses.len());
-                            } else {
-                                let pos = positions(&p);
-                                trails.push(p.header.stamp.to_secs_f64(), &pos);
-                                latest = Some((p.header.stamp, pos));
-                            }
-                        }
-                    }
-                }
-                log::debug!("{POSES_TOPIC}: {} samples since the last tick, latest {:?}", drained - 1, latest.as_ref().map(|l| l.0));
+                let taken = take_poses(&poses_sub, n, &mut trails, &mut latest, &mut out);
+                log::debug!("{POSES_TOPIC}: {taken} samples since the last tick, latest {:?}", latest.as_ref().map(|l| l.0));
                 if node.node.subscription_count(MARKERS_TOPIC) == 0 {
                     out.unmatched_ticks += 1;
                     continue;
