@@ -1,4 +1,4 @@
-//! What the four binaries share: parse → load → log → Context → run under signals → ordered
+//! What the five binaries share: parse → load → log → Context → run under signals → ordered
 //! shutdown → exit code (0 done, 1 runtime error, 2 bad arguments/config/environment).
 
 use crate::cli::{domain_id_from_env, init_logging};

@@ -1,4 +1,4 @@
-//! Command-line pieces shared by the four binaries: the scenario selection, `--ros-args`,
+//! Command-line pieces shared by the five binaries: the scenario selection, `--ros-args`,
 //! `ROS_DOMAIN_ID`, logging and signals.
 
 use crate::error::NodeError;
