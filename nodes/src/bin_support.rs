@@ -35,7 +35,10 @@ where
         Ok(p) => p,
         Err(e) => return fail(e),
     };
-    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
+    // One thread for the node's loop and its spinner: RustDDS already runs its own event-loop
+    // threads, and a multi-threaded runtime only added hand-offs between workers (measured on the
+    // lockstep paper run: ~25 % fewer context switches per step, slightly less CPU).
+    let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
         Ok(rt) => rt,
         Err(e) => return fail(NodeError::Run(format!("tokio runtime: {e}"))),
     };
