@@ -3,7 +3,8 @@
 # (origin_x, origin_y) in world coordinates and square cells of resolution_m; this patch covers
 # raster cells ix0 .. ix0 + width - 1, iy0 .. iy0 + height - 1.
 # values are float64 because the lockstep DDS run must equal the headless run to 1e-9.
-# Serialized size: about 100 + 8 * width * height bytes (48 x 48 window: 18,532 bytes).
+# Serialized size: about 104 + 8 * width * height bytes, + 4 + 24 per robot position if any
+# (48 x 48 window: 18,536 bytes; with 6 robot positions: 18,684 bytes).
 
 std_msgs/Header header
 
@@ -28,3 +29,8 @@ uint32 height
 
 # Row-major: height rows of width values; values[r * width + c] is raster cell (ix0 + c, iy0 + r).
 float64[] values
+
+# Position of every robot (id order, world frame) at step: the /swarm/poses sample the patch was
+# computed from, so a controller gets all its inputs of the step in this one message. Empty if the
+# sender does not provide them.
+geometry_msgs/Point[] robot_positions

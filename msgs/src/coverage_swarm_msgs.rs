@@ -4,9 +4,10 @@
 //! Expected serialized sizes (CDR payload plus 4-byte header, measured by `tests/sizes.rs`):
 //! - [`RegionAssignment`]: ~100 B + 24 B per hull point and grid centre + 36 B per robot
 //!   (32-point hull, 80 grid centres, 6 robots: 3,020 B).
-//! - [`DensityPatch`]: 100 B (with a 5-character frame_id) + 8 B per cell: a 48 × 48 window
-//!   (R = 2.39 m at 0.1 m) is 18,532 B. Keep patches local: Fast DDS drops most ~1 MB samples (see
-//!   the project's ROS 2 notes). 64 KB allows at most ~8,000 cells (about 89 × 89).
+//! - [`DensityPatch`]: 104 B (with a 5-character frame_id) + 8 B per cell, + 4 + 24 B per robot
+//!   position if any: a 48 × 48 window (R = 2.39 m at 0.1 m) is 18,536 B without positions and
+//!   18,684 B with 6. Keep patches local: Fast DDS drops most ~1 MB samples (see the project's ROS 2
+//!   notes). 64 KB allows at most ~8,000 cells (about 89 × 89).
 //! - [`RegionStatus`] 68 B, [`ControllerStatus`] 84 B (5-character frame_id).
 
 use serde::{Deserialize, Serialize};
@@ -71,6 +72,9 @@ pub struct DensityPatch {
     pub width: u32,
     pub height: u32,
     pub values: Vec<f64>,
+    /// Position of every robot (id order) at `step`: the `/swarm/poses` sample the patch was
+    /// computed from, so a controller needs no other input for the step. Empty if not provided.
+    pub robot_positions: Vec<Point>,
 }
 
 /// Coverage progress of one region at one simulation step.
@@ -208,7 +212,7 @@ impl DensityPatch {
 
 impl Validate for DensityPatch {
     /// Checks: stamp normalised; finite origin; `resolution_m > 0`;
-    /// `values.len() == width * height`; every value finite.
+    /// `values.len() == width * height`; every value finite; every robot position finite.
     fn validate(&self) -> Result<(), ValidationError> {
         nested("header", self.header.validate())?;
         finite("origin_x", self.origin_x)?;
@@ -222,7 +226,8 @@ impl Validate for DensityPatch {
                 actual: self.values.len(),
             });
         }
-        finite_all("values", &self.values)
+        finite_all("values", &self.values)?;
+        points_finite("robot_positions", &self.robot_positions)
     }
 }
 

@@ -117,6 +117,7 @@ fn density_patch_bytes() {
         width: 3,
         height: 2,
         values: vec![0.0, 1.0, -0.5, 0.25, 2.0, -0.125],
+        robot_positions: vec![Point { x: 1.5, y: -2.0, z: 0.0 }],
     };
     let expected = bytes(&[
         "00 01 00 00",             // encapsulation: CDR_LE, options 0
@@ -145,8 +146,13 @@ fn density_patch_bytes() {
         "00 00 00 00 00 00 d0 3f", // 112: values[3] = 0.25 cell (-3, 5)
         "00 00 00 00 00 00 00 40", // 120: values[4] = 2.0  cell (-2, 5)
         "00 00 00 00 00 00 c0 bf", // 128: values[5] = -0.125 cell (-1, 5)
-    ]); // 136 bytes of payload
-    assert_eq!(expected.len(), 4 + 136);
+        "01 00 00 00",             // 136: robot_positions: 1 element
+        "00 00 00 00",             // 140: padding to 8
+        "00 00 00 00 00 00 f8 3f", // 144: robot_positions[0].x = 1.5
+        "00 00 00 00 00 00 00 c0", // 152: robot_positions[0].y = -2.0
+        "00 00 00 00 00 00 00 00", // 160: robot_positions[0].z = 0.0
+    ]); // 168 bytes of payload
+    assert_eq!(expected.len(), 4 + 168);
     assert_bytes_eq(&encode_wire(&msg), &expected);
     let back: DensityPatch = decode_wire(&expected);
     assert_eq!(back, msg);

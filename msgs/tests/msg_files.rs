@@ -100,6 +100,7 @@ fn density_patch() {
         "uint32",
         "uint32",
         "float64[]",
+        "geometry_msgs/Point[]",
     ]);
 }
 

@@ -136,6 +136,7 @@ fn own_messages() {
         width: 3,
         height: 2,
         values: vec![0.0, 1.0, 0.123456789012345, -1e-12, 5.5, 1.0 / 3.0],
+        robot_positions: vec![Point::xy(1.0 / 3.0, -7.25), Point { x: 1e-300, y: 0.0, z: -0.0 }],
     });
     check(RegionStatus {
         header: header("world"),

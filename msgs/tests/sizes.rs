@@ -41,15 +41,21 @@ fn density_patch_for_r_2_39_at_0_1() {
         width: n,
         height: n,
         values: (0..n * n).map(|i| (i as f64).sin().abs()).collect(),
+        robot_positions: Vec::new(),
     };
     assert!(patch.validate().is_ok());
     let size = encode_wire(&patch).len();
     eprintln!("DensityPatch 48x48: {size} bytes on the wire (incl. 4-byte header)");
     // header: 8 stamp + 4 len + "world\0" = 18 -> pad to 24; step 8 -> 32; ids 8 -> 40;
     // origin/res 24 -> 64; raster_nx/ny 8 -> 72; ix0 iy0 width height 16 -> 88; len 4 -> 92, pad -> 96;
-    // values 8 * 2304.
-    assert_eq!(size, 4 + 96 + 8 * 48 * 48);
+    // values 8 * 2304; robot_positions length 4.
+    assert_eq!(size, 4 + 96 + 8 * 48 * 48 + 4);
     assert!(size < LIMIT / 3, "{size}");
+    // With the 6 robots' positions: length 4, padding 4, 6 × 24.
+    let with = DensityPatch { robot_positions: vec![Point::xy(1.0, 2.0); 6], ..patch };
+    let size6 = encode_wire(&with).len();
+    eprintln!("DensityPatch 48x48 with 6 positions: {size6} bytes");
+    assert_eq!(size6, size + 4 + 6 * 24);
 }
 
 #[test]

@@ -40,6 +40,7 @@ fn patch() -> DensityPatch {
         width: 3,
         height: 2,
         values: vec![0.0; 6],
+        robot_positions: vec![Point::xy(1.0, 2.0), Point::xy(3.0, 4.0)],
     }
 }
 
@@ -93,6 +94,12 @@ fn density_patch_checks() {
     let mut p = patch();
     p.values[4] = f64::NAN;
     assert_eq!(field_of(&p), "values[4]");
+    let mut p = patch();
+    p.robot_positions[1].y = f64::NAN;
+    assert_eq!(field_of(&p), "robot_positions[1].y");
+    let mut p = patch();
+    p.robot_positions.clear();
+    assert_eq!(p.validate(), Ok(()), "positions are optional");
     let mut p = patch();
     p.resolution_m = 0.0;
     assert_eq!(field_of(&p), "resolution_m");

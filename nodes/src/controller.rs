@@ -4,9 +4,12 @@
 //! with the pose's stamp, plus `/robot_N/controller_status` when its counters change and every
 //! `status_every` steps.
 //!
-//! Its own pose comes from `/swarm/poses` (entry N, the same values the simulator publishes on
-//! `/robot_N/pose`): one subscription less per robot and step. [`PoseSource::Topic`] subscribes
-//! `/robot_N/pose` instead, for a robot localised by something that publishes only its own pose.
+//! Where the positions come from ([`PoseSource`]): by default from the patch itself, which carries
+//! the `/swarm/poses` sample the density server computed it from (one message per robot and step,
+//! so one wake-up; no pose subscription at all). [`PoseSource::Swarm`] subscribes `/swarm/poses`
+//! (own pose = entry N, the values the simulator also publishes on `/robot_N/pose`);
+//! [`PoseSource::Topic`] also subscribes `/robot_N/pose` for its own position, for a robot localised
+//! by something that publishes only its own pose.
 //!
 //! Staleness: when its own pose or its patch has not arrived for `stale_after` of wall time
 //! (after the first input), it publishes one zero command (stamped with the latest pose stamp
@@ -35,13 +38,16 @@ use std::collections::VecDeque;
 use std::future::Future;
 use std::time::{Duration, Instant};
 
-/// Where a controller takes its own position from.
+/// Where a controller takes the robots' positions from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum PoseSource {
-    /// Entry N of `/swarm/poses` (which the controller reads anyway for its neighbours).
+    /// `DensityPatch::robot_positions` (own = entry N): the patch is the only input of a step.
     #[default]
+    Patch,
+    /// `/swarm/poses` (own = entry N): one more subscription and delivery per step.
     Swarm,
-    /// `/robot_N/pose` (an extra subscription; for a robot whose own pose is published elsewhere).
+    /// Own from `/robot_N/pose`, the others from `/swarm/poses` (for a robot whose own pose is
+    /// published elsewhere).
     Topic,
 }
 
@@ -61,12 +67,12 @@ pub struct ControllerOptions {
 }
 
 impl ControllerOptions {
-    /// Robot `robot` with the defaults (pose from `/swarm/poses`, status every [`STATUS_EVERY`] steps).
+    /// Robot `robot` with the defaults (positions from the patch, status every [`STATUS_EVERY`] steps).
     pub fn new(robot: usize, stale_after: Duration) -> ControllerOptions {
         ControllerOptions {
             robot,
             stale_after,
-            pose_source: PoseSource::Swarm,
+            pose_source: PoseSource::default(),
             status_every: STATUS_EVERY,
             ros: RosArgs::default(),
         }
@@ -138,9 +144,12 @@ pub async fn run_coverage_controller(
     let assign_sub = node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &qos::latched(sel.regions))?;
     let pose_sub = match opts.pose_source {
         PoseSource::Topic => Some(node.subscription::<PoseStamped>(&pose_topic(opts.robot), &qos::stream())?),
-        PoseSource::Swarm => None,
+        PoseSource::Swarm | PoseSource::Patch => None,
     };
-    let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?;
+    let poses_sub = match opts.pose_source {
+        PoseSource::Swarm | PoseSource::Topic => Some(node.subscription::<PoseArray>(POSES_TOPIC, &qos::stream())?),
+        PoseSource::Patch => None,
+    };
     let patch_sub = node.subscription::<DensityPatch>(&patch_topic(opts.robot), &qos::stream())?;
     let cmd_pub = node.publisher::<TwistStamped>(&cmd_topic(opts.robot), &qos::stream())?;
     let status_pub = node.publisher::<ControllerStatus>(&controller_status_topic(opts.robot), &qos::stream())?;
@@ -149,7 +158,10 @@ pub async fn run_coverage_controller(
         Some(s) => s.async_stream().boxed(),
         None => futures::stream::pending().boxed(),
     };
-    let mut poses_stream = Box::pin(poses_sub.async_stream());
+    let mut poses_stream = match &poses_sub {
+        Some(s) => s.async_stream().boxed(),
+        None => futures::stream::pending().boxed(),
+    };
     let mut patch_stream = Box::pin(patch_sub.async_stream());
     let check_every = (opts.stale_after / 5).clamp(Duration::from_millis(5), Duration::from_millis(100));
     let mut stale_timer = tokio::time::interval(check_every);
@@ -235,14 +247,27 @@ pub async fn run_coverage_controller(
                         .and_then(|()| if m.robot_id == id { Ok(()) } else { Err(format!("robot_id {} is not {id}", m.robot_id)) })
                         .and_then(|()| match &task { Some((t, _)) if m.region_index as usize != t.region + 1 =>
                             Err(format!("region_index {} is not this robot's region {}", m.region_index, t.region + 1)), _ => Ok(()) })
-                        .and_then(|()| patch_from_msg(&m));
+                        .and_then(|()| patch_from_msg(&m))
+                        .and_then(|gp| match opts.pose_source {
+                            PoseSource::Patch if m.robot_positions.len() != n =>
+                                Err(format!("{} robot_positions, expected {n}", m.robot_positions.len())),
+                            _ => Ok(gp),
+                        });
                     match checked {
                         Err(w) => { out.malformed_patch += 1; log::warn!("{}: dropped: {w}", patch_topic(opts.robot)); None }
                         Ok((g, p)) => {
                             let now = Instant::now();
                             last_patch_rx = Some(now);
-                            ring_push(&mut patches, m.step, (g, p, now));
-                            Some(m.step)
+                            let k = m.step;
+                            if opts.pose_source == PoseSource::Patch {
+                                let ps: Vec<Vec2> = m.robot_positions.iter().map(vec2).collect();
+                                last_pose_rx = Some(now);
+                                latest_pose_step = Some(latest_pose_step.map_or(k, |s| s.max(k)));
+                                ring_push(&mut own, k, (ps[me], now));
+                                ring_push(&mut all, k, ps);
+                            }
+                            ring_push(&mut patches, k, (g, p, now));
+                            Some(k)
                         }
                     }
                 }

@@ -99,6 +99,7 @@ pub fn patch_msg(p: &Patch, g: &RasterGeom, step: u64, stamp: Time, robot: usize
         width: p.width,
         height: p.height,
         values: p.values.clone(),
+        robot_positions: Vec::new(),
     }
 }
 

@@ -1,8 +1,8 @@
 //! `density_server` of region J: owns φ^j (eq 6) on the region raster.
 //!
 //! On `/swarm/poses` of step k (its robots known from its RegionAssignment): publishes each of
-//! its robots' patch of φ(·, k) (`DensityState::patch`, robots in id order) on
-//! `/robot_N/density_patch`, then `/region_J/status` with `coverage_integrals()` of φ(·, k)
+//! its robots' patch of φ(·, k) (`DensityState::patch`, robots in id order, with every robot's
+//! position of step k) on `/robot_N/density_patch`, then `/region_J/status` with `coverage_integrals()` of φ(·, k)
 //! (before the update), then applies `DensityState::step` with the sensing sets at p(k)
 //! (teammates in id order), exactly as `World::step` does.
 //!
@@ -183,7 +183,9 @@ pub async fn run_density_server(
         let mut core_patches = Vec::with_capacity(team.robots.len());
         for (&(i, r), publ) in team.robots.iter().zip(&team.patch_pubs) {
             let patch = state.patch(pos[i], r);
-            let m = patch_msg(&patch, &geom, k, stamp, i, j);
+            let mut m = patch_msg(&patch, &geom, k, stamp, i, j);
+            // Every robot's position of step k: the controller needs nothing else for the step.
+            m.robot_positions = p.poses.iter().map(|q| q.position).collect();
             core_patches.push(patch);
             if !warned_size && 120 + 8 * m.values.len() > PATCH_LIMIT_BYTES {
                 warned_size = true;

@@ -10,7 +10,7 @@ use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment};
 use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
 use coverage_nodes::controller::{cmd_topic, controller_status_topic, pose_topic, ControllerOptions, PoseSource};
-use coverage_nodes::conv::{patch_msg, pose_array, pose_stamped, twist_stamped, velocity};
+use coverage_nodes::conv::{patch_msg, point, pose_array, pose_stamped, twist_stamped, velocity};
 use coverage_nodes::density_server::{patch_topic, POSES_TOPIC};
 use coverage_nodes::qos;
 use coverage_nodes::ros::{context, RosNode};
@@ -56,8 +56,9 @@ async fn every_controller_gets_its_assignment_including_late_joiners() {
 async fn controller_whose_pose_stream_stops_commands_zero_once() {
     // One after the other (not as two tests running at once): the discovery of two such set-ups
     // in parallel on a loaded machine can lag by more than the staleness limit.
-    inputs_stop(63, PoseSource::Swarm).await;
-    inputs_stop(66, PoseSource::Topic).await;
+    inputs_stop(63, PoseSource::Patch).await;
+    inputs_stop(66, PoseSource::Swarm).await;
+    inputs_stop(68, PoseSource::Topic).await;
 }
 
 /// Robot 1's controller (own pose from `source`) gets three steps of input, then nothing.
@@ -98,7 +99,9 @@ async fn inputs_stop(domain: u16, source: PoseSource) {
         pose_pub.wait_for_subscription(&node.node).await;
     }
     patch_pub.wait_for_subscription(&node.node).await;
-    all_pub.wait_for_subscription(&node.node).await;
+    if source != PoseSource::Patch {
+        all_pub.wait_for_subscription(&node.node).await;
+    }
     let radius = plan.prepared.radii[0];
     for k in 0..3u64 {
         let stamp = clock.stamp(k);
@@ -109,7 +112,11 @@ async fn inputs_stop(domain: u16, source: PoseSource) {
             if source == PoseSource::Topic {
                 pose_pub.publish(pose_stamped(bases[0], stamp)).unwrap();
             }
-            patch_pub.publish(patch_msg(&patch, &model.geom, k, stamp, 0, j)).unwrap();
+            let mut m = patch_msg(&patch, &model.geom, k, stamp, 0, j);
+            if source == PoseSource::Patch {
+                m.robot_positions = w.positions().iter().map(|p| point(*p)).collect();
+            }
+            patch_pub.publish(m).unwrap();
             all_pub.publish(pose_array(w.positions(), stamp)).unwrap();
             match tokio::time::timeout(Duration::from_millis(250), cmds.next()).await {
                 Ok(Some(Ok((c, _)))) if c.header.stamp == stamp => break c,
@@ -155,6 +162,7 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
     let plan = plan(cfg.clone(), l, 2);
     let clock = plan.selection.clock;
     let (n, plan_l) = (plan.selection.robots, plan.l());
+    let region_1 = plan.allocate().1.maco.region_of_robot[0] as u32 + 1;
     let run = run_system(
         64,
         plan.clone(),
@@ -169,8 +177,9 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
             let poses_pub = node.publisher::<PoseArray>(POSES_TOPIC, &q).unwrap();
             let patch_pub = node.publisher::<DensityPatch>(&patch_topic(1), &q).unwrap();
             patch_pub.wait_for_subscription(&node.node).await;
-            // Every controller and density server reads the arrays: wait until all have matched.
-            let readers = n + plan_l;
+            // The density servers read the arrays (the controllers take the positions from their
+            // patches): wait until all have matched.
+            let readers = plan_l;
             let t0 = std::time::Instant::now();
             while poses_pub.get_subscription_count(&node.node) < readers {
                 assert!(t0.elapsed() < Duration::from_secs(30), "{readers} /swarm/poses readers within 30 s");
@@ -196,6 +205,11 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
                     ..Default::default()
                 };
                 bad.header.stamp = clock.stamp(1);
+                patch_pub.publish(bad.clone()).unwrap();
+                // A well-formed patch for robot 1 with one robot position instead of n.
+                bad.region_index = region_1;
+                bad.values = vec![0.5; 9];
+                bad.robot_positions = vec![point(v2(1.0, 1.0))];
                 patch_pub.publish(bad).unwrap();
                 // Also a pose array whose stamp is not a step, and one of the wrong length.
                 poses_pub.publish(pose_array(&vec![v2(1.0, 1.0); n], Time::new(0, 7))).unwrap();
@@ -211,14 +225,12 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
     .await;
     assert!(run.sim.completed);
     assert_eq!(run.sim.steps, (duration / cfg.simulation.dt_s).round() as u64);
-    // Every controller and density server read and dropped the three kinds of bad arrays.
-    for c in &run.controllers {
-        assert!(c.malformed_other >= 3, "{c:?}");
-    }
+    // Every density server read and dropped the three kinds of bad arrays; robot 1's controller
+    // both bad patches.
     for d in &run.densities {
         assert!(d.malformed >= 3, "{d:?}");
     }
-    assert!(run.controllers[0].malformed_patch >= 1, "{:?}", run.controllers[0]);
+    assert!(run.controllers[0].malformed_patch >= 2, "{:?}", run.controllers[0]);
     assert_eq!(run.sim.cmd_timeouts, 0);
     // Nothing else changed: the trajectory is still the headless one.
     let (bases, a) = plan.allocate();

@@ -39,7 +39,8 @@ def body(node, procs):
     poses_pub = node.create_publisher(PoseArray, "/swarm/poses", STREAM_QOS)
     procs.start("task_allocator", "task_allocator")
     procs.start(f"density_server_{region}", "density_server", "--region", str(region))
-    # --pose-source topic: the controller reads its own pose from /robot_1/pose, not /swarm/poses.
+    # --pose-source topic: the controller reads its own pose from /robot_1/pose (the others from
+    # /swarm/poses), not from its density patch.
     procs.start("coverage_controller_1", "coverage_controller", "--robot", "1", "--pose-source", "topic")
     wait_logs(procs, {"task_allocator": "region 3/3:", f"density_server_{region}": f"region {region}: serving robots",
                       "coverage_controller_1": "robot 1: region"}, 20)

@@ -78,9 +78,12 @@ def body(node, procs):
                   f"{topic}: publishers {pubs}, expected ({node_name}, {ns}, {ALL_TOPICS[topic]})")
         subs = [(i.node_name, i.node_namespace) for i in late.get_subscriptions_info_by_topic("/robot_1/cmd_vel")]
         check(("swarm_sim", "/") in subs, f"/robot_1/cmd_vel: subscribers {subs}, expected swarm_sim")
-        # Controllers take their own pose from /swarm/poses (--pose-source swarm, the default).
+        # Controllers take every position from their density patch (--pose-source patch, the
+        # default); the density servers read /swarm/poses.
         subs = [(i.node_name, i.node_namespace) for i in late.get_subscriptions_info_by_topic("/swarm/poses")]
-        check(("coverage_controller", "/robot_1") in subs, f"/swarm/poses: subscribers {subs}")
+        check(("density_server", "/region_1") in subs, f"/swarm/poses: subscribers {subs}")
+        subs = [(i.node_name, i.node_namespace) for i in late.get_subscriptions_info_by_topic("/robot_1/density_patch")]
+        check(("coverage_controller", "/robot_1") in subs, f"/robot_1/density_patch: subscribers {subs}")
         print(f"graph: {len(EXPECTED_NODES)} nodes, {len(ALL_TOPICS)} topics as expected; /clock types {topics['/clock']}")
     finally:
         late.destroy_node()

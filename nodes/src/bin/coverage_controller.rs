@@ -20,8 +20,9 @@ struct Cli {
     /// Wall time after which a missing own pose / patch makes the robot command zero (once).
     #[arg(long, value_name = "MS", default_value_t = 500)]
     stale_after_ms: u64,
-    /// Own position from /swarm/poses (swarm) or from /robot_N/pose (topic: a robot localised elsewhere).
-    #[arg(long, value_enum, default_value = "swarm")]
+    /// Positions from the density patch (patch), from /swarm/poses (swarm), or own from /robot_N/pose
+    /// and the others from /swarm/poses (topic: a robot localised elsewhere).
+    #[arg(long, value_enum, default_value = "patch")]
     pose_source: PoseSource,
     /// A /robot_N/controller_status every STEPS steps, and whenever a counter changes.
     #[arg(long, value_name = "STEPS", default_value_t = STATUS_EVERY, value_parser = clap::value_parser!(u64).range(1..))]
