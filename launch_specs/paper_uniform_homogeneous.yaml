@@ -9,6 +9,7 @@ launch:
   - arg: { name: "duration", default: "120" }
   - arg: { name: "record", default: "out/dds/runs/uniform-homogeneous.jsonl" }
   - arg: { name: "stale_after_ms", default: "2000" }
+  - arg: { name: "clock_every", default: "5", description: "steps per /clock sample: 5 = 10 Hz of sim time (each sample reaches every node; 1 = every step)" }
   - node:
       pkg: "coverage_swarm"
       exec: "task_allocator"
@@ -92,5 +93,5 @@ launch:
       exec: "swarm_sim"
       name: "swarm_sim"
       namespace: "/"
-      args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --mode lockstep --duration $(var duration) --record $(var record)"
+      args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --mode lockstep --duration $(var duration) --record $(var record) --clock-every $(var clock_every)"
       exit_on_done: true

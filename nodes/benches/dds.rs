@@ -4,7 +4,7 @@
 //! 1. Lockstep, every node a separate process (the release binaries), 6-robot paper scenario
 //!    (clustered-heterogeneous, ℓ = 3): real-time factor = sim seconds / wall seconds of swarm_sim
 //!    (start-up included), and CPU per step of each kind of process (Linux `/proc`). Once with
-//!    `/clock` on every step (the default) and once with `--clock-every 50`.
+//!    `/clock` on every step (the default) and once with `--clock-every 5` (as the paper launch specs).
 //! 2. Real-time 50 Hz: swarm_sim in this process, the other nodes as separate processes:
 //!    pose → cmd_vel latency per robot (p50/p99), missed ticks.
 //! 3. Scale: every node in this process (one shared participant), n robots at 50 Hz: the largest
@@ -159,7 +159,8 @@ fn lockstep_once(domain: u16, duration: f64, extra: &[&str]) -> Option<LockstepR
 }
 
 fn lockstep_processes(duration: f64, repeats: usize) {
-    let variants: [(&str, &[&str]); 2] = [("/clock every step", &[]), ("--clock-every 50", &["--clock-every", "50"])];
+    let variants: [(&str, &[&str]); 2] =
+        [("/clock every step", &[]), ("--clock-every 5 (the paper launch specs)", &["--clock-every", "5"])];
     for (vi, (label, extra)) in variants.iter().enumerate() {
         println!("[lockstep, 11 processes, {duration} s of sim, {label}]");
         let mut runs = Vec::new();
