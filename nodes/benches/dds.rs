@@ -302,6 +302,32 @@ async fn scale(
     Ok((p50, p99, out.missed_ticks, out.steps))
 }
 
+/// The machine's speed now: the headless 6-robot paper run (the same core, no DDS), best of 3.
+/// The shared 2-core VM's speed varies by ~3× over hours (31 µs per step idle); printing this
+/// beside every DDS figure says which speed it was measured at.
+fn reference_speed() {
+    let cfg = match coverage_core::config::Config::load(std::path::Path::new(&config_path())) {
+        Ok(c) => c,
+        Err(e) => return println!("[reference] config: {e}"),
+    };
+    let sc = match coverage_core::experiment::prepare(&cfg, SCENARIO, &[3]) {
+        Ok(s) => s,
+        Err(e) => return println!("[reference] scenario: {e}"),
+    };
+    let mut best = f64::INFINITY;
+    for s in 0..3 {
+        let t0 = std::time::Instant::now();
+        std::hint::black_box(coverage_core::experiment::run_one(&cfg, &sc, 3, s, 120.0));
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    let steps = cfg.simulation.steps() as f64;
+    println!(
+        "[reference] headless 6-robot paper run, no DDS: {:.1} µs per step ({:.0}× real time on one core; 31 µs on the idle machine)",
+        best / steps * 1e6,
+        120.0 / best
+    );
+}
+
 fn main() {
     // `cargo bench` passes --bench; `cargo test --all-targets` runs this binary without it.
     if !std::env::args().any(|a| a == "--bench") {
@@ -312,6 +338,7 @@ fn main() {
         return; // cargo's bench discovery
     }
     coverage_nodes::cli::init_logging();
+    reference_speed();
     let parts: String = env_or("BENCH_PARTS", "lockstep,realtime,scale".to_string());
     let repeats: usize = env_or("BENCH_REPEATS", 3usize).max(1);
     if parts.contains("lockstep") {
