@@ -21,11 +21,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::time::Duration;
 
-const SCENARIO: &str = "clustered-heterogeneous";
-
-fn config_path() -> String {
-    format!("{}/../config/paper.yaml", env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{bench_requested, clock_ticks, config_path, median, scenario_args, terminate, SCENARIO};
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
@@ -39,15 +36,6 @@ fn spawn(exe: &str, args: &[String], domain: u16) -> Child {
         .stdout(Stdio::null())
         .spawn()
         .expect("spawn node")
-}
-
-fn scenario_args(l: usize, extra: &[&str]) -> Vec<String> {
-    let mut v: Vec<String> = ["--config", &config_path(), "--scenario", SCENARIO, "--regions", &l.to_string()]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    v.extend(extra.iter().map(|s| s.to_string()));
-    v
 }
 
 /// Allocator, density servers, controllers: (kind, child).
@@ -66,19 +54,14 @@ fn others(domain: u16, l: usize, n: usize) -> Vec<(&'static str, Child)> {
 
 fn stop(children: Vec<(&'static str, Child)>) {
     for (_, mut c) in children {
-        let _ = Command::new("kill").arg("-TERM").arg(c.id().to_string()).status();
-        let _ = c.wait();
+        terminate(&mut c);
     }
 }
 
-/// CPU seconds (user + system) a process has used so far, from `/proc` (None elsewhere).
+/// CPU seconds (user + system) process `pid` has used so far (None elsewhere or once it has gone).
 fn cpu_s(pid: u32) -> Option<f64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-    Some(ticks / 100.0) // USER_HZ is 100 on Linux
+    static TICKS: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    common::cpu_s(pid, *TICKS.get_or_init(clock_ticks))
 }
 
 fn pct(v: &mut [Duration], p: f64) -> Duration {
@@ -87,14 +70,6 @@ fn pct(v: &mut [Duration], p: f64) -> Duration {
     }
     v.sort();
     v[((v.len() - 1) as f64 * p).round() as usize]
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 struct LockstepRun {
@@ -329,13 +304,8 @@ fn reference_speed() {
 }
 
 fn main() {
-    // `cargo bench` passes --bench; `cargo test --all-targets` runs this binary without it.
-    if !std::env::args().any(|a| a == "--bench") {
-        println!("figures are printed by `cargo bench` only (no --bench argument: nothing to do)");
+    if !bench_requested() {
         return;
-    }
-    if std::env::args().any(|a| a == "--list") {
-        return; // cargo's bench discovery
     }
     coverage_nodes::cli::init_logging();
     reference_speed();

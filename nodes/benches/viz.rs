@@ -26,21 +26,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-const SCENARIO: &str = "clustered-heterogeneous";
+mod common;
+use common::{bench_requested, clock_ticks, config_path, median, scenario_args, terminate, SCENARIO};
+
 const L: usize = 3;
 const N: usize = 6;
 
-fn config_path() -> String {
-    format!("{}/../config/paper.yaml", env!("CARGO_MANIFEST_DIR"))
-}
-
 fn selection_args(extra: &[&str]) -> Vec<String> {
-    let mut v: Vec<String> = ["--config", &config_path(), "--scenario", SCENARIO, "--regions", &L.to_string()]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    v.extend(extra.iter().map(|s| s.to_string()));
-    v
+    scenario_args(L, extra)
 }
 
 /// Starts a node with its output in `log`.
@@ -56,28 +49,14 @@ fn spawn(exe: &str, args: &[String], domain: u16, log: &std::path::Path) -> Chil
         .expect("spawn node")
 }
 
-/// CPU seconds (user + system) a running child has used so far.
+/// CPU seconds a running child has used so far (NaN if unreadable).
 fn cpu_s(c: &Child, tick_hz: f64) -> f64 {
-    let stat = std::fs::read_to_string(format!("/proc/{}/stat", c.id())).unwrap_or_default();
-    // Fields after the ")" that ends the command name: state is field 3, utime 14, stime 15.
-    let rest: Vec<&str> = stat.rsplit_once(')').map_or("", |(_, r)| r).split_whitespace().collect();
-    let t = |k: usize| rest.get(k - 3).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
-    (t(14) + t(15)) / tick_hz
-}
-
-fn clock_ticks() -> f64 {
-    Command::new("getconf")
-        .arg("CLK_TCK")
-        .output()
-        .ok()
-        .and_then(|o| String::from_utf8_lossy(&o.stdout).trim().parse().ok())
-        .unwrap_or(100.0)
+    common::cpu_s(c.id(), tick_hz).unwrap_or(f64::NAN)
 }
 
 fn stop(children: Vec<Child>) {
     for mut c in children {
-        let _ = Command::new("kill").arg("-TERM").arg(c.id().to_string()).status();
-        let _ = c.wait();
+        terminate(&mut c);
     }
 }
 
@@ -268,19 +247,9 @@ fn lockstep(rt: &tokio::runtime::Runtime, setup: Setup, domain: u16, duration: f
     })
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-}
-
 fn main() {
-    // `cargo bench` passes --bench; `cargo test --all-targets` runs this binary without it.
-    if !std::env::args().any(|a| a == "--bench") {
-        println!("figures are printed by `cargo bench` only (no --bench argument: nothing to do)");
+    if !bench_requested() {
         return;
-    }
-    if std::env::args().any(|a| a == "--list") {
-        return; // cargo's bench discovery
     }
     build_costs();
     let duration: f64 = std::env::var("BENCH_VIZ_S").ok().and_then(|v| v.parse().ok()).unwrap_or(60.0);
@@ -317,15 +286,16 @@ fn main() {
     }
     for (s, setup) in setups.iter().enumerate() {
         let v = &mut rtfs[s];
-        let mut d: Vec<f64> = cpus[s].iter().map(|c| c.0).collect();
-        let mut z: Vec<f64> = cpus[s].iter().map(|c| c.1).collect();
+        v.sort_by(f64::total_cmp);
+        let d: Vec<f64> = cpus[s].iter().map(|c| c.0).collect();
+        let z: Vec<f64> = cpus[s].iter().map(|c| c.1).collect();
         println!(
             "[lockstep {duration} s] {setup:?}: median {:.2}× real time over {} runs {v:.2?}; median CPU per sim second: \
              density servers {:.1} ms, swarm_viz {:.1} ms",
-            median(v),
+            median(v.clone()),
             v.len(),
-            median(&mut d) / duration * 1e3,
-            median(&mut z) / duration * 1e3
+            median(d) / duration * 1e3,
+            median(z) / duration * 1e3
         );
     }
 }
