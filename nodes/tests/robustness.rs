@@ -216,6 +216,9 @@ async fn malformed_messages_are_dropped_and_the_system_keeps_stepping() {
                 poses_pub.publish(pose_array(&[v2(1.0, 1.0)], clock.stamp(1))).unwrap();
                 tokio::time::sleep(Duration::from_millis(50)).await;
             }
+            // Keep the writers a moment for repairs of the last burst: ros2-client's Publisher does
+            // not expose RustDDS's wait_for_acknowledgments, the event this stands in for. The
+            // assertions below do not depend on it (any one burst suffices), only its margin does.
             tokio::time::sleep(Duration::from_millis(200)).await;
             drop((poses_pub, patch_pub));
             node.shutdown().await;
