@@ -62,7 +62,9 @@ async fn participant_keeps_working_after_signals_interrupt_its_threads() {
             assert!(tries < 1000, "thread {name} ({tid}) never waited in epoll_wait");
             tokio::time::sleep(Duration::from_millis(1)).await;
         }
-        let rc = unsafe { libc::syscall(libc::SYS_tgkill, std::process::id() as libc::c_long, *tid as libc::c_long, libc::SIGUSR1) };
+        let rc = unsafe {
+            libc::syscall(libc::SYS_tgkill, std::process::id() as libc::c_long, *tid as libc::c_long, libc::SIGUSR1)
+        };
         assert_eq!(rc, 0, "tgkill {name} ({tid})");
         tokio::time::timeout(Duration::from_secs(5), usr1.recv()).await.expect("SIGUSR1 handled").unwrap();
     }
