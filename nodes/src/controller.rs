@@ -62,7 +62,8 @@ pub struct ControllerOptions {
     /// Inputs older than this (wall time) → zero command once.
     pub stale_after: Duration,
     pub pose_source: PoseSource,
-    /// A ControllerStatus every this many steps (≥ 1), and whenever a counter or `inside_region` changes.
+    /// A ControllerStatus every this many steps (≥ 1), and whenever the fallback or stale count or
+    /// `inside_region` changes.
     pub status_every: u64,
     pub ros: RosArgs,
 }
@@ -248,7 +249,7 @@ pub async fn run_coverage_controller(
     let mut stale = false;
     let mut raster: Option<RegionRaster> = None;
     let mut scratch = Vec::new();
-    let mut last_status: Option<(u64, u64, u64, bool)> = None;
+    let mut last_status: Option<(u64, u64, bool)> = None;
 
     loop {
         // Which step to try after this event.
@@ -403,9 +404,11 @@ pub async fn run_coverage_controller(
         stale = false;
         let stamp = clock.stamp(k);
         publish(&cmd_pub, twist_stamped(o.cbf.u, stamp), "cmd_vel");
-        // The counters (and inside_region) as of the last status sent: a change is sent at once, so
-        // the latest status always carries the current counters (the sim's run record uses them).
-        let counters = (out.stats.solves, out.stats.fallbacks, out.stale_events, o.inside);
+        // The event counters (and inside_region) as of the last status sent: a change is sent at
+        // once, so the latest status always carries the current fallback and stale counts (the
+        // sim's run record uses them). The solve count grows by one a step, so it rides along every
+        // `status_every` steps: the sim adds the steps answered since the status (one solve each).
+        let counters = (out.stats.fallbacks, out.stale_events, o.inside);
         if k.is_multiple_of(opts.status_every.max(1)) || last_status != Some(counters) {
             let age = Instant::now().duration_since((*patch_rx).min(pose_rx)).as_secs_f64();
             publish(&status_pub, status_msg(id, k, stamp, o.inside, o.integrals.mass, &out, age), "controller_status");

@@ -318,6 +318,9 @@ pub async fn run_swarm_sim(
     let mut min_d = min_distance(&pos);
     let mut zeta_parts: Vec<(f64, f64)> = vec![(0.0, 0.0); l];
     let mut last_ctl: Vec<Option<ControllerStatus>> = vec![None; n];
+    // Per robot, the steps after its last ControllerStatus that it answered with a fresh command
+    // (one QP solve each): the status carries the solve count only every `status_every` steps.
+    let mut fresh: Vec<std::collections::VecDeque<u64>> = vec![Default::default(); n];
     let mut k: u64 = 0;
     let mut last_progress = Instant::now();
     if opts.keep_trajectory {
@@ -408,12 +411,13 @@ pub async fn run_swarm_sim(
                                 }
                                 match opts.mode {
                                     Mode::Lockstep => {
-                                        if s == k && cmds[i].is_none() { cmds[i] = Some(u); }
+                                        if s == k && cmds[i].is_none() { cmds[i] = Some(u); fresh[i].push_back(s); }
                                         else if s != k { out.stale_dropped += 1; log::debug!("{topic}: dropped command of step {s} (now {k})"); }
                                     }
                                     Mode::Realtime => {
                                         if answered_step[i].is_none_or(|a| s > a) {
                                             answered_step[i] = Some(s);
+                                            fresh[i].push_back(s);
                                             if let Some((_, at)) = sent_at.iter().find(|(sk, _)| *sk == s) {
                                                 out.latencies[i].push(at.elapsed());
                                             }
@@ -439,7 +443,10 @@ pub async fn run_swarm_sim(
                         }
                     }
                     // The counters after the last integrated step (k = steps − 1), as the headless World has.
-                    Event::CtlStatus(i, m) => if m.step < steps { last_ctl[i] = Some(m) },
+                    Event::CtlStatus(i, m) => if m.step < steps {
+                        while fresh[i].front().is_some_and(|&s| s <= m.step) { fresh[i].pop_front(); }
+                        last_ctl[i] = Some(m);
+                    },
                 }
                 opts.mode == Mode::Lockstep && cmds.iter().all(Option::is_some) && status_seen.iter().all(|s| *s)
             }
@@ -568,10 +575,17 @@ pub async fn run_swarm_sim(
     out.record.min_distance_m = min_d;
     out.record.qp = last_ctl
         .iter()
-        .map(|c| coverage_core::cbf::CbfStats {
-            solves: c.as_ref().map_or(0, |c| c.qp_solves),
-            fallbacks: c.as_ref().map_or(0, |c| c.qp_fallbacks),
-            ..Default::default()
+        .zip(&fresh)
+        .map(|(c, f)| {
+            // Solves after the last integrated step (steps − 1): the status's count plus one per
+            // step answered since; fallbacks as of the status (a change is sent at once).
+            let since = c.as_ref().map(|c| c.step);
+            let later = f.iter().filter(|&&s| s < steps && since.is_none_or(|t| s > t)).count() as u64;
+            coverage_core::cbf::CbfStats {
+                solves: c.as_ref().map_or(0, |c| c.qp_solves) + later,
+                fallbacks: c.as_ref().map_or(0, |c| c.qp_fallbacks),
+                ..Default::default()
+            }
         })
         .collect();
     out.wall_time = t0.elapsed();
