@@ -2,8 +2,9 @@
 //!
 //! On `/swarm/poses` of step k (its robots known from its RegionAssignment): publishes each of
 //! its robots' patch of φ(·, k) (`DensityState::patch`, robots in id order, with every robot's
-//! position of step k) on `/robot_N/density_patch`, then `/region_J/status` with `coverage_integrals()` of φ(·, k)
-//! (before the update), then applies `DensityState::step` with the sensing sets at p(k)
+//! position of step k) on `/robot_N/density_patch`; at the steps of the config's record interval
+//! (`record_interval_s`, the steps the simulator records ζ at) `/region_J/status` with
+//! `coverage_integrals()` of φ(·, k) (before the update); then applies `DensityState::step` with the sensing sets at p(k)
 //! (teammates in id order), exactly as `World::step` does.
 //!
 //! Replays: poses of the step just processed (the simulator re-sends step 0 until everyone has
@@ -155,7 +156,9 @@ pub async fn run_density_server(
     let mut team: Option<Team> = None;
     let mut pending: Option<(u64, PoseArray)> = None;
     let mut last_pos: Option<Vec<Vec2>> = None;
-    let mut cache: Option<(u64, Vec<DensityPatch>, RegionStatus)> = None;
+    let mut cache: Option<(u64, Vec<DensityPatch>, Option<RegionStatus>)> = None;
+    // ζ^j only at the steps the simulator records (and waits for): every `record_interval_s`.
+    let status_every = plan.selection.config.simulation.record_every();
     let mut warned_size = false;
 
     loop {
@@ -225,7 +228,9 @@ pub async fn run_density_server(
                     for (m, publ) in patches.iter().zip(&team.patch_pubs) {
                         publish(publ, m.clone(), "patch");
                     }
-                    publish(&status_pub, status.clone(), "status");
+                    if let Some(st) = status {
+                        publish(&status_pub, st.clone(), "status");
+                    }
                 }
             }
             continue;
@@ -260,16 +265,20 @@ pub async fn run_density_server(
             publish(publ, m.clone(), "patch");
             patches.push(m);
         }
-        let (a, b) = state.coverage_integrals();
-        let status = RegionStatus {
-            header: Header::new(stamp, FRAME),
-            step: k,
-            region_index: id_of(j),
-            coverage_ratio: if b > 0.0 { a / b } else { 0.0 },
-            density_integral: a,
-            model_integral: b,
-        };
-        publish(&status_pub, status.clone(), "status");
+        let status = k.is_multiple_of(status_every).then(|| {
+            let (a, b) = state.coverage_integrals();
+            RegionStatus {
+                header: Header::new(stamp, FRAME),
+                step: k,
+                region_index: id_of(j),
+                coverage_ratio: if b > 0.0 { a / b } else { 0.0 },
+                density_integral: a,
+                model_integral: b,
+            }
+        });
+        if let Some(st) = &status {
+            publish(&status_pub, st.clone(), "status");
+        }
         step(&mut state, &team.robots, &pos, &core_patches);
         out.steps += 1;
         cache = Some((k, patches, status));

@@ -242,6 +242,9 @@ pub async fn run_swarm_sim(
     }
     let steps = (duration / dt).round() as u64;
     let every = if opts.record_every_step { 1 } else { cfg.simulation.record_every() };
+    // The density servers send ζ^j at the steps of the config's record interval; lockstep waits for
+    // it only there (a final step off that grid records the last ζ received).
+    let status_every = cfg.simulation.record_every();
     let umax = cfg.control.cbf.max_speed_mps;
     if opts.ros.use_sim_time {
         log::warn!("use_sim_time is ignored by swarm_sim: it is the /clock source");
@@ -554,7 +557,7 @@ pub async fn run_swarm_sim(
             out.trajectory.push(pos.clone());
         }
         cmds.iter_mut().for_each(|c| *c = None);
-        status_seen.iter_mut().for_each(|s| *s = false);
+        status_seen.iter_mut().for_each(|s| *s = !k.is_multiple_of(status_every));
         pubs.step(&clock, k, &pos);
         sent_at.push_back((k, Instant::now()));
         while sent_at.len() > 64 {

@@ -72,7 +72,10 @@ async fn lockstep_dds_run_equals_run_one_at_every_step() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn robots_enter_regions_zeta_falls_and_no_collision() {
     let (l, start, duration) = (3, 0, 12.0);
-    let cfg = config(duration);
+    let mut cfg = config(duration);
+    // ζ every 5 steps (the paper config's 0.1 s): density servers send status, and the lockstep
+    // sim waits for it, only at those steps; the other steps must not wait for it.
+    cfg.simulation.record_interval_s = 5.0 * cfg.simulation.dt_s;
     let d_min = cfg.control.cbf.collision_distance_m;
     let plan = plan(cfg, l, start);
     // A sparser /clock (every 10 steps) changes nothing else: a probe checks the stamps it gets.
@@ -101,6 +104,9 @@ async fn robots_enter_regions_zeta_falls_and_no_collision() {
     }
     let r = &run.sim.record;
     assert!(run.sim.completed);
+    assert_eq!((run.sim.status_timeouts, run.sim.cmd_timeouts), (0, 0));
+    let steps = (duration / plan.selection.config.simulation.dt_s).round() as usize;
+    assert_eq!(r.samples.zeta.len(), steps / 5 + 1, "ζ samples every 5 steps");
     // Every robot ends inside its region's hull.
     let last = run.sim.trajectory.last().unwrap();
     for (i, rob) in r.robots.iter().enumerate() {
