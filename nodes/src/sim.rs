@@ -323,7 +323,7 @@ pub async fn run_swarm_sim(
     let mut last_ctl: Vec<Option<ControllerStatus>> = vec![None; n];
     // Per robot, the steps after its last ControllerStatus that it answered with a fresh command
     // (one QP solve each): the status carries the solve count only every `status_every` steps.
-    let mut fresh: Vec<std::collections::VecDeque<u64>> = vec![Default::default(); n];
+    let mut fresh: Vec<StepRuns> = vec![StepRuns::default(); n];
     let mut k: u64 = 0;
     let mut last_progress = Instant::now();
     if opts.keep_trajectory {
@@ -414,13 +414,13 @@ pub async fn run_swarm_sim(
                                 }
                                 match opts.mode {
                                     Mode::Lockstep => {
-                                        if s == k && cmds[i].is_none() { cmds[i] = Some(u); fresh[i].push_back(s); }
+                                        if s == k && cmds[i].is_none() { cmds[i] = Some(u); fresh[i].push(s); }
                                         else if s != k { out.stale_dropped += 1; log::debug!("{topic}: dropped command of step {s} (now {k})"); }
                                     }
                                     Mode::Realtime => {
                                         if answered_step[i].is_none_or(|a| s > a) {
                                             answered_step[i] = Some(s);
-                                            fresh[i].push_back(s);
+                                            fresh[i].push(s);
                                             if let Some((_, at)) = sent_at.iter().find(|(sk, _)| *sk == s) {
                                                 out.latencies[i].push(at.elapsed());
                                             }
@@ -447,7 +447,7 @@ pub async fn run_swarm_sim(
                     }
                     // The counters after the last integrated step (k = steps − 1), as the headless World has.
                     Event::CtlStatus(i, m) => if m.step < steps {
-                        while fresh[i].front().is_some_and(|&s| s <= m.step) { fresh[i].pop_front(); }
+                        fresh[i].drop_through(m.step);
                         last_ctl[i] = Some(m);
                     },
                 }
@@ -582,8 +582,12 @@ pub async fn run_swarm_sim(
         .map(|(c, f)| {
             // Solves after the last integrated step (steps − 1): the status's count plus one per
             // step answered since; fallbacks as of the status (a change is sent at once).
-            let since = c.as_ref().map(|c| c.step);
-            let later = f.iter().filter(|&&s| s < steps && since.is_none_or(|t| s > t)).count() as u64;
+            // (A status can overtake its step's command: drop again what the status covers.)
+            let mut f = f.clone();
+            if let Some(c) = c {
+                f.drop_through(c.step);
+            }
+            let later = f.count_below(steps);
             coverage_core::cbf::CbfStats {
                 solves: c.as_ref().map_or(0, |c| c.qp_solves) + later,
                 fallbacks: c.as_ref().map_or(0, |c| c.qp_fallbacks),
@@ -605,6 +609,36 @@ pub async fn run_swarm_sim(
     Ok(out)
 }
 
+/// Increasing step numbers as runs of consecutive steps (a lockstep run is one run), so a robot
+/// whose status never comes costs two numbers, not one per step.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct StepRuns(std::collections::VecDeque<(u64, u64)>);
+
+impl StepRuns {
+    /// Adds `s`, larger than every step held.
+    fn push(&mut self, s: u64) {
+        match self.0.back_mut() {
+            Some((_, end)) if *end + 1 == s => *end = s,
+            _ => self.0.push_back((s, s)),
+        }
+    }
+    /// Forgets the steps ≤ `t`.
+    fn drop_through(&mut self, t: u64) {
+        while let Some(first) = self.0.front_mut() {
+            if first.1 <= t {
+                self.0.pop_front();
+            } else {
+                first.0 = first.0.max(t + 1);
+                break;
+            }
+        }
+    }
+    /// How many steps held are < `limit`.
+    fn count_below(&self, limit: u64) -> u64 {
+        self.0.iter().map(|&(a, b)| if a >= limit { 0 } else { b.min(limit - 1) - a + 1 }).sum()
+    }
+}
+
 /// Smallest pairwise distance (the same loop as `World::current_min_distance` for small teams).
 pub fn min_distance(pos: &[Vec2]) -> f64 {
     let mut best = f64::INFINITY;
@@ -614,4 +648,29 @@ pub fn min_distance(pos: &[Vec2]) -> f64 {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StepRuns;
+
+    #[test]
+    fn step_runs_count_what_is_left_after_dropping() {
+        let mut r = StepRuns::default();
+        for s in (0..10).chain(12..15) {
+            r.push(s);
+        }
+        assert_eq!(r.0.len(), 2, "two runs: 0–9 and 12–14");
+        assert_eq!(r.count_below(100), 13);
+        assert_eq!(r.count_below(13), 11);
+        assert_eq!(r.count_below(0), 0);
+        r.drop_through(4);
+        assert_eq!(r.count_below(100), 8);
+        r.drop_through(11);
+        assert_eq!(r.0, [(12, 14)]);
+        r.drop_through(20);
+        assert_eq!(r.count_below(100), 0);
+        r.push(21);
+        assert_eq!(r.count_below(22), 1);
+    }
 }

@@ -56,6 +56,7 @@ async fn participant_keeps_working_after_signals_interrupt_its_threads() {
     let dds = threads("RustDDS");
     assert!(dds.len() >= 2, "expected RustDDS's event-loop and discovery threads, found {dds:?}");
     for (tid, name) in &dds {
+        // Polled: nothing signals "this thread now sleeps in epoll_wait" but its /proc state.
         let mut tries = 0;
         while !in_epoll_wait(*tid) {
             tries += 1;
