@@ -7,7 +7,9 @@
 //!    `/clock` on every step (the default) and once with `--clock-every 5` (as the paper launch specs).
 //! 2. Real-time 50 Hz: swarm_sim in this process, the other nodes as separate processes:
 //!    pose → cmd_vel latency per robot (p50/p99), missed ticks.
-//! 3. Scale: every node in this process (one shared participant), n robots at 50 Hz: the largest
+//! 3. Scale: every node in this process, spread over `BENCH_SCALE_PARTICIPANTS` DDS participants
+//!    (default 4: one participant's single event-loop thread is the bottleneck; a real deployment has
+//!    one per robot process), n robots at 50 Hz: the largest
 //!    n whose p99 latency stays below one period (20 ms) with ≤ 1 % missed ticks.
 //!
 //! Environment: `BENCH_PARTS` (default `lockstep,realtime,scale`), `BENCH_REPEATS` (3; the median
@@ -320,19 +322,19 @@ fn main() {
     }
     if parts.contains("scale") {
         let ns: String = env_or("BENCH_SCALE_N", "10,25,50,75,100".to_string());
-        let participants: usize = env_or("BENCH_SCALE_PARTICIPANTS", 1);
+        let participants: usize = env_or("BENCH_SCALE_PARTICIPANTS", 4);
         let clock_every: u64 = env_or("BENCH_SCALE_CLOCK_EVERY", 1);
         for n in ns.split(',').filter_map(|s| s.trim().parse::<usize>().ok()) {
             let (p50, p99, missed, steps) = match rt.block_on(scale(n, 6.0, participants, clock_every)) {
                 Ok(r) => r,
                 Err(e) => {
-                    println!("[scale, all in one process] n = {n:3}: failed: {e}");
+                    println!("[scale, one process, {participants} participants] n = {n:3}: failed: {e}");
                     break;
                 }
             };
             let ok = p99 < Duration::from_millis(20) && missed * 100 <= steps;
             println!(
-                "[scale, all in one process] n = {n:3}: p50 {:.3} ms, p99 {:.3} ms, missed ticks {missed}/{steps} → {}",
+                "[scale, one process, {participants} participants] n = {n:3}: p50 {:.3} ms, p99 {:.3} ms, missed ticks {missed}/{steps} → {}",
                 p50.as_secs_f64() * 1e3,
                 p99.as_secs_f64() * 1e3,
                 if ok { "sustains 50 Hz" } else { "does NOT sustain 50 Hz" }
