@@ -241,21 +241,27 @@ async fn scale(
     {
         let (c, p, s) = (ctx_of(1), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
-            let _ = coverage_nodes::allocator::run_task_allocator(&c, &p, Default::default(), s).await;
+            if let Err(e) = coverage_nodes::allocator::run_task_allocator(&c, &p, Default::default(), s).await {
+                println!("    task_allocator failed: {e}");
+            }
         }));
     }
     for j in 1..=l {
         let (c, p, s) = (ctx_of(1 + j), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
             let o = coverage_nodes::density_server::DensityOptions { region: j, ..Default::default() };
-            let _ = coverage_nodes::density_server::run_density_server(&c, &p, o, s).await;
+            if let Err(e) = coverage_nodes::density_server::run_density_server(&c, &p, o, s).await {
+                println!("    density_server {j} failed: {e}");
+            }
         }));
     }
     for i in 1..=n {
         let (c, p, s) = (ctx_of(1 + l + i), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
             let o = coverage_nodes::controller::ControllerOptions::new(i, Duration::from_millis(500));
-            let _ = coverage_nodes::controller::run_coverage_controller(&c, &p.selection, o, s).await;
+            if let Err(e) = coverage_nodes::controller::run_coverage_controller(&c, &p.selection, o, s).await {
+                println!("    coverage_controller {i} failed: {e}");
+            }
         }));
     }
     let opts = SimOptions { mode: Mode::Realtime, duration_s: Some(duration), clock_every, ..SimOptions::default() };
