@@ -20,9 +20,18 @@ fn threads(prefix: &str) -> Vec<(i32, String)> {
     v
 }
 
-/// True while thread `tid` sleeps in `epoll_wait` (where a signal makes the call fail with EINTR).
+/// True while thread `tid` sleeps in `epoll_wait` (where a signal makes the call fail with EINTR):
+/// its kernel wait channel, or where that is hidden, the number of the system call it is in.
 fn in_epoll_wait(tid: i32) -> bool {
-    std::fs::read_to_string(format!("/proc/self/task/{tid}/wchan")).is_ok_and(|w| w.contains("epoll"))
+    let task = format!("/proc/self/task/{tid}");
+    if std::fs::read_to_string(format!("{task}/wchan")).is_ok_and(|w| w.contains("epoll")) {
+        return true;
+    }
+    let epoll_calls: &[i64] = if cfg!(target_arch = "x86_64") { &[232, 281, 441] } else { &[22, 441] };
+    std::fs::read_to_string(format!("{task}/syscall"))
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|n| n.parse::<i64>().ok()))
+        .is_some_and(|n| epoll_calls.contains(&n))
 }
 
 fn pose(seq: u32) -> PoseStamped {
