@@ -244,7 +244,7 @@ pub async fn run_swarm_sim(
     let every = if opts.record_every_step { 1 } else { cfg.simulation.record_every() };
     // The density servers send ζ^j at the steps of the config's record interval; lockstep waits for
     // it only there (a final step off that grid records the last ζ received).
-    let status_every = cfg.simulation.record_every();
+    let zeta_every = cfg.simulation.record_every();
     let umax = cfg.control.cbf.max_speed_mps;
     if opts.ros.use_sim_time {
         log::warn!("use_sim_time is ignored by swarm_sim: it is the /clock source");
@@ -322,7 +322,7 @@ pub async fn run_swarm_sim(
     let mut zeta_parts: Vec<(f64, f64)> = vec![(0.0, 0.0); l];
     let mut last_ctl: Vec<Option<ControllerStatus>> = vec![None; n];
     // Per robot, the steps after its last ControllerStatus that it answered with a fresh command
-    // (one QP solve each): the status carries the solve count only every `status_every` steps.
+    // (one QP solve each): a controller sends its solve count only every `--status-every` steps.
     let mut fresh: Vec<StepRuns> = vec![StepRuns::default(); n];
     let mut k: u64 = 0;
     let mut last_progress = Instant::now();
@@ -557,7 +557,7 @@ pub async fn run_swarm_sim(
             out.trajectory.push(pos.clone());
         }
         cmds.iter_mut().for_each(|c| *c = None);
-        status_seen.iter_mut().for_each(|s| *s = !k.is_multiple_of(status_every));
+        status_seen.iter_mut().for_each(|s| *s = !k.is_multiple_of(zeta_every));
         pubs.step(&clock, k, &pos);
         sent_at.push_back((k, Instant::now()));
         while sent_at.len() > 64 {
