@@ -40,13 +40,19 @@ EXPECTED = {
 GAIN = 0.02  # 1/s: small enough that γ_p (c − p) stays inside the ±1 m/s box
 
 
-def call(node, fut, what, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while not fut.done():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"no answer to {what} within {timeout} s")
-        rclpy.spin_once(node, timeout_sec=0.05)
-    return fut.result()
+def call(node, request, what, timeout=10.0):
+    """`request()` sends one service request and returns its future. Sent once more if the first gets
+    no answer: `wait_for_services` sees the server's request reader matched, but the server's
+    response writer may not have matched this client's response reader yet, and a volatile response
+    sent before that match is lost (seen once in ~15 runs, 2026-12-16). The retry is printed."""
+    for attempt in (1, 2):
+        fut, deadline = request(), time.monotonic() + timeout
+        while not fut.done() and time.monotonic() <= deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        if fut.done():
+            return fut.result()
+        print(f"info: no answer to {what} within {timeout} s (attempt {attempt})")
+    raise AssertionError(f"no answer to {what} within {timeout} s, twice")
 
 
 def value_of(pv):
@@ -64,18 +70,18 @@ class Client:
             raise AssertionError(f"{name}: parameter services not ready within 15 s (the graph lists {seen})")
 
     def list(self):
-        return set(call(self.node, self.c.list_parameters(), f"{self.name} list_parameters").result.names)
+        return set(call(self.node, lambda: self.c.list_parameters(), f"{self.name} list_parameters").result.names)
 
     def get(self, *names):
-        vals = call(self.node, self.c.get_parameters(list(names)), f"{self.name} get_parameters").values
+        vals = call(self.node, lambda: self.c.get_parameters(list(names)), f"{self.name} get_parameters").values
         return [value_of(v) for v in vals]
 
     def types(self, *names):
-        ds = call(self.node, self.c.describe_parameters(list(names)), f"{self.name} describe_parameters").descriptors
+        ds = call(self.node, lambda: self.c.describe_parameters(list(names)), f"{self.name} describe_parameters").descriptors
         return [d.type for d in ds]
 
     def set(self, name, value):
-        r = call(self.node, self.c.set_parameters([Parameter(name, value=value)]), f"{self.name} set {name}")
+        r = call(self.node, lambda: self.c.set_parameters([Parameter(name, value=value)]), f"{self.name} set {name}")
         return r.results[0]
 
 
