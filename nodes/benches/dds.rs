@@ -13,7 +13,7 @@
 //!    n whose p99 latency stays below one period (20 ms) with ≤ 1 % missed ticks.
 //!
 //! Environment: `BENCH_PARTS` (default `lockstep,realtime,scale`), `BENCH_REPEATS` (3; the median
-//! is printed with every run), `BENCH_LOCKSTEP_S` (120), `BENCH_REALTIME_S` (10), `BENCH_SCALE_N`
+//! is printed with every run), `BENCH_LOCKSTEP_S` (120), `BENCH_REALTIME_S` (10), `BENCH_REALTIME_CLOCK_EVERY` (1), `BENCH_SCALE_N`
 //! (`10,25,50,75,100`). DDS domains 40–59 (below the test and interop domains, and below 102 so
 //! the DDS ports stay out of Linux's ephemeral port range).
 
@@ -167,7 +167,7 @@ fn lockstep_processes(duration: f64, repeats: usize) {
     }
 }
 
-async fn realtime_in_process_sim(domain: u16, duration: f64) -> (Vec<Vec<Duration>>, u64, u64) {
+async fn realtime_in_process_sim(domain: u16, duration: f64, clock_every: u64) -> (Vec<Vec<Duration>>, u64, u64) {
     let kids = others(domain, 3, 6);
     let sel = Selection::load(&coverage_nodes::cli::ScenarioArgs {
         config: config_path().into(),
@@ -178,19 +178,19 @@ async fn realtime_in_process_sim(domain: u16, duration: f64) -> (Vec<Vec<Duratio
     .unwrap();
     let plan = sel.prepare().unwrap();
     let ctx = coverage_nodes::ros::context(domain).unwrap();
-    let opts = SimOptions { mode: Mode::Realtime, duration_s: Some(duration), ..SimOptions::default() };
+    let opts = SimOptions { mode: Mode::Realtime, duration_s: Some(duration), clock_every, ..SimOptions::default() };
     let out = run_swarm_sim(&ctx, &plan, opts, std::future::pending()).await.unwrap();
     stop(kids);
     drop(ctx);
     (out.latencies, out.missed_ticks, out.steps)
 }
 
-fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize) {
-    println!("[real-time 50 Hz, {duration} s, nodes as processes, sim in-process]");
+fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize, clock_every: u64) {
+    println!("[real-time 50 Hz, {duration} s, nodes as processes, sim in-process, /clock every {clock_every} steps]");
     let mut p99s = Vec::new();
     let mut p50s = Vec::new();
     for r in 0..repeats {
-        let (lat, missed, steps) = rt.block_on(realtime_in_process_sim(50 + r as u16, duration));
+        let (lat, missed, steps) = rt.block_on(realtime_in_process_sim(50 + r as u16, duration, clock_every));
         let per: Vec<String> = lat
             .iter()
             .map(|l| {
@@ -322,11 +322,13 @@ fn main() {
     if parts.contains("lockstep") {
         lockstep_processes(env_or("BENCH_LOCKSTEP_S", 120.0), repeats);
     }
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     if parts.contains("realtime") {
-        realtime(&rt, env_or("BENCH_REALTIME_S", 10.0), repeats);
+        // The sim on one thread, as the swarm_sim binary runs it (`bin_support::main_with`).
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        realtime(&rt, env_or("BENCH_REALTIME_S", 10.0), repeats, env_or("BENCH_REALTIME_CLOCK_EVERY", 1u64).max(1));
     }
     if parts.contains("scale") {
+        let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
         let ns: String = env_or("BENCH_SCALE_N", "10,25,50,75,100".to_string());
         let participants: usize = env_or("BENCH_SCALE_PARTICIPANTS", 4);
         let clock_every: u64 = env_or("BENCH_SCALE_CLOCK_EVERY", 1);

@@ -9,7 +9,11 @@
 //! Step 0 is re-sent every `resend` until everyone has answered it once (start-up: late
 //! subscribers miss volatile samples), within `startup_timeout`.
 //!
-//! `/clock` goes out with every step's poses, or every `clock_every` steps.
+//! `/clock` goes out with every step's poses, or every `clock_every` steps. In real-time mode it
+//! goes out half a period after the step's poses instead: every ros2-client node's spinner
+//! subscribes `/clock`, so a sample sent with the poses wakes every process of the graph just when
+//! the density servers and controllers are working on the step (measured: pose→cmd_vel p50
+//! 2.1–2.4 ms with `/clock` beside the poses, 1.2–1.6 ms without it).
 //!
 //! Real-time: steps on a wall timer of `1/rate_hz` (tokio interval with
 //! `MissedTickBehavior::Skip`: a late tick is not bursted to catch up; the missed ticks are
@@ -132,15 +136,23 @@ struct Pubs {
 }
 
 impl Pubs {
-    /// `/swarm/poses` first: it is what the density servers (the next hop of the step) wait for.
-    fn step(&self, clock: &StepClock, k: u64, pos: &[Vec2]) {
+    /// `/swarm/poses` first: it is what the density servers (the next hop of the step) wait for;
+    /// `/clock` too if `with_clock` (else the caller sends it later with [`Pubs::clock`]).
+    fn step(&self, clock: &StepClock, k: u64, pos: &[Vec2], with_clock: bool) {
         let stamp = clock.stamp(k);
         publish(&self.all, pose_array(pos, stamp), POSES_TOPIC);
-        if k.is_multiple_of(self.clock_every) {
-            publish(&self.clock, Clock { clock: stamp }, "/clock");
+        if with_clock {
+            self.clock(clock, k);
         }
         for (p, x) in self.poses.iter().zip(pos) {
             publish(p, pose_stamped(*x, stamp), "pose");
+        }
+    }
+
+    /// `/clock` at step k, if k is one of the `clock_every` steps.
+    fn clock(&self, clock: &StepClock, k: u64) {
+        if k.is_multiple_of(self.clock_every) {
+            publish(&self.clock, Clock { clock: clock.stamp(k) }, "/clock");
         }
     }
 }
@@ -338,14 +350,16 @@ pub async fn run_swarm_sim(
     let mut sent_at: std::collections::VecDeque<(u64, Instant)> = std::collections::VecDeque::new();
     let mut answered_step: Vec<Option<u64>> = vec![None; n];
 
-    pubs.step(&clock, 0, &pos);
     sent_at.push_back((0, Instant::now()));
+    pubs.step(&clock, 0, &pos, true);
     let mut started = false;
     let mut deadline = tokio::time::Instant::now() + opts.startup_timeout;
     let mut resend = tokio::time::interval(opts.resend);
     resend.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let (mut period, mut ticker) = step_ticker(opts.rate_hz);
     let mut last_tick: Option<tokio::time::Instant> = None;
+    // Real-time mode: when the `/clock` of step k is due (half a period after its poses).
+    let mut clock_due: Option<tokio::time::Instant> = None;
 
     'run: loop {
         // ---- wait for this step's answers (lockstep), or for the next tick (real-time) ----
@@ -455,7 +469,7 @@ pub async fn run_swarm_sim(
             }
             _ = resend.tick(), if !started => {
                 if opts.mode == Mode::Lockstep || latest_cmd.iter().any(Option::is_none) {
-                    pubs.step(&clock, k, &pos);
+                    pubs.step(&clock, k, &pos, true);
                 }
                 false
             }
@@ -483,6 +497,11 @@ pub async fn run_swarm_sim(
                     }
                 }
                 true
+            }
+            _ = tokio::time::sleep_until(clock_due.unwrap_or_else(tokio::time::Instant::now)), if clock_due.is_some() => {
+                clock_due = None;
+                pubs.clock(&clock, k);
+                false
             }
             now = ticker.tick(), if opts.mode == Mode::Realtime && started => {
                 if let Some(prev) = last_tick {
@@ -558,8 +577,11 @@ pub async fn run_swarm_sim(
         }
         cmds.iter_mut().for_each(|c| *c = None);
         status_seen.iter_mut().for_each(|s| *s = !k.is_multiple_of(zeta_every));
-        pubs.step(&clock, k, &pos);
         sent_at.push_back((k, Instant::now()));
+        pubs.step(&clock, k, &pos, opts.mode == Mode::Lockstep);
+        if opts.mode == Mode::Realtime {
+            clock_due = Some(tokio::time::Instant::now() + period / 2);
+        }
         while sent_at.len() > 64 {
             sent_at.pop_front();
         }

@@ -1,12 +1,14 @@
-//! Lockstep over DDS equals the headless `run_one` (tests 2, 3 and 4 of the brief).
+//! Lockstep over DDS equals the headless `run_one` (tests 2, 3 and 4 of the brief); a real-time run
+//! answers every step and sends `/clock` between the steps' poses.
 
 mod common;
 
 use common::*;
 use coverage_core::experiment::{build_world, run_one};
 use coverage_core::geom::{v2, ConvexPolygon};
+use coverage_msgs::geometry_msgs::PoseArray;
 use coverage_msgs::rosgraph_msgs::Clock;
-use coverage_nodes::sim::SimOptions;
+use coverage_nodes::sim::{Mode, SimOptions};
 use futures::StreamExt;
 use std::time::Duration;
 
@@ -129,4 +131,57 @@ async fn robots_enter_regions_zeta_falls_and_no_collision() {
     }
     assert!(r.min_distance_m >= d_min - 1e-9);
     let _ = v2(0.0, 0.0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn realtime_run_answers_steps_and_sends_clock_after_the_poses() {
+    let (l, start, duration) = (3, 0, 2.0);
+    let plan = plan(config(duration), l, start);
+    let opts = SimOptions { mode: Mode::Realtime, ..SimOptions::default() };
+    // One probe task sees both topics, so the order it receives them in is the order they arrived.
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<(&str, u64)>::new()));
+    let probe = {
+        let (seen, clock) = (seen.clone(), plan.selection.clock);
+        tokio::spawn(async move {
+            let ctx = coverage_nodes::ros::context(67).unwrap();
+            let mut node = coverage_nodes::ros::RosNode::new(&ctx, "/", "test_realtime_probe").unwrap();
+            let qos = coverage_nodes::qos::stream();
+            let clocks = node.subscription::<Clock>("/clock", &qos).unwrap();
+            let poses = node.subscription::<PoseArray>("/swarm/poses", &qos).unwrap();
+            let mut c = Box::pin(clocks.async_stream());
+            let mut p = Box::pin(poses.async_stream());
+            loop {
+                let (what, t) = tokio::select! {
+                    Some(Ok((m, _))) = c.next() => ("clock", m.clock),
+                    Some(Ok((m, _))) = p.next() => ("poses", m.header.stamp),
+                    else => break,
+                };
+                let k = clock.step(&t).unwrap_or_else(|| panic!("{what} stamp {t:?} is not a step"));
+                seen.lock().unwrap().push((what, k));
+            }
+        })
+    };
+    let run = run_system(67, plan.clone(), opts, Duration::from_secs(60), |_| async {}).await;
+    probe.abort();
+    let sim = &run.sim;
+    assert!(sim.completed);
+    assert_eq!(sim.steps, (duration / plan.selection.config.simulation.dt_s).round() as u64);
+    assert_eq!(sim.record.engine, "dds-realtime");
+    // Every robot answered most steps (the latency list holds one entry per answered step).
+    for (i, lat) in sim.latencies.iter().enumerate() {
+        assert!(lat.len() as u64 >= sim.steps / 2, "robot {}: {} answered steps of {}", i + 1, lat.len(), sim.steps);
+        assert_eq!(run.controllers[i].stale_events, 0, "robot {}", i + 1);
+    }
+    // /clock of step k (k > 0, after the start-up re-sends of step 0) comes after step k's poses,
+    // and before step k + 1's: half a period later, off the density servers' and controllers' busy
+    // moment.
+    let seen = seen.lock().unwrap().clone();
+    let clocks: Vec<(usize, u64)> =
+        seen.iter().enumerate().filter(|(_, (w, k))| *w == "clock" && *k > 0).map(|(i, (_, k))| (i, *k)).collect();
+    assert!(clocks.len() >= 20, "/clock samples after step 0: {}", clocks.len());
+    for &(i, k) in &clocks {
+        let before = &seen[..i];
+        assert!(before.contains(&("poses", k)), "/clock of step {k} arrived before its poses");
+        assert!(!before.contains(&("poses", k + 1)), "/clock of step {k} arrived after the poses of step {}", k + 1);
+    }
 }
