@@ -577,6 +577,11 @@ pub async fn run_swarm_sim(
         }
         cmds.iter_mut().for_each(|c| *c = None);
         status_seen.iter_mut().for_each(|s| *s = !k.is_multiple_of(zeta_every));
+        if clock_due.take().is_some() {
+            // The loop ran more than half a period late: the previous step's /clock still goes
+            // out, before this step's poses.
+            pubs.clock(&clock, k - 1);
+        }
         sent_at.push_back((k, Instant::now()));
         pubs.step(&clock, k, &pos, opts.mode == Mode::Lockstep);
         if opts.mode == Mode::Realtime {

@@ -138,8 +138,9 @@ async fn realtime_run_answers_steps_and_sends_clock_after_the_poses() {
     let (l, start, duration) = (3, 0, 2.0);
     let plan = plan(config(duration), l, start);
     let opts = SimOptions { mode: Mode::Realtime, ..SimOptions::default() };
-    // One probe task sees both topics, so the order it receives them in is the order they arrived.
-    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<(&str, u64)>::new()));
+    // (topic, step, writer's source timestamp): the order swarm_sim published in, whatever the
+    // order this probe task gets to them under load.
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<(&str, u64, i64)>::new()));
     let probe = {
         let (seen, clock) = (seen.clone(), plan.selection.clock);
         tokio::spawn(async move {
@@ -151,13 +152,14 @@ async fn realtime_run_answers_steps_and_sends_clock_after_the_poses() {
             let mut c = Box::pin(clocks.async_stream());
             let mut p = Box::pin(poses.async_stream());
             loop {
-                let (what, t) = tokio::select! {
-                    Some(Ok((m, _))) = c.next() => ("clock", m.clock),
-                    Some(Ok((m, _))) = p.next() => ("poses", m.header.stamp),
+                let (what, t, info) = tokio::select! {
+                    Some(Ok((m, i))) = c.next() => ("clock", m.clock, i),
+                    Some(Ok((m, i))) = p.next() => ("poses", m.header.stamp, i),
                     else => break,
                 };
                 let k = clock.step(&t).unwrap_or_else(|| panic!("{what} stamp {t:?} is not a step"));
-                seen.lock().unwrap().push((what, k));
+                let sent = info.source_timestamp().expect("ros2-client stamps every publish").to_nanos();
+                seen.lock().unwrap().push((what, k, sent));
             }
         })
     };
@@ -172,16 +174,28 @@ async fn realtime_run_answers_steps_and_sends_clock_after_the_poses() {
         assert!(lat.len() as u64 >= sim.steps / 2, "robot {}: {} answered steps of {}", i + 1, lat.len(), sim.steps);
         assert_eq!(run.controllers[i].stale_events, 0, "robot {}", i + 1);
     }
-    // /clock of step k (k > 0, after the start-up re-sends of step 0) comes after step k's poses,
-    // and before step k + 1's: half a period later, off the density servers' and controllers' busy
-    // moment.
+    // /clock of step k (k > 0, after the start-up re-sends of step 0) was published after step k's
+    // poses and before step k + 1's: half a period later, off the density servers' and
+    // controllers' busy moment.
     let seen = seen.lock().unwrap().clone();
-    let clocks: Vec<(usize, u64)> =
-        seen.iter().enumerate().filter(|(_, (w, k))| *w == "clock" && *k > 0).map(|(i, (_, k))| (i, *k)).collect();
+    let poses_sent = |k: u64| seen.iter().filter(|(w, s, _)| *w == "poses" && *s == k).map(|e| e.2).min();
+    let clocks: Vec<(u64, i64)> =
+        seen.iter().filter(|(w, k, _)| *w == "clock" && *k > 0).map(|(_, k, t)| (*k, *t)).collect();
     assert!(clocks.len() >= 20, "/clock samples after step 0: {}", clocks.len());
-    for &(i, k) in &clocks {
-        let before = &seen[..i];
-        assert!(before.contains(&("poses", k)), "/clock of step {k} arrived before its poses");
-        assert!(!before.contains(&("poses", k + 1)), "/clock of step {k} arrived after the poses of step {}", k + 1);
+    let quarter_ns = (0.25e9 / SimOptions::default().rate_hz) as i64;
+    for &(k, t) in &clocks {
+        let p = poses_sent(k).unwrap_or_else(|| panic!("no poses of step {k}, but its /clock"));
+        let next = poses_sent(k + 1);
+        assert!(
+            t > p && next.is_none_or(|n| t < n),
+            "/clock of step {k} not between the poses of steps {k} and {}",
+            k + 1
+        );
+        // The sim's deadline is half a period after the poses and never fires early (a quarter
+        // leaves room for the wall clock the stamps come from); only a loop running more than half
+        // a period late sends it at once, just before the next step's poses.
+        let deferred = t - p >= quarter_ns;
+        let flushed = next.is_some_and(|n| n - t < quarter_ns);
+        assert!(deferred || flushed, "/clock of step {k} published {} µs after its poses", (t - p) / 1000);
     }
 }
