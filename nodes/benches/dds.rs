@@ -6,17 +6,21 @@
 //!    (start-up included), and CPU per step of each kind of process (Linux `/proc`). Once with
 //!    `/clock` on every step (the default) and once with `--clock-every 5` (as the paper launch specs).
 //! 2. Real-time 50 Hz: swarm_sim in this process, the other nodes as separate processes:
-//!    pose → cmd_vel latency per robot (p50/p99), missed ticks.
+//!    pose → cmd_vel latency per robot (p50/p99), missed ticks; once with the controllers on
+//!    `--sync step` (each waits for its step's patch) and once on `--sync latest`.
 //! 3. Scale: every node in this process, spread over `BENCH_SCALE_PARTICIPANTS` DDS participants
 //!    (default 4: one participant's single event-loop thread is the bottleneck; a real deployment has
 //!    one per robot process), n robots at 50 Hz: the largest
 //!    n whose p99 latency stays below one period (20 ms) with ≤ 1 % missed ticks.
 //!
 //! Environment: `BENCH_PARTS` (default `lockstep,realtime,scale`), `BENCH_REPEATS` (3; the median
-//! is printed with every run), `BENCH_LOCKSTEP_S` (120), `BENCH_REALTIME_S` (10), `BENCH_REALTIME_CLOCK_EVERY` (1), `BENCH_SCALE_N`
+//! is printed with every run), `BENCH_LOCKSTEP_S` (120), `BENCH_REALTIME_S` (10), `BENCH_REALTIME_CLOCK_EVERY` (1),
+//! `BENCH_REALTIME_SYNC` (`step,latest`: the controllers' `--sync`, one set of runs each),
+//! `BENCH_SCALE_SYNC` (`latest`), `BENCH_SCALE_N`
 //! (`10,25,50,75,100`). DDS domains 40–59 (below the test and interop domains, and below 102 so
 //! the DDS ports stay out of Linux's ephemeral port range).
 
+use coverage_nodes::controller::{PoseSource, SyncPolicy};
 use coverage_nodes::plan::Selection;
 use coverage_nodes::sim::{run_swarm_sim, Mode, SimOptions};
 use std::process::{Child, Command, Stdio};
@@ -25,6 +29,15 @@ use std::time::Duration;
 
 mod common;
 use common::{bench_requested, clock_ticks, config_path, median, scenario_args, terminate, SCENARIO};
+
+/// `step` or `latest` (the controllers' `--sync`).
+fn parse_sync(s: &str) -> Option<SyncPolicy> {
+    match s {
+        "step" => Some(SyncPolicy::Step),
+        "latest" => Some(SyncPolicy::Latest),
+        _ => None,
+    }
+}
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
@@ -40,15 +53,16 @@ fn spawn(exe: &str, args: &[String], domain: u16) -> Child {
         .expect("spawn node")
 }
 
-/// Allocator, density servers, controllers: (kind, child).
-fn others(domain: u16, l: usize, n: usize) -> Vec<(&'static str, Child)> {
+/// Allocator, density servers, controllers (each with `sync`): (kind, child).
+fn others(domain: u16, l: usize, n: usize, sync: SyncPolicy) -> Vec<(&'static str, Child)> {
     let mut c = vec![("allocator", spawn(env!("CARGO_BIN_EXE_task_allocator"), &scenario_args(l, &[]), domain))];
     for j in 1..=l {
         let args = scenario_args(l, &["--region", &j.to_string()]);
         c.push(("density", spawn(env!("CARGO_BIN_EXE_density_server"), &args, domain)));
     }
     for i in 1..=n {
-        let args = scenario_args(l, &["--robot", &i.to_string()]);
+        let sync = if sync == SyncPolicy::Latest { "latest" } else { "step" };
+        let args = scenario_args(l, &["--robot", &i.to_string(), "--sync", sync]);
         c.push(("controller", spawn(env!("CARGO_BIN_EXE_coverage_controller"), &args, domain)));
     }
     c
@@ -81,7 +95,7 @@ struct LockstepRun {
 }
 
 fn lockstep_once(domain: u16, duration: f64, extra: &[&str]) -> Option<LockstepRun> {
-    let mut kids = others(domain, 3, 6);
+    let mut kids = others(domain, 3, 6, SyncPolicy::Step);
     // Let the other nodes finish their start-up (plan, participant) before the sim starts.
     std::thread::sleep(Duration::from_secs(2));
     let before: Vec<Option<f64>> = kids.iter().map(|(_, c)| cpu_s(c.id())).collect();
@@ -167,8 +181,13 @@ fn lockstep_processes(duration: f64, repeats: usize) {
     }
 }
 
-async fn realtime_in_process_sim(domain: u16, duration: f64, clock_every: u64) -> (Vec<Vec<Duration>>, u64, u64) {
-    let kids = others(domain, 3, 6);
+async fn realtime_in_process_sim(
+    domain: u16,
+    duration: f64,
+    clock_every: u64,
+    sync: SyncPolicy,
+) -> (Vec<Vec<Duration>>, u64, u64) {
+    let kids = others(domain, 3, 6, sync);
     let sel = Selection::load(&coverage_nodes::cli::ScenarioArgs {
         config: config_path().into(),
         scenario: SCENARIO.into(),
@@ -185,12 +204,19 @@ async fn realtime_in_process_sim(domain: u16, duration: f64, clock_every: u64) -
     (out.latencies, out.missed_ticks, out.steps)
 }
 
-fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize, clock_every: u64) {
-    println!("[real-time 50 Hz, {duration} s, nodes as processes, sim in-process, /clock every {clock_every} steps]");
+fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize, clock_every: u64, sync: SyncPolicy) {
+    println!(
+        "[real-time 50 Hz, {duration} s, nodes as processes, sim in-process, /clock every {clock_every} steps, \
+         controllers --sync {}]",
+        if sync == SyncPolicy::Latest { "latest" } else { "step" }
+    );
     let mut p99s = Vec::new();
     let mut p50s = Vec::new();
+    // Each run on its own domain (no stale endpoints of the previous run): 50–53, 44–47.
+    let base = if sync == SyncPolicy::Latest { 44 } else { 50 };
     for r in 0..repeats {
-        let (lat, missed, steps) = rt.block_on(realtime_in_process_sim(50 + r as u16, duration, clock_every));
+        let domain = base + (r % 4) as u16;
+        let (lat, missed, steps) = rt.block_on(realtime_in_process_sim(domain, duration, clock_every, sync));
         let per: Vec<String> = lat
             .iter()
             .map(|l| {
@@ -198,6 +224,16 @@ fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize, clock_e
                 format!("{:.2}/{:.2}", pct(&mut l, 0.5).as_secs_f64() * 1e3, pct(&mut l, 0.99).as_secs_f64() * 1e3)
             })
             .collect();
+        if std::env::var("BENCH_TAIL_DEBUG").is_ok() {
+            // TEMP: which steps are slow (max over robots per step index).
+            let m = lat.iter().map(|l| l.len()).min().unwrap_or(0);
+            let per_step: Vec<f64> =
+                (0..m).map(|i| lat.iter().map(|l| l[i].as_secs_f64() * 1e3).fold(0.0, f64::max)).collect();
+            let mut idx: Vec<usize> = (0..m).collect();
+            idx.sort_by(|a, b| per_step[*b].partial_cmp(&per_step[*a]).unwrap());
+            let top: Vec<String> = idx.iter().take(25).map(|&i| format!("{i}:{:.2}", per_step[i])).collect();
+            println!("    TAIL {}", top.join(" "));
+        }
         let mut all: Vec<Duration> = lat.iter().flatten().copied().collect();
         let (p50, p99) = (pct(&mut all, 0.5).as_secs_f64() * 1e3, pct(&mut all, 0.99).as_secs_f64() * 1e3);
         println!(
@@ -219,6 +255,7 @@ async fn scale(
     duration: f64,
     participants: usize,
     clock_every: u64,
+    sync: SyncPolicy,
 ) -> Result<(Duration, Duration, u64, u64), String> {
     let domain = 54 + (n % 6) as u16;
     let mut cfg = coverage_nodes::plan::load_config(std::path::Path::new(&config_path())).unwrap();
@@ -258,7 +295,10 @@ async fn scale(
     for i in 1..=n {
         let (c, p, s) = (ctx_of(1 + l + i), plan.clone(), sig(&tx));
         tasks.push(tokio::spawn(async move {
-            let o = coverage_nodes::controller::ControllerOptions::new(i, Duration::from_millis(500));
+            let mut o = coverage_nodes::controller::ControllerOptions::new(i, Duration::from_millis(500));
+            if sync == SyncPolicy::Latest {
+                (o.sync, o.pose_source) = (SyncPolicy::Latest, PoseSource::Swarm);
+            }
             if let Err(e) = coverage_nodes::controller::run_coverage_controller(&c, &p.selection, o, s).await {
                 println!("    coverage_controller {i} failed: {e}");
             }
@@ -325,24 +365,32 @@ fn main() {
     if parts.contains("realtime") {
         // The sim on one thread, as the swarm_sim binary runs it (`bin_support::main_with`).
         let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-        realtime(&rt, env_or("BENCH_REALTIME_S", 10.0), repeats, env_or("BENCH_REALTIME_CLOCK_EVERY", 1u64).max(1));
+        let syncs: String = env_or("BENCH_REALTIME_SYNC", "step,latest".to_string());
+        for sync in syncs.split(',').filter_map(|s| parse_sync(s.trim())) {
+            let clock_every = env_or("BENCH_REALTIME_CLOCK_EVERY", 1u64).max(1);
+            realtime(&rt, env_or("BENCH_REALTIME_S", 10.0), repeats, clock_every, sync);
+        }
     }
     if parts.contains("scale") {
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
         let ns: String = env_or("BENCH_SCALE_N", "10,25,50,75,100".to_string());
         let participants: usize = env_or("BENCH_SCALE_PARTICIPANTS", 4);
         let clock_every: u64 = env_or("BENCH_SCALE_CLOCK_EVERY", 1);
+        let sync = parse_sync(&env_or("BENCH_SCALE_SYNC", "latest".to_string())).unwrap_or(SyncPolicy::Latest);
+        let sync_name = if sync == SyncPolicy::Latest { "latest" } else { "step" };
         for n in ns.split(',').filter_map(|s| s.trim().parse::<usize>().ok()) {
-            let (p50, p99, missed, steps) = match rt.block_on(scale(n, 6.0, participants, clock_every)) {
+            let (p50, p99, missed, steps) = match rt.block_on(scale(n, 6.0, participants, clock_every, sync)) {
                 Ok(r) => r,
                 Err(e) => {
-                    println!("[scale, one process, {participants} participants] n = {n:3}: failed: {e}");
+                    println!(
+                        "[scale, one process, {participants} participants, --sync {sync_name}] n = {n:3}: failed: {e}"
+                    );
                     break;
                 }
             };
             let ok = p99 < Duration::from_millis(20) && missed * 100 <= steps;
             println!(
-                "[scale, one process, {participants} participants] n = {n:3}: p50 {:.3} ms, p99 {:.3} ms, missed ticks {missed}/{steps} → {}",
+                "[scale, one process, {participants} participants, --sync {sync_name}] n = {n:3}: p50 {:.3} ms, p99 {:.3} ms, missed ticks {missed}/{steps} → {}",
                 p50.as_secs_f64() * 1e3,
                 p99.as_secs_f64() * 1e3,
                 if ok { "sustains 50 Hz" } else { "does NOT sustain 50 Hz" }

@@ -11,6 +11,13 @@
 //! [`PoseSource::Topic`] also subscribes `/robot_N/pose` for its own position, for a robot localised
 //! by something that publishes only its own pose.
 //!
+//! When it answers ([`SyncPolicy`]): by default step k once its pose and its patch of step k are
+//! in, so every command uses the density of its own step (lockstep reproduces the headless run).
+//! [`SyncPolicy::Latest`] (real time) answers each new pose at once with the newest patch of a step
+//! ≤ k: the density server is then off the pose → cmd_vel path, at the price of φ one step old
+//! (the server's patches carry a margin of one step's travel, so the disc one step later is
+//! still inside the window).
+//!
 //! Staleness: when its own pose or its patch has not arrived for `stale_after` of wall time
 //! (after the first input), it publishes one zero command (stamped with the latest pose stamp
 //! it has), logs a warning saying so and counts a stale event; fresh inputs re-arm it.
@@ -52,6 +59,19 @@ pub enum PoseSource {
     Topic,
 }
 
+/// When a controller answers a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum SyncPolicy {
+    /// Step k once its own pose, the poses and the patch of step k have all arrived (lockstep:
+    /// the DDS run equals the headless run).
+    #[default]
+    Step,
+    /// Each new pose step k at once, with the newest patch of a step ≤ k no older than the
+    /// staleness limit (real time: pose → cmd_vel is one hop, φ is one step old). Needs the
+    /// positions from `/swarm/poses` or `/robot_N/pose`, not from the patch.
+    Latest,
+}
+
 /// Steps between two ControllerStatus samples when no counter changed (1 s of sim time at 50 Hz).
 pub const STATUS_EVERY: u64 = 50;
 
@@ -62,6 +82,7 @@ pub struct ControllerOptions {
     /// Inputs older than this (wall time) → zero command once.
     pub stale_after: Duration,
     pub pose_source: PoseSource,
+    pub sync: SyncPolicy,
     /// A ControllerStatus every this many steps (≥ 1), and whenever the fallback or stale count or
     /// `inside_region` changes.
     pub status_every: u64,
@@ -75,6 +96,7 @@ impl ControllerOptions {
             robot,
             stale_after,
             pose_source: PoseSource::default(),
+            sync: SyncPolicy::default(),
             status_every: STATUS_EVERY,
             ros: RosArgs::default(),
         }
@@ -123,6 +145,11 @@ fn ring_push<T>(r: &mut VecDeque<(u64, T)>, k: u64, v: T) {
 
 fn ring_get<T>(r: &VecDeque<(u64, T)>, k: u64) -> Option<&T> {
     r.iter().find(|(s, _)| *s == k).map(|(_, v)| v)
+}
+
+/// The entry of the newest step ≤ k.
+fn ring_latest<T>(r: &VecDeque<(u64, T)>, k: u64) -> Option<&T> {
+    r.iter().filter(|(s, _)| *s <= k).max_by_key(|(s, _)| *s).map(|(_, v)| v)
 }
 
 /// The controller's ROS parameters: live gains and deadline, the rest read-only.
@@ -201,6 +228,11 @@ pub async fn run_coverage_controller(
     if opts.robot < 1 || opts.robot > n {
         return Err(NodeError::Usage(format!("--robot {}: must be between 1 and the team size {n}", opts.robot)));
     }
+    if opts.sync == SyncPolicy::Latest && opts.pose_source == PoseSource::Patch {
+        return Err(NodeError::Usage(
+            "--sync latest answers each pose as it arrives: it needs --pose-source swarm or topic, not patch".into(),
+        ));
+    }
     let me = opts.robot - 1;
     let id = opts.robot as u32;
     let clock: StepClock = sel.clock;
@@ -252,8 +284,9 @@ pub async fn run_coverage_controller(
     let mut last_status: Option<(u64, u64, bool)> = None;
 
     loop {
-        // Which step to try after this event.
-        let trigger: Option<u64> = tokio::select! {
+        // Which step to try after this event, and whether a step already answered is answered
+        // again (a re-sent step at start-up; never for a patch that only refreshes φ).
+        let trigger: Option<(u64, bool)> = tokio::select! {
             _ = &mut shutdown => break,
             Some(u) = param_rx.recv() => {
                 if apply_param(&mut params, &mut stale_after, &u.name, &u.value) && u.name == "stale_after_ms" {
@@ -276,7 +309,7 @@ pub async fn run_coverage_controller(
                             out.region = Some(a.region_index);
                             task = Some((t, mates));
                         }
-                        latest_pose_step
+                        latest_pose_step.map(|k| (k, true))
                     } else { None }
                 }
             },
@@ -290,7 +323,7 @@ pub async fn run_coverage_controller(
                         last_pose_rx = Some(now);
                         latest_pose_step = Some(latest_pose_step.map_or(k, |s| s.max(k)));
                         ring_push(&mut own, k, (vec2(&p.pose.position), now));
-                        Some(k)
+                        Some((k, true))
                     }
                 }
             },
@@ -311,7 +344,7 @@ pub async fn run_coverage_controller(
                                 ring_push(&mut own, k, (ps[me], now));
                             }
                             ring_push(&mut all, k, ps);
-                            Some(k)
+                            Some((k, true))
                         }
                     }
                 }
@@ -343,7 +376,11 @@ pub async fn run_coverage_controller(
                                 ring_push(&mut all, k, ps);
                             }
                             ring_push(&mut patches, k, (g, p, now));
-                            Some(k)
+                            match opts.sync {
+                                SyncPolicy::Step => Some((k, true)),
+                                // The newest pose may have waited for a first (or fresh) patch.
+                                SyncPolicy::Latest => latest_pose_step.map(|s| (s, false)),
+                            }
                         }
                     }
                 }
@@ -371,10 +408,15 @@ pub async fn run_coverage_controller(
                 None
             }
         };
-        let Some(k) = trigger else { continue };
+        let Some((k, may_replay)) = trigger else { continue };
         let Some((t, mates)) = task.as_ref() else { continue };
+        let patch_of = |k: u64| match opts.sync {
+            SyncPolicy::Step => ring_get(&patches, k),
+            // Never a patch older than the staleness limit: the stale check has commanded zero.
+            SyncPolicy::Latest => ring_latest(&patches, k).filter(|(_, _, rx)| rx.elapsed() <= stale_after),
+        };
         if let Some((ak, u)) = answered {
-            if k == ak && ring_get(&patches, k).is_some() && ring_get(&own, k).is_some() {
+            if k == ak && may_replay && patch_of(k).is_some() && ring_get(&own, k).is_some() {
                 // A re-sent step (start-up): answer again with the same command.
                 out.replays += 1;
                 publish(&cmd_pub, twist_stamped(u, clock.stamp(k)), "cmd_vel");
@@ -385,7 +427,7 @@ pub async fn run_coverage_controller(
             }
         }
         let (Some(&(p, pose_rx)), Some(pos), Some((g, patch, patch_rx))) =
-            (ring_get(&own, k), ring_get(&all, k), ring_get(&patches, k))
+            (ring_get(&own, k), ring_get(&all, k), patch_of(k))
         else {
             continue;
         };

@@ -160,6 +160,12 @@ pub async fn run_density_server(
     // ζ^j only at the steps the simulator records (and waits for): every `record_interval_s`.
     let status_every = plan.selection.config.simulation.record_every();
     let mut warned_size = false;
+    // Each patch covers the disc grown by one step of the fastest travel the actuator box allows
+    // (√2·u_max·dt): a controller acting on the latest patch (`--sync latest`) still finds every
+    // cell of its disc one step later. The extra cells are never read by a controller of the same
+    // step (it integrates over its disc only), so lockstep results are unchanged.
+    let margin_m =
+        std::f64::consts::SQRT_2 * plan.selection.controller_params().cbf.max_speed_mps * plan.selection.dt_s();
 
     loop {
         let poses: Option<(u64, PoseArray)> = tokio::select! {
@@ -253,7 +259,7 @@ pub async fn run_density_server(
         let mut patches = Vec::with_capacity(team.robots.len());
         let mut core_patches = Vec::with_capacity(team.robots.len());
         for (&(i, r), publ) in team.robots.iter().zip(&team.patch_pubs) {
-            let patch = state.patch(pos[i], r);
+            let patch = state.patch(pos[i], r + margin_m);
             let mut m = patch_msg(&patch, &geom, k, stamp, i, j);
             // Every robot's position of step k: the controller needs nothing else for the step.
             m.robot_positions = p.poses.iter().map(|q| q.position).collect();

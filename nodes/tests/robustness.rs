@@ -313,3 +313,185 @@ async fn nan_and_oversized_commands_are_dropped_or_clamped_by_the_sim() {
     let _ = feeder.await;
     drop(ctx);
 }
+
+/// `--sync latest`: robot 1's controller answers each new pose at once with the newest patch it
+/// holds (not waiting for the patch of the pose's step), exactly as the core computes it from
+/// those inputs; once the newest patch is older than the staleness limit it commands zero once
+/// and answers no further pose with that patch.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn latest_sync_answers_each_pose_with_the_newest_patch() {
+    use coverage_core::coverage::{control, ControlInputs};
+    use coverage_core::density::RegionRaster;
+    use coverage_nodes::controller::{run_coverage_controller, SyncPolicy};
+    use coverage_nodes::conv::{patch_from_msg, task_from_assignment, StepClock};
+    use coverage_nodes::error::NodeError;
+    use ros2_client::Publisher;
+
+    let domain = 100;
+    let cfg = config(1.0);
+    let plan = plan(cfg.clone(), 3, 0);
+    let ctx = context(domain).unwrap();
+    let stale = Duration::from_millis(1500);
+    // A status every step: its `mass` (∫φ over the robot's sensing set) says which patch was used.
+    let latest = ControllerOptions {
+        sync: SyncPolicy::Latest,
+        pose_source: PoseSource::Swarm,
+        status_every: 1,
+        ..ControllerOptions::new(1, stale)
+    };
+
+    // The patch carries no answer to wait for in this mode: positions from the patch are refused.
+    let bad = ControllerOptions { pose_source: PoseSource::Patch, ..latest.clone() };
+    match run_coverage_controller(&ctx, &plan.selection, bad, std::future::pending()).await {
+        Err(NodeError::Usage(m)) => assert!(m.contains("--pose-source"), "{m}"),
+        other => panic!("expected a usage error, got {other:?}"),
+    }
+
+    let stop = Stop::new();
+    let ctl = spawn_controller_with(&ctx, &plan, latest, &stop);
+    let (bases, a) = plan.allocate();
+    let assignments = plan.region_assignments(&bases, &a, Default::default());
+    let feeder_ctx = context(domain).unwrap();
+    let mut node = RosNode::new(&feeder_ctx, "/", "test_latest_feeder").unwrap();
+    let q = qos::stream();
+    let apub =
+        node.publisher::<RegionAssignment>(coverage_nodes::allocator::ASSIGNMENTS_TOPIC, &qos::latched(3)).unwrap();
+    let all_pub = node.publisher::<PoseArray>(POSES_TOPIC, &q).unwrap();
+    let patch_pub = node.publisher::<DensityPatch>(&patch_topic(1), &q).unwrap();
+    let cmd_sub = node.subscription::<TwistStamped>(&cmd_topic(1), &q).unwrap();
+    let status_sub = node.subscription::<ControllerStatus>(&controller_status_topic(1), &q).unwrap();
+    let j = a.maco.region_of_robot[0];
+    let mine = assignments.iter().find(|m| m.region_index as usize == j + 1).unwrap().clone();
+    for m in assignments {
+        apub.publish(m).unwrap();
+    }
+    let model = plan.prepared.partitions[&3].models[j].clone();
+    let mut state = DensityState::new(model.clone());
+    let clock = plan.selection.clock;
+    let radius = plan.prepared.radii[0];
+    let mut cmds = Box::pin(cmd_sub.async_stream());
+    let mut statuses = Box::pin(status_sub.async_stream());
+    patch_pub.wait_for_subscription(&node.node).await;
+    all_pub.wait_for_subscription(&node.node).await;
+
+    // What the controller must command for positions `pos` and patch message `m`, and the mass.
+    let task = task_from_assignment(&mine, 1).unwrap();
+    let mates: Vec<usize> = mine.robot_ids.iter().filter(|&&r| r != 1).map(|&r| r as usize - 1).collect();
+    let params = plan.selection.controller_params();
+    let expect = |pos: &[coverage_core::geom::Vec2], m: &DensityPatch| {
+        let (g, patch) = patch_from_msg(m).unwrap();
+        let rr = RegionRaster::new(g, task.hull.clone());
+        let teammates: Vec<_> = mates.iter().map(|&i| pos[i]).collect();
+        let others: Vec<_> = pos[1..].to_vec();
+        let inp =
+            ControlInputs { position: pos[0], teammates: &teammates, others: &others, patch: &patch, raster: &rr };
+        let o = control(&task, &params, &inp, &mut Vec::new());
+        (o.cbf.u, o.integrals.mass)
+    };
+    // The mass the controller reported for step k.
+    let mut mass_of = async |k: u64| loop {
+        let (s, _) =
+            tokio::time::timeout(Duration::from_secs(5), statuses.next()).await.expect("status").unwrap().unwrap();
+        if s.step == k {
+            break s.mass;
+        }
+    };
+    // Robot 1 inside its region (from its centroid, 5 cm in x a step: the patch decides its
+    // command); the others stay at their bases.
+    let pos_at = |k: u64| {
+        let mut p = bases.clone();
+        p[0] = task.centroid + v2(0.05 * k as f64, 0.0);
+        p
+    };
+    let patch_of = |state: &DensityState, k: u64| {
+        patch_msg(&state.patch(pos_at(k)[0], radius), &model.geom, k, clock.stamp(k), 0, j)
+    };
+    // Publishes the poses of step k (and `patch`; re-sent until answered), returns the command for k.
+    async fn answer<S>(
+        k: u64,
+        patch: Option<&DensityPatch>,
+        pos: Vec<coverage_core::geom::Vec2>,
+        (clock, all_pub, patch_pub, cmds): (StepClock, &Publisher<PoseArray>, &Publisher<DensityPatch>, &mut S),
+    ) -> coverage_core::geom::Vec2
+    where
+        S: futures::Stream<Item = ros2_client::ReadResult<(TwistStamped, ros2_client::MessageInfo)>> + Unpin,
+    {
+        let t0 = std::time::Instant::now();
+        loop {
+            if let Some(m) = patch {
+                patch_pub.publish(m.clone()).unwrap();
+            }
+            all_pub.publish(pose_array(&pos, clock.stamp(k))).unwrap();
+            match tokio::time::timeout(Duration::from_millis(250), cmds.next()).await {
+                Ok(Some(Ok((c, _)))) if c.header.stamp == clock.stamp(k) => break velocity(&c),
+                _ => assert!(t0.elapsed() < Duration::from_secs(10), "no command for step {k} within 10 s"),
+            }
+        }
+    }
+
+    // Step 0 with its patch; steps 1–3 without a new one: each is answered with patch 0.
+    let p0 = patch_of(&state, 0);
+    let u = answer(0, Some(&p0), pos_at(0), (clock, &all_pub, &patch_pub, &mut cmds)).await;
+    assert_eq!((u, mass_of(0).await), expect(&pos_at(0), &p0));
+    let mut seen = Vec::new();
+    for k in 1..=3 {
+        let u = answer(k, None, pos_at(k), (clock, &all_pub, &patch_pub, &mut cmds)).await;
+        let m = mass_of(k).await;
+        assert_eq!((u, m), expect(&pos_at(k), &p0), "step {k} is answered at once with patch 0");
+        seen.push(m);
+    }
+    assert!(seen.windows(2).all(|w| w[0] != w[1]), "the mass follows the new positions: {seen:?}");
+    // A newer patch (φ after two decay steps, step 2) is used from then on.
+    for k in 0..2 {
+        let s = coverage_core::coverage::Sensor { position: pos_at(k)[0], radius, neighbours: &[] };
+        state.step(&[s], &[]);
+    }
+    let p2 = patch_of(&state, 2);
+    assert_ne!(p2.values, p0.values);
+    patch_pub.publish(p2.clone()).unwrap();
+    let t_last_patch = std::time::Instant::now();
+    // Step 4 may still be answered with patch 0 if patch 2 is not in yet: wait for the step whose
+    // command is computed from patch 2.
+    let mut k = 4;
+    loop {
+        let u = answer(k, None, pos_at(k), (clock, &all_pub, &patch_pub, &mut cmds)).await;
+        let got = (u, mass_of(k).await);
+        if got == expect(&pos_at(k), &p2) {
+            break;
+        }
+        assert_eq!(got, expect(&pos_at(k), &p0), "step {k}: neither patch 0 nor patch 2");
+        assert!(k < 20, "patch 2 never used");
+        k += 1;
+    }
+
+    // No more patches: poses keep coming every 50 ms. After the staleness limit, one zero command
+    // and then no answer to any pose.
+    let mut zero_at = None;
+    let mut after_zero = 0;
+    while t_last_patch.elapsed() < stale * 2 + Duration::from_millis(500) {
+        k += 1;
+        all_pub.publish(pose_array(&pos_at(k), clock.stamp(k))).unwrap();
+        while let Ok(Some(Ok((c, _)))) = tokio::time::timeout(Duration::from_millis(50), cmds.next()).await {
+            let u = velocity(&c);
+            if zero_at.is_some() {
+                after_zero += 1;
+            } else if u == v2(0.0, 0.0) {
+                zero_at = Some(t_last_patch.elapsed());
+            } else {
+                let s = clock.step(&c.header.stamp).unwrap();
+                assert_eq!(u, expect(&pos_at(s), &p2).0, "step {s} answered with patch 2 while it is fresh");
+            }
+        }
+    }
+    let zero_at = zero_at.expect("a zero command once patch 2 is stale");
+    assert!(zero_at >= stale, "zero command after {zero_at:?}, before the {stale:?} limit");
+    assert_eq!(after_zero, 0, "no command after the zero command while the patch is stale");
+    stop.fire();
+    let out = ctl.await.unwrap();
+    assert_eq!(out.stale_events, 1);
+    drop((cmds, statuses));
+    drop((apub, all_pub, patch_pub, cmd_sub, status_sub));
+    node.shutdown().await;
+    drop(feeder_ctx);
+    drop(ctx);
+}

@@ -3,7 +3,7 @@
 use clap::Parser;
 use coverage_nodes::bin_support::main_with;
 use coverage_nodes::cli::{parse_or_exit, shutdown_signal, ScenarioArgs};
-use coverage_nodes::controller::{run_coverage_controller, ControllerOptions, PoseSource, STATUS_EVERY};
+use coverage_nodes::controller::{run_coverage_controller, ControllerOptions, PoseSource, SyncPolicy, STATUS_EVERY};
 use coverage_nodes::error::NodeError;
 use coverage_nodes::plan::Selection;
 use std::process::ExitCode;
@@ -21,9 +21,15 @@ struct Cli {
     #[arg(long, value_name = "MS", default_value_t = 500)]
     stale_after_ms: u64,
     /// Positions from the density patch (patch), from /swarm/poses (swarm), or own from /robot_N/pose
-    /// and the others from /swarm/poses (topic: a robot localised elsewhere).
-    #[arg(long, value_enum, default_value = "patch")]
-    pose_source: PoseSource,
+    /// and the others from /swarm/poses (topic: a robot localised elsewhere). Default: patch with
+    /// --sync step, swarm with --sync latest.
+    #[arg(long, value_enum)]
+    pose_source: Option<PoseSource>,
+    /// step: answer step k once its pose and its density patch of step k are in (lockstep: the
+    /// run equals the headless one). latest: answer each pose at once with the newest patch (real
+    /// time: the density server is off the pose → cmd_vel path; φ is one step old).
+    #[arg(long, value_enum, default_value = "step")]
+    sync: SyncPolicy,
     /// A /robot_N/controller_status every STEPS steps, and whenever a counter changes.
     #[arg(long, value_name = "STEPS", default_value_t = STATUS_EVERY, value_parser = clap::value_parser!(u64).range(1..))]
     status_every: u64,
@@ -34,7 +40,11 @@ fn main() -> ExitCode {
     let opts = ControllerOptions {
         robot: cli.robot,
         stale_after: Duration::from_millis(cli.stale_after_ms),
-        pose_source: cli.pose_source,
+        pose_source: cli.pose_source.unwrap_or(match cli.sync {
+            SyncPolicy::Step => PoseSource::Patch,
+            SyncPolicy::Latest => PoseSource::Swarm,
+        }),
+        sync: cli.sync,
         status_every: cli.status_every,
         ros,
     };
