@@ -11,7 +11,6 @@ use ros2_client::{
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::future::Future;
-use std::time::Duration;
 use tokio::task::JoinHandle;
 
 /// A Context on DDS domain `domain` (`Context::new()` would always use 0).
@@ -71,26 +70,16 @@ impl RosNode {
         self.node.create_publisher::<M>(&t, Some(qos.clone())).map_err(NodeError::ros)
     }
 
-    /// A subscription. RustDDS hands new readers to its event-loop thread through a channel of
-    /// 100 and fails the creation when that is full (a node creating ~100 readers at once on a
-    /// busy machine, e.g. swarm_sim with 50 robots: "Cannot add DataReader … sending on a full
-    /// channel"); such a failure is retried after a short pause, for up to 10 s.
+    /// A subscription. (RustDDS hands new readers to its event loop through a bounded channel;
+    /// the vendored copy waits for room there, up to 10 s, instead of failing the creation when a
+    /// burst of new readers outruns a busy event loop: `vendor/rustdds/PATCHED.md`.)
     pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
         &mut self,
         topic: &str,
         qos: &QosProfile,
     ) -> Result<Subscription<M>, NodeError> {
         let t = self.topic::<M>(topic, qos)?;
-        let t0 = std::time::Instant::now();
-        loop {
-            match self.node.create_subscription::<M>(&t, Some(qos.clone())) {
-                Err(e) if format!("{e:?}").contains("full channel") && t0.elapsed() < Duration::from_secs(10) => {
-                    log::debug!("{topic}: RustDDS's reader queue is full, retrying");
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-                r => return r.map_err(NodeError::ros),
-            }
-        }
+        self.node.create_subscription::<M>(&t, Some(qos.clone())).map_err(NodeError::ros)
     }
 
     fn topic<M: RosMessage>(

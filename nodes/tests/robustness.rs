@@ -495,3 +495,59 @@ async fn latest_sync_answers_each_pose_with_the_newest_patch() {
     drop(feeder_ctx);
     drop(ctx);
 }
+
+/// Many readers created at once on one participant (a node's parameter services, a 50-robot
+/// swarm_sim's subscriptions, many nodes starting in one process), with a second participant on
+/// the domain to which each is announced. RustDDS hands each new reader to its event loop through
+/// a bounded channel (100) and used to fail the creation ("Cannot add DataReader … sending on a
+/// full channel") when the user threads outran a busy event loop; the vendored copy now waits for
+/// room. Created with ros2-client directly (our `RosNode::subscription` no longer retries), and the
+/// last reader must receive. On an idle machine this passed before the change too (the event loop
+/// kept up: 1000 readers in ~0.7 s): the failure needs an event loop busy with other work, as in a
+/// large graph's start-up.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn hundreds_of_readers_created_at_once_all_work() {
+    use coverage_msgs::rosgraph_msgs::Clock;
+    const N: usize = 500;
+    let ctx = context(101).unwrap();
+    // A second participant on the domain: each new reader is also announced to it (SEDP), which
+    // keeps the first participant's event loop busy while the readers pour in.
+    let other = context(101).unwrap();
+    let mut other_node = RosNode::new(&other, "/", "test_many_readers_peer").unwrap();
+    let mut node = RosNode::new(&ctx, "/", "test_many_readers").unwrap();
+    let q = qos::stream();
+    let peer_readers: Vec<_> =
+        (0..N).map(|i| other_node.subscription::<Clock>(&format!("/many_readers/t{i}"), &q).unwrap()).collect();
+    let topics: Vec<_> = (0..N)
+        .map(|i| {
+            let name = ros2_client::Name::parse(&format!("/many_readers/t{i}")).unwrap();
+            let t = ros2_client::MessageTypeName::new("rosgraph_msgs", "Clock");
+            node.node.create_topic(&name, t, &q).unwrap()
+        })
+        .collect();
+    let t0 = std::time::Instant::now();
+    let subs: Vec<ros2_client::Subscription<Clock>> = topics
+        .iter()
+        .enumerate()
+        .map(|(i, t)| node.node.create_subscription(t, Some(q.clone())).unwrap_or_else(|e| panic!("reader {i}: {e:?}")))
+        .collect();
+    eprintln!("{N} readers created in {:?}", t0.elapsed());
+    // The last one created receives (the event loop has built every reader before it).
+    let last = topics.last().unwrap();
+    let publ = node.node.create_publisher::<Clock>(last, Some(q.clone())).unwrap();
+    publ.wait_for_subscription(&node.node).await;
+    let mut st = Box::pin(subs.last().unwrap().async_stream());
+    let got = loop {
+        publ.publish(Clock { clock: Time::new(1, 2) }).unwrap();
+        if let Ok(Some(Ok((m, _)))) = tokio::time::timeout(Duration::from_millis(200), st.next()).await {
+            break m;
+        }
+    };
+    assert_eq!(got.clock, Time::new(1, 2));
+    drop(st);
+    drop((subs, publ));
+    drop(peer_readers);
+    node.shutdown().await;
+    other_node.shutdown().await;
+    drop((ctx, other));
+}
