@@ -16,7 +16,8 @@
 //! Environment: `BENCH_PARTS` (default `lockstep,realtime,scale`), `BENCH_REPEATS` (3; the median
 //! is printed with every run), `BENCH_LOCKSTEP_S` (120), `BENCH_REALTIME_S` (10), `BENCH_REALTIME_CLOCK_EVERY` (1),
 //! `BENCH_REALTIME_SYNC` (`step,latest`: the controllers' `--sync`, one set of runs each),
-//! `BENCH_SCALE_SYNC` (`latest`), `BENCH_SCALE_N`
+//! `BENCH_REALTIME_SLOWEST` (set: print each run's 25 slowest steps), `BENCH_SCALE_SYNC` (`step`),
+//! `BENCH_SCALE_N`
 //! (`10,25,50,75,100`). DDS domains 40–59 (below the test and interop domains, and below 102 so
 //! the DDS ports stay out of Linux's ephemeral port range).
 
@@ -224,15 +225,16 @@ fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize, clock_e
                 format!("{:.2}/{:.2}", pct(&mut l, 0.5).as_secs_f64() * 1e3, pct(&mut l, 0.99).as_secs_f64() * 1e3)
             })
             .collect();
-        if std::env::var("BENCH_TAIL_DEBUG").is_ok() {
-            // TEMP: which steps are slow (max over robots per step index).
+        if std::env::var("BENCH_REALTIME_SLOWEST").is_ok() {
+            // The 25 slowest steps (index in the run: the latest robot's latency), to see whether
+            // the tail is periodic (statuses, /clock) or spread.
             let m = lat.iter().map(|l| l.len()).min().unwrap_or(0);
             let per_step: Vec<f64> =
                 (0..m).map(|i| lat.iter().map(|l| l[i].as_secs_f64() * 1e3).fold(0.0, f64::max)).collect();
             let mut idx: Vec<usize> = (0..m).collect();
             idx.sort_by(|a, b| per_step[*b].partial_cmp(&per_step[*a]).unwrap());
             let top: Vec<String> = idx.iter().take(25).map(|&i| format!("{i}:{:.2}", per_step[i])).collect();
-            println!("    TAIL {}", top.join(" "));
+            println!("    slowest steps (index:ms): {}", top.join(" "));
         }
         let mut all: Vec<Duration> = lat.iter().flatten().copied().collect();
         let (p50, p99) = (pct(&mut all, 0.5).as_secs_f64() * 1e3, pct(&mut all, 0.99).as_secs_f64() * 1e3);
@@ -351,12 +353,61 @@ fn reference_speed() {
     );
 }
 
+/// The machine's wake-up speed now, which the DDS figures follow more closely than the compute
+/// reference: a UDP ping-pong on loopback between two threads (each blocked in `recv`, as a
+/// node's event loop is), one-way time = round trip / 2. Back to back (the vCPUs stay awake, as
+/// in lockstep) and with 20 ms between pings (the vCPUs halt between them, as between 50 Hz ticks).
+fn reference_wakeup() {
+    use std::net::UdpSocket;
+    let run = || -> std::io::Result<(f64, f64, f64)> {
+        let a = UdpSocket::bind("127.0.0.1:0")?;
+        let b = UdpSocket::bind("127.0.0.1:0")?;
+        a.connect(b.local_addr()?)?;
+        b.connect(a.local_addr()?)?;
+        let echo = std::thread::spawn(move || {
+            let mut buf = [0u8; 64];
+            while let Ok(n) = b.recv(&mut buf) {
+                if n == 0 || b.send(&buf[..n]).is_err() {
+                    break;
+                }
+            }
+        });
+        let mut buf = [0u8; 64];
+        let mut one_way = |gap: Duration, count: usize| -> std::io::Result<Vec<f64>> {
+            let mut v = Vec::with_capacity(count);
+            for _ in 0..count {
+                if !gap.is_zero() {
+                    std::thread::sleep(gap);
+                }
+                let t0 = std::time::Instant::now();
+                a.send(&[1u8; 32])?;
+                a.recv(&mut buf)?;
+                v.push(t0.elapsed().as_secs_f64() * 1e6 / 2.0);
+            }
+            v.sort_by(f64::total_cmp);
+            Ok(v)
+        };
+        let warm = one_way(Duration::ZERO, 5000)?;
+        let cold = one_way(Duration::from_millis(20), 100)?;
+        a.send(&[])?; // an empty datagram stops the echo thread
+        let _ = echo.join();
+        Ok((warm[warm.len() / 2], cold[cold.len() / 2], cold[cold.len() * 99 / 100]))
+    };
+    match run() {
+        Ok((w, c50, c99)) => println!(
+            "[reference] UDP loopback wake-up, one way: back to back p50 {w:.1} µs; 20 ms apart p50 {c50:.1} µs, p99 {c99:.1} µs"
+        ),
+        Err(e) => println!("[reference] UDP wake-up probe: {e}"),
+    }
+}
+
 fn main() {
     if !bench_requested() {
         return;
     }
     coverage_nodes::cli::init_logging();
     reference_speed();
+    reference_wakeup();
     let parts: String = env_or("BENCH_PARTS", "lockstep,realtime,scale".to_string());
     let repeats: usize = env_or("BENCH_REPEATS", 3usize).max(1);
     if parts.contains("lockstep") {
@@ -376,7 +427,7 @@ fn main() {
         let ns: String = env_or("BENCH_SCALE_N", "10,25,50,75,100".to_string());
         let participants: usize = env_or("BENCH_SCALE_PARTICIPANTS", 4);
         let clock_every: u64 = env_or("BENCH_SCALE_CLOCK_EVERY", 1);
-        let sync = parse_sync(&env_or("BENCH_SCALE_SYNC", "latest".to_string())).unwrap_or(SyncPolicy::Latest);
+        let sync = parse_sync(&env_or("BENCH_SCALE_SYNC", "step".to_string())).unwrap_or(SyncPolicy::Step);
         let sync_name = if sync == SyncPolicy::Latest { "latest" } else { "step" };
         for n in ns.split(',').filter_map(|s| s.trim().parse::<usize>().ok()) {
             let (p50, p99, missed, steps) = match rt.block_on(scale(n, 6.0, participants, clock_every, sync)) {
