@@ -10,6 +10,7 @@ launch:
   - arg: { name: "duration", default: "30" }
   - arg: { name: "viz", default: "true", description: "start swarm_viz (/swarm/markers for RViz)" }
   - arg: { name: "stale_after_ms", default: "500" }
+  - arg: { name: "sync", default: "step", description: "controllers' --sync: step (wait for the step's patch) or latest (answer each pose with the newest patch)" }
   - node:
       pkg: "coverage_swarm"
       exec: "task_allocator"
@@ -40,7 +41,7 @@ launch:
           pkg: "coverage_swarm"
           exec: "coverage_controller"
           name: "coverage_controller"
-          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 1 --stale-after-ms $(var stale_after_ms)"
+          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 1 --stale-after-ms $(var stale_after_ms) --sync $(var sync)"
           param:
             - { name: "use_sim_time", value: false }
   - group:
@@ -49,7 +50,7 @@ launch:
           pkg: "coverage_swarm"
           exec: "coverage_controller"
           name: "coverage_controller"
-          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 2 --stale-after-ms $(var stale_after_ms)"
+          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 2 --stale-after-ms $(var stale_after_ms) --sync $(var sync)"
           param:
             - { name: "use_sim_time", value: false }
   - group:
@@ -58,7 +59,7 @@ launch:
           pkg: "coverage_swarm"
           exec: "coverage_controller"
           name: "coverage_controller"
-          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 3 --stale-after-ms $(var stale_after_ms)"
+          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 3 --stale-after-ms $(var stale_after_ms) --sync $(var sync)"
           param:
             - { name: "use_sim_time", value: false }
   - group:
@@ -67,7 +68,7 @@ launch:
           pkg: "coverage_swarm"
           exec: "coverage_controller"
           name: "coverage_controller"
-          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 4 --stale-after-ms $(var stale_after_ms)"
+          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 4 --stale-after-ms $(var stale_after_ms) --sync $(var sync)"
           param:
             - { name: "use_sim_time", value: false }
   - group:
@@ -76,7 +77,7 @@ launch:
           pkg: "coverage_swarm"
           exec: "coverage_controller"
           name: "coverage_controller"
-          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 5 --stale-after-ms $(var stale_after_ms)"
+          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 5 --stale-after-ms $(var stale_after_ms) --sync $(var sync)"
           param:
             - { name: "use_sim_time", value: false }
   - group:
@@ -85,7 +86,7 @@ launch:
           pkg: "coverage_swarm"
           exec: "coverage_controller"
           name: "coverage_controller"
-          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 6 --stale-after-ms $(var stale_after_ms)"
+          args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --robot 6 --stale-after-ms $(var stale_after_ms) --sync $(var sync)"
           param:
             - { name: "use_sim_time", value: false }
   - node:
