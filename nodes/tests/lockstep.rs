@@ -8,6 +8,7 @@ use coverage_core::experiment::{build_world, run_one};
 use coverage_core::geom::{v2, ConvexPolygon};
 use coverage_msgs::geometry_msgs::PoseArray;
 use coverage_msgs::rosgraph_msgs::Clock;
+use coverage_nodes::controller::{ControllerOptions, PoseSource, SyncPolicy};
 use coverage_nodes::sim::{Mode, SimOptions};
 use futures::StreamExt;
 use std::time::Duration;
@@ -163,7 +164,17 @@ async fn realtime_run_answers_steps_and_sends_clock_after_the_poses() {
             }
         })
     };
-    let run = run_system(67, plan.clone(), opts, Duration::from_secs(60), |_| async {}).await;
+    // Robots 1–3 wait for their step's patch (`--sync step`), 4–6 answer each pose with the newest
+    // patch (`--sync latest`, positions from /swarm/poses): both policies end to end over DDS.
+    let ctl = |i: usize| {
+        let o = ControllerOptions::new(i, Duration::from_secs(60));
+        if i > 3 {
+            ControllerOptions { sync: SyncPolicy::Latest, pose_source: PoseSource::Swarm, ..o }
+        } else {
+            o
+        }
+    };
+    let run = run_system_with(67, plan.clone(), opts, ctl, |_| async {}).await;
     probe.abort();
     let sim = &run.sim;
     assert!(sim.completed);

@@ -132,12 +132,27 @@ where
     F: FnOnce(Context) -> Fut,
     Fut: std::future::Future<Output = ()>,
 {
+    run_system_with(domain, plan, sim, |i| ControllerOptions::new(i, stale_after), before_sim).await
+}
+
+/// [`run_system`] with robot i's controller options from `controller(i)` (1-based).
+pub async fn run_system_with<F, Fut>(
+    domain: u16,
+    plan: Arc<Plan>,
+    sim: SimOptions,
+    controller: impl Fn(usize) -> ControllerOptions,
+    before_sim: F,
+) -> SystemRun
+where
+    F: FnOnce(Context) -> Fut,
+    Fut: std::future::Future<Output = ()>,
+{
     let ctx = context(domain).unwrap();
     let stop = Stop::new();
     let (n, l) = (plan.selection.robots, plan.l());
     let alloc = spawn_allocator(&ctx, &plan, &stop);
     let dens: Vec<_> = (1..=l).map(|j| spawn_density(&ctx, &plan, j, &stop)).collect();
-    let ctls: Vec<_> = (1..=n).map(|i| spawn_controller(&ctx, &plan, i, stale_after, &stop)).collect();
+    let ctls: Vec<_> = (1..=n).map(|i| spawn_controller_with(&ctx, &plan, controller(i), &stop)).collect();
     before_sim(ctx.clone()).await;
     let sim_stop = Stop::new();
     let out = run_swarm_sim(&ctx, &plan, sim, sim_stop.signal()).await.expect("sim");
