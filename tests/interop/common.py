@@ -162,8 +162,9 @@ def wait_logs(procs: Procs, lines: dict, timeout: float):
         time.sleep(0.05)  # polling log files: no event to wait on
 
 
-def spin_until(node, pred, timeout: float, procs: Procs = None, what: str = "condition"):
-    """Spin `node` until `pred()` is true; Failure after `timeout` s (or when a node process dies)."""
+def spin_until(node, pred, timeout: float, procs: Procs = None, what: str = "condition", executor=None):
+    """Spin `node` until `pred()` is true; Failure after `timeout` s (or when a node process dies).
+    `executor`: the one to spin with, for a node of another rclpy Context than the default."""
     deadline = time.monotonic() + timeout
     while True:
         if pred():
@@ -175,7 +176,7 @@ def spin_until(node, pred, timeout: float, procs: Procs = None, what: str = "con
         if node is None:
             time.sleep(0.05)  # polling a graph query: nothing to spin
         else:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            rclpy.spin_once(node, executor=executor, timeout_sec=0.05)
 
 
 def run_test(name: str, body):

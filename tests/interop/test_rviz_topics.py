@@ -22,7 +22,9 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import (COMMON, N_REGIONS, N_ROBOTS, ROOT, bin_dir, check, run_test, spin_until,  # noqa: E402
                     start_system, stamp_ns, wait_logs)
+import rclpy  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
@@ -152,7 +154,10 @@ def decayed_near_robots(g, first, robots, pos):
     return len(near) >= 20 and sum(now < then for now, then in near) >= 0.9 * len(near)
 
 
-def body(node, procs):
+def body(early, procs):
+    # RViz as the README says to run it: started after the nodes, in its own participant. A
+    # participant already running when the nodes start (the harness's `early` node) was once seen to
+    # miss a writer for 20 s (README, known limits); test_graph reports what such a participant sees.
     check_rviz_config()
     alloc = allocation()
     regions = alloc["region_list"]
@@ -161,17 +166,32 @@ def body(node, procs):
     procs.start("swarm_viz", "swarm_viz")
     for j in range(1, N_REGIONS + 1):
         wait_logs(procs, {"swarm_viz": f"region {j}: robots"}, 20)
+    ctx = rclpy.Context()
+    ctx.init()
+    node = rclpy.create_node("interop_rviz_late", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        watch(node, executor, procs, alloc, regions)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+
+
+def watch(node, executor, procs, alloc, regions):
+    """Subscribes what RViz would, starts the sim, checks the markers and the grids."""
     arrays, grids = [], {j: [] for j in range(1, N_REGIONS + 1)}
     node.create_subscription(MarkerArray, "/swarm/markers", arrays.append, MARKER_QOS)
     for j in grids:
         node.create_subscription(OccupancyGrid, f"/region_{j}/density_grid", grids[j].append, GRID_QOS)
     topics = ["/swarm/markers"] + [f"/region_{j}/density_grid" for j in grids]
     spin_until(node, lambda: all(node.count_publishers(t) >= 1 for t in topics), 20, procs,
-               lambda: f"publishers of {[t for t in topics if node.count_publishers(t) < 1]}")
+               lambda: f"publishers of {[t for t in topics if node.count_publishers(t) < 1]}", executor)
     procs.start("swarm_sim", "swarm_sim", "--mode", "realtime", "--duration", "60")
 
     # Markers: every array with all regions known is complete and right.
-    spin_until(node, lambda: len(arrays) >= 10, 30, procs, lambda: f"10 MarkerArrays (have {len(arrays)})")
+    spin_until(node, lambda: len(arrays) >= 10, 30, procs, lambda: f"10 MarkerArrays (have {len(arrays)})", executor)
     checked = 0
     for m in arrays:
         if sum(1 for k in m.markers if k.ns == "hulls") == N_REGIONS:
@@ -198,7 +218,8 @@ def body(node, procs):
         return len(done) == N_REGIONS
 
     spin_until(node, progress, 45, procs, lambda: f"φ to decay near the robots of every region (done: {sorted(done)}, "
-                                                  f"grids received {({j: len(v) for j, v in grids.items()})})")
+                                                  f"grids received {({j: len(v) for j, v in grids.items()})})",
+               executor)
     for j, gs in grids.items():
         for g in gs:
             check_grid(j, g, regions[j - 1])
