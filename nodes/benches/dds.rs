@@ -31,13 +31,14 @@ use std::time::Duration;
 mod common;
 use common::{bench_requested, clock_ticks, config_path, median, scenario_args, terminate, SCENARIO};
 
-/// `step` or `latest` (the controllers' `--sync`).
+/// `step` or `latest` (the controllers' `--sync`, by its CLI value names).
 fn parse_sync(s: &str) -> Option<SyncPolicy> {
-    match s {
-        "step" => Some(SyncPolicy::Step),
-        "latest" => Some(SyncPolicy::Latest),
-        _ => None,
-    }
+    clap::ValueEnum::from_str(s, false).ok()
+}
+
+/// The `--sync` value name of `sync`.
+fn sync_name(sync: SyncPolicy) -> String {
+    clap::ValueEnum::to_possible_value(&sync).map(|v| v.get_name().to_string()).unwrap_or_default()
 }
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
@@ -62,8 +63,7 @@ fn others(domain: u16, l: usize, n: usize, sync: SyncPolicy) -> Vec<(&'static st
         c.push(("density", spawn(env!("CARGO_BIN_EXE_density_server"), &args, domain)));
     }
     for i in 1..=n {
-        let sync = if sync == SyncPolicy::Latest { "latest" } else { "step" };
-        let args = scenario_args(l, &["--robot", &i.to_string(), "--sync", sync]);
+        let args = scenario_args(l, &["--robot", &i.to_string(), "--sync", &sync_name(sync)]);
         c.push(("controller", spawn(env!("CARGO_BIN_EXE_coverage_controller"), &args, domain)));
     }
     c
@@ -209,7 +209,7 @@ fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize, clock_e
     println!(
         "[real-time 50 Hz, {duration} s, nodes as processes, sim in-process, /clock every {clock_every} steps, \
          controllers --sync {}]",
-        if sync == SyncPolicy::Latest { "latest" } else { "step" }
+        sync_name(sync)
     );
     let mut p99s = Vec::new();
     let mut p50s = Vec::new();
@@ -428,7 +428,7 @@ fn main() {
         let participants: usize = env_or("BENCH_SCALE_PARTICIPANTS", 4);
         let clock_every: u64 = env_or("BENCH_SCALE_CLOCK_EVERY", 1);
         let sync = parse_sync(&env_or("BENCH_SCALE_SYNC", "step".to_string())).unwrap_or(SyncPolicy::Step);
-        let sync_name = if sync == SyncPolicy::Latest { "latest" } else { "step" };
+        let sync_name = sync_name(sync);
         for n in ns.split(',').filter_map(|s| s.trim().parse::<usize>().ok()) {
             let (p50, p99, missed, steps) = match rt.block_on(scale(n, 6.0, participants, clock_every, sync)) {
                 Ok(r) => r,
