@@ -535,13 +535,16 @@ async fn hundreds_of_readers_created_at_once_all_work() {
     // The last one created receives (the event loop has built every reader before it).
     let last = topics.last().unwrap();
     let publ = node.node.create_publisher::<Clock>(last, Some(q.clone())).unwrap();
-    publ.wait_for_subscription(&node.node).await;
+    // Published until it arrives (no `wait_for_subscription`: a node's spinner may never report a
+    // reader of its own participant created before the writer; seen hanging once).
     let mut st = Box::pin(subs.last().unwrap().async_stream());
+    let t_match = std::time::Instant::now();
     let got = loop {
         publ.publish(Clock { clock: Time::new(1, 2) }).unwrap();
         if let Ok(Some(Ok((m, _)))) = tokio::time::timeout(Duration::from_millis(200), st.next()).await {
             break m;
         }
+        assert!(t_match.elapsed() < Duration::from_secs(30), "the last of {N} readers received nothing in 30 s");
     };
     assert_eq!(got.clock, Time::new(1, 2));
     drop(st);
