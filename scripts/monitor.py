@@ -8,8 +8,8 @@ Subscribes /clock (rosgraph_msgs/Clock), /robot_N/pose (geometry_msgs/PoseStampe
 (diagnostic_msgs/DiagnosticArray, 2 Hz by default: `ros2 param set /swarm_sim diagnostics_rate_hz 10`).
 About once a second it prints the sim time, total and per-region coverage ζ, and per robot the speed from
 its last two poses (distance / stamp difference, m/s), the staleness (wall time since its last pose
-arrived, ms), its actuator-clamp and QP-fallback counts and its diagnostic level. On Ctrl-C (or after
---duration s) it writes
+arrived, ms), its actuator-clamp and QP-fallback counts and its diagnostic level. On Ctrl-C (or
+--duration s of wall time after the first pose arrived, so discovery time does not count) it writes
   PREFIX.csv         wall_s, sim_s, robot, x, y, speed_mps (one row per pose after the first)
   PREFIX-zeta.csv    wall_s, sim_s, region ('total' or J), zeta (one row per region per /diagnostics)
   PREFIX-health.csv  wall_s, sim_s, robot, level, speed_mps, cmd_age_ms, clamped, cmd_timeouts, qp_solves,
@@ -186,7 +186,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
     ap.add_argument("--robots", type=int, help="monitor robots 1..N (default: every /robot_N/pose discovered)")
     ap.add_argument("--every", type=float, default=1.0, help="print interval, s (default 1)")
-    ap.add_argument("--duration", type=float, help="stop after S seconds of wall time (default: Ctrl-C)")
+    ap.add_argument("--duration", type=float, help="stop S seconds (wall time) after the first pose (default: Ctrl-C)")
     ap.add_argument("--out", type=Path, help="output prefix (default out/monitor/monitor-<time>)")
     a = ap.parse_args()
     prefix = a.out or ROOT / "out" / "monitor" / f"monitor-{datetime.now():%Y%m%d-%H%M%S}"
@@ -194,10 +194,13 @@ def main():
     node = rclpy.create_node("swarm_monitor")
     mon = Monitor(node, a.robots)
     next_print = time.monotonic() + a.every
+    first = None  # wall time of the first pose: --duration counts from there
     try:
         while rclpy.ok():
             now = time.monotonic()
-            if a.duration is not None and now - mon.t0 >= a.duration:
+            if first is None and mon.last:
+                first = now
+            if a.duration is not None and first is not None and now - first >= a.duration:
                 break
             if now >= next_print:
                 print(mon.line(), flush=True)

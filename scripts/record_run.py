@@ -8,8 +8,9 @@ Subscribes /robot_N/pose (geometry_msgs/PoseStamped) for robots 1..N (--robots) 
 `t,robot,x,y` (t = the pose's stamp in seconds: sim time k·dt). From swarm_sim's /diagnostics
 (diagnostic_msgs/DiagnosticArray) it writes ζ to the --zeta-out CSV (default: FILE with `-zeta` before
 the suffix): `t,region,zeta`, region `total` or J, t the sim time of the sample (2 Hz of wall time by
-default; `ros2 param set /swarm_sim diagnostics_rate_hz 20` for more). Stops on Ctrl-C or after
---duration seconds of wall time; the CSVs are written either way. Uses ROS_DOMAIN_ID like any ROS 2 tool.
+default; `ros2 param set /swarm_sim diagnostics_rate_hz 20` for more). Stops on Ctrl-C or
+--duration seconds (wall time) after the first pose arrived, so discovery time does not eat into the
+recording; the CSVs are written either way. Uses ROS_DOMAIN_ID like any ROS 2 tool.
 
 In pandas: `pd.read_csv(FILE).pivot(index="t", columns="robot", values=["x", "y"])`.
 """
@@ -38,7 +39,7 @@ ZETA_NAME = re.compile(r"^coverage_swarm: (swarm|region_(\d+))$")
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
     ap.add_argument("--robots", type=int, help="record robots 1..N (default: every /robot_N/pose discovered)")
-    ap.add_argument("--duration", type=float, help="stop after S seconds of wall time (default: Ctrl-C)")
+    ap.add_argument("--duration", type=float, help="stop S seconds (wall time) after the first pose (default: Ctrl-C)")
     ap.add_argument("--out", type=Path, help="CSV file (default out/records/poses-<time>.csv)")
     ap.add_argument("--zeta-out", type=Path, help="ζ CSV file (default: --out with -zeta before the suffix)")
     a = ap.parse_args()
@@ -82,11 +83,13 @@ def main():
     else:
         discover()
         node.create_timer(1.0, discover)
-    t0 = time.monotonic()
     reason = "Ctrl-C"
+    first = None  # wall time of the first pose: --duration counts from there
     try:
         while rclpy.ok():
-            if a.duration is not None and time.monotonic() - t0 >= a.duration:
+            if first is None and rows:
+                first = time.monotonic()
+            if a.duration is not None and first is not None and time.monotonic() - first >= a.duration:
                 reason = f"{a.duration:g} s"
                 break
             rclpy.spin_once(node, timeout_sec=0.1)
@@ -102,7 +105,7 @@ def main():
         w.writerow(["t", "region", "zeta"])
         for t, region, z in zrows:
             w.writerow([f"{t:.9f}".rstrip("0").rstrip(".") if t else "0", region, repr(z)])
-    print(f"record_run: stopped after {reason}: {len(rows)} poses of {len(subs)} robots -> {out}; "
+    print(f"record_run: stopped after {reason}{'' if first is None else ' of poses'}: {len(rows)} poses of {len(subs)} robots -> {out}; "
           f"{len(zrows)} ζ samples -> {zeta_out}", file=sys.stderr)
     node.destroy_node()
     rclpy.try_shutdown()

@@ -34,7 +34,7 @@ def body(node, procs):
     with open(tmp / "poses.csv") as f:
         rows = list(csv.DictReader(f))
     robots = {int(r["robot"]) for r in rows}
-    check(robots == set(range(1, N_ROBOTS + 1)), f"record_run.py recorded robots {sorted(robots)}")
+    check(robots == set(range(1, N_ROBOTS + 1)), f"record_run.py recorded robots {sorted(robots)}; its log:\n{rec_out}")
     check(len(rows) >= N_ROBOTS * 50, f"record_run.py recorded only {len(rows)} poses in 4 s")
     for r in rows:
         k = float(r["t"]) / DT
