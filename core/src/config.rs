@@ -33,6 +33,9 @@ pub struct Config {
     pub simulation: SimulationConfig,
     #[serde(default)]
     pub experiment: ExperimentConfig,
+    /// Adaptive layer 1 (online re-allocation); off unless given (the paper's framework).
+    #[serde(default, skip_serializing_if = "crate::adaptive::AdaptiveConfig::is_default")]
+    pub adaptive: crate::adaptive::AdaptiveConfig,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -697,6 +700,7 @@ impl Config {
         }
 
         positive(self.control.approach_gain_per_s, "control.approach_gain_per_s")?;
+        self.adaptive.validate("adaptive")?;
         self.control.cbf.validate("control.cbf")?;
 
         let s = &self.simulation;

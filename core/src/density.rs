@@ -339,6 +339,20 @@ impl DensityState {
         &self.model
     }
 
+    /// φ(·, `step`) = `values` (one per raster cell, clamped to [0, φ̂]; φ̂ where a value is missing
+    /// or not finite): a state carried over from another partition (adaptive re-allocation).
+    pub fn with_values(model: Arc<DensityModel>, values: &[f64], step: u64) -> DensityState {
+        let value: Vec<f64> = model
+            .phi_hat
+            .iter()
+            .enumerate()
+            .map(|(i, &h)| values.get(i).copied().filter(|v| v.is_finite()).map_or(h, |v| v.clamp(0.0, h)))
+            .collect();
+        let at = step.min(u64::from(u32::MAX));
+        let last = vec![at as u32; value.len()];
+        DensityState { model, value, last, step: at }
+    }
+
     /// The step index k of the current φ(·, k·dt).
     pub fn step_index(&self) -> u64 {
         self.step

@@ -122,6 +122,10 @@ pub struct World {
     last: Vec<ControlOutput>,
     /// Patch buffers reused from step to step.
     patch_bufs: Vec<Patch>,
+    /// Which robots fly (all of them unless adaptive runs take some out): an inactive robot
+    /// neither senses nor moves nor counts as an obstacle or a teammate.
+    active: Vec<bool>,
+    all_active: bool,
 }
 
 impl World {
@@ -151,6 +155,8 @@ impl World {
             min_distance: f64::INFINITY,
             last: Vec::new(),
             patch_bufs: Vec::new(),
+            active: vec![true; n],
+            all_active: true,
         };
         w.min_distance = w.current_min_distance();
         w
@@ -177,6 +183,51 @@ impl World {
     pub fn densities(&self) -> &[DensityState] {
         &self.densities
     }
+    /// Which robots fly.
+    pub fn active(&self) -> &[bool] {
+        &self.active
+    }
+
+    /// Takes robot `i` out (lost) or puts it back at `position` (returned), keeping its task.
+    pub fn set_active(&mut self, i: usize, on: bool, position: Option<Vec2>) {
+        if i >= self.active.len() {
+            return;
+        }
+        self.active[i] = on;
+        if let Some(p) = position {
+            self.pos[i] = p;
+        }
+        self.all_active = self.active.iter().all(|&a| a);
+        self.rebuild_region_robots();
+    }
+
+    /// A new allocation at the current step: `tasks` for every robot (`None`: the robot is
+    /// out), the partition's density `states` (carried or kept by the caller).
+    pub fn reassign(&mut self, tasks: Vec<Option<RobotTask>>, states: Vec<DensityState>) {
+        for (i, t) in tasks.into_iter().enumerate() {
+            match t {
+                Some(t) => {
+                    self.tasks[i] = t;
+                    self.active[i] = true;
+                }
+                None => self.active[i] = false,
+            }
+        }
+        self.densities = states;
+        self.all_active = self.active.iter().all(|&a| a);
+        self.rebuild_region_robots();
+    }
+
+    fn rebuild_region_robots(&mut self) {
+        let mut rr = vec![Vec::new(); self.densities.len()];
+        for t in &self.tasks {
+            if self.active[t.robot] && t.region < rr.len() {
+                rr[t.region].push(t.robot);
+            }
+        }
+        self.region_robots = rr;
+    }
+
     /// Outputs of the last step.
     pub fn last_outputs(&self) -> &[ControlOutput] {
         &self.last
@@ -206,7 +257,8 @@ impl World {
         d.patch_into(p, t.radius, &mut patch);
         let teammates: Vec<Vec2> =
             self.region_robots[t.region].iter().filter(|&&k| k != i).map(|&k| self.pos[k]).collect();
-        let others: Vec<Vec2> = candidates.iter().filter(|&&k| k != i).map(|&k| self.pos[k]).collect();
+        let others: Vec<Vec2> =
+            candidates.iter().filter(|&&k| k != i && self.active[k]).map(|&k| self.pos[k]).collect();
         let inp = ControlInputs {
             position: p,
             teammates: &teammates,
@@ -226,7 +278,10 @@ impl World {
             let mut scratch = Vec::new();
             let mut bufs = std::mem::take(&mut self.patch_bufs);
             bufs.resize_with(n, Patch::default);
-            bufs.into_iter().enumerate().map(|(i, b)| self.control_one(i, &all, &mut scratch, b)).collect()
+            bufs.into_iter()
+                .enumerate()
+                .map(|(i, b)| if self.active[i] { self.control_one(i, &all, &mut scratch, b) } else { idle(b) })
+                .collect()
         } else {
             use rayon::prelude::*;
             let reach = self.tasks.iter().map(|t| 2.0 * t.radius).fold(0.0, f64::max);
@@ -234,6 +289,9 @@ impl World {
             (0..n)
                 .into_par_iter()
                 .map_init(Vec::new, |scratch, i| {
+                    if !self.active[i] {
+                        return idle(Patch::default());
+                    }
                     let cand = hash.near(self.pos[i]);
                     self.control_one(i, &cand, scratch, Patch::default())
                 })
@@ -257,7 +315,9 @@ impl World {
         }
         // 3. kinematics.
         for (i, o) in outputs.iter().enumerate() {
-            self.apply(i, &o.cbf);
+            if self.active[i] {
+                self.apply(i, &o.cbf);
+            }
         }
         self.step += 1;
         self.min_distance = self.min_distance.min(self.current_min_distance());
@@ -276,6 +336,10 @@ impl World {
     pub fn current_min_distance(&self) -> f64 {
         let n = self.pos.len();
         let mut best = f64::INFINITY;
+        if !self.all_active {
+            let live: Vec<Vec2> = (0..n).filter(|&i| self.active[i]).map(|i| self.pos[i]).collect();
+            return min_pairwise_distance(&live);
+        }
         if n < LARGE_TEAM {
             best = min_pairwise_distance(&self.pos);
         } else {
@@ -291,6 +355,18 @@ impl World {
         }
         best
     }
+}
+
+/// The output of a robot that does not fly this step: no command, no sensing.
+fn idle(patch: Patch) -> (ControlOutput, Patch) {
+    let cbf = CbfOutput {
+        u: Vec2::zeros(),
+        kind: crate::cbf::SolveKind::Clamped,
+        binding: 0,
+        iterations: 0,
+        status: crate::cbf::CbfStatus::Clamped,
+    };
+    (ControlOutput { u_cov: Vec2::zeros(), inside: false, integrals: Default::default(), cbf }, patch)
 }
 
 /// Step 2 of the order for one region: φ(·, k) → φ(·, k+1) by eq (6) with the sensing sets of

@@ -1,0 +1,528 @@
+//! Adaptive layer 1: online re-allocation when robots are lost, join or return.
+//!
+//! The paper allocates once, before deployment (Section VII names it as a limit). Here the
+//! allocator keeps layer 1 running:
+//!
+//! - [`Liveness`] turns "robot i was heard at time t" (a controller status, or in the headless
+//!   runner every step of a flying robot) into membership with hysteresis: a member is *lost*
+//!   once it has been silent for more than `lost_after_s`; a non-member *joins* (or returns)
+//!   once it has been heard without a silence longer than `lost_after_s` for `rejoin_after_s`.
+//! - [`Reallocator`] re-runs layer 1 on the members when membership changes, at most once per
+//!   `min_interval_s` (a change that comes sooner waits, so a flapping robot cannot make the
+//!   allocation thrash): with n' members and the configured ℓ, the partition has
+//!   ℓ' = min(ℓ, n') regions (K-means with the same seed; ℓ' < ℓ merges regions), and M-ACO
+//!   (eqs 2–4, same parameters and seed) allocates the members from their **current
+//!   positions** instead of their bases. Each new plan has the next version.
+//! - [`carry_states`] keeps φ across a change of partition: a raster cell of a new region takes
+//!   the old φ/φ̂ ratio of the same lattice cell times its new φ̂ (the fraction of importance
+//!   not yet restored), and φ̂ where no old region covered it. When the partition is unchanged,
+//!   the density states are kept as they are.
+//!
+//! Robots that are not members have [`UNASSIGNED`] as their region in the plan.
+
+use crate::density::{DensityModel, DensityState};
+use crate::error::{check, positive};
+use crate::geom::{Field, GridCell, Vec2};
+use crate::layer1::Layer1Plan;
+use crate::maco::{maco, MacoParams};
+use crate::region::Region;
+use crate::world::{allocation_problem, density_models, partition, World};
+use crate::ConfigError;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// The region of a robot that is not in the allocation (lost, or not yet rejoined).
+pub const UNASSIGNED: usize = usize::MAX;
+
+/// `adaptive:` in the config. Everything is off by default (the paper's static framework).
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptiveConfig {
+    #[serde(default)]
+    pub reallocation: ReallocationConfig,
+}
+
+impl AdaptiveConfig {
+    pub fn is_default(&self) -> bool {
+        *self == AdaptiveConfig::default()
+    }
+
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        self.reallocation.validate(&format!("{prefix}.reallocation"))
+    }
+}
+
+/// `adaptive.reallocation`: when a robot counts as lost or back, and how often layer 1 may re-run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReallocationConfig {
+    /// Re-allocate online (the allocator node and `swarm adaptive`).
+    pub enabled: bool,
+    /// A member silent for longer than this is lost.
+    pub lost_after_s: f64,
+    /// A non-member heard for this long (no silence above `lost_after_s`) joins.
+    pub rejoin_after_s: f64,
+    /// Least time between two re-allocations.
+    pub min_interval_s: f64,
+}
+
+impl Default for ReallocationConfig {
+    fn default() -> Self {
+        ReallocationConfig { enabled: false, lost_after_s: 3.0, rejoin_after_s: 5.0, min_interval_s: 2.0 }
+    }
+}
+
+impl ReallocationConfig {
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        for (name, v) in [
+            ("lost_after_s", self.lost_after_s),
+            ("rejoin_after_s", self.rejoin_after_s),
+            ("min_interval_s", self.min_interval_s),
+        ] {
+            positive(v, &format!("{prefix}.{name}"))?;
+            check(v <= 86_400.0, format!("{prefix}.{name}"), format!("must be at most one day (86400 s), got {v}"))?;
+        }
+        Ok(())
+    }
+}
+
+/// Membership with hysteresis (see the module docs). Times are seconds on any one clock.
+#[derive(Clone, Debug)]
+pub struct Liveness {
+    cfg: ReallocationConfig,
+    last_heard: Vec<Option<f64>>,
+    /// Start of the current streak of being heard (gaps ≤ `lost_after_s`).
+    streak_since: Vec<Option<f64>>,
+    member: Vec<bool>,
+}
+
+impl Liveness {
+    /// `n` robots, all members, counted as heard at `t0` (so a robot never heard is lost at
+    /// `t0 + lost_after_s`).
+    pub fn new(n: usize, cfg: &ReallocationConfig, t0: f64) -> Liveness {
+        Liveness {
+            cfg: cfg.clone(),
+            last_heard: vec![Some(t0); n],
+            streak_since: vec![Some(t0); n],
+            member: vec![true; n],
+        }
+    }
+
+    pub fn members(&self) -> &[bool] {
+        &self.member
+    }
+
+    /// Robot `i` was heard at `t` (out-of-range robots and non-finite times are ignored).
+    pub fn heard(&mut self, i: usize, t: f64) {
+        if i >= self.member.len() || !t.is_finite() {
+            return;
+        }
+        let fresh = match self.last_heard[i] {
+            Some(l) => t - l > self.cfg.lost_after_s,
+            None => true,
+        };
+        if fresh || self.streak_since[i].is_none() {
+            self.streak_since[i] = Some(t);
+        }
+        if self.last_heard[i].is_none_or(|l| t > l) {
+            self.last_heard[i] = Some(t);
+        }
+    }
+
+    /// Membership at `t`; true when it changed.
+    pub fn update(&mut self, t: f64) -> bool {
+        let mut changed = false;
+        for i in 0..self.member.len() {
+            let silent = self.last_heard[i].is_none_or(|l| t - l > self.cfg.lost_after_s);
+            if self.member[i] && silent {
+                self.member[i] = false;
+                self.streak_since[i] = None;
+                changed = true;
+            } else if !self.member[i] && !silent {
+                if self.streak_since[i].is_some_and(|s| t - s >= self.cfg.rejoin_after_s) {
+                    self.member[i] = true;
+                    changed = true;
+                }
+            } else if silent {
+                self.streak_since[i] = None;
+            }
+        }
+        changed
+    }
+}
+
+/// One partition of the targeted grids: regions and their density models.
+#[derive(Clone, Debug)]
+pub struct PartitionModels {
+    pub regions: Vec<Region>,
+    pub models: Vec<Arc<DensityModel>>,
+}
+
+/// What layer 1 needs to run again, online.
+#[derive(Clone, Debug)]
+pub struct Layer1Inputs {
+    pub field: Field,
+    pub targets: Vec<GridCell>,
+    pub kmeans_seed: u64,
+    pub maco: MacoParams,
+    /// The configured ℓ.
+    pub regions: usize,
+}
+
+/// Re-runs layer 1 on the members (see the module docs).
+#[derive(Clone, Debug)]
+pub struct Reallocator {
+    inputs: Layer1Inputs,
+    partitions: BTreeMap<usize, PartitionModels>,
+    plan: Layer1Plan,
+    liveness: Liveness,
+    cfg: ReallocationConfig,
+    last_change_s: f64,
+    /// Membership the current plan was made for.
+    planned_for: Vec<bool>,
+}
+
+impl Reallocator {
+    /// From the plan made before deployment (version 1) and its partition, at time `t0`.
+    pub fn new(
+        inputs: Layer1Inputs,
+        plan: Layer1Plan,
+        models: Vec<Arc<DensityModel>>,
+        cfg: &ReallocationConfig,
+        t0: f64,
+    ) -> Reallocator {
+        let n = plan.robots();
+        let mut partitions = BTreeMap::new();
+        partitions.insert(plan.l(), PartitionModels { regions: plan.regions.clone(), models });
+        Reallocator {
+            inputs,
+            partitions,
+            plan,
+            liveness: Liveness::new(n, cfg, t0),
+            cfg: cfg.clone(),
+            last_change_s: t0,
+            planned_for: vec![true; n],
+        }
+    }
+
+    pub fn plan(&self) -> &Layer1Plan {
+        &self.plan
+    }
+
+    pub fn liveness(&self) -> &Liveness {
+        &self.liveness
+    }
+
+    /// The regions and density models of the current plan's partition.
+    pub fn current_partition(&self) -> &PartitionModels {
+        &self.partitions[&self.plan.l()]
+    }
+
+    pub fn heard(&mut self, i: usize, t: f64) {
+        self.liveness.heard(i, t);
+    }
+
+    /// At time `t` with the robots at `positions`: a new plan when membership differs from
+    /// the current plan's and `min_interval_s` has passed since the last change; None otherwise
+    /// (also when no robot is left: the last plan stays).
+    pub fn poll(&mut self, t: f64, positions: &[Vec2]) -> Option<&Layer1Plan> {
+        self.liveness.update(t);
+        let members = self.liveness.members().to_vec();
+        if members == self.planned_for || t - self.last_change_s < self.cfg.min_interval_s {
+            return None;
+        }
+        let n_live = members.iter().filter(|&&m| m).count();
+        if n_live == 0 || positions.len() != members.len() {
+            return None;
+        }
+        let l = self.inputs.regions.min(n_live).min(self.inputs.targets.len()).max(1);
+        let pm = self.partition(l).clone();
+        let next = reallocate(&self.plan, &pm.regions, &members, positions, &self.inputs.maco);
+        self.plan = next;
+        self.planned_for = members;
+        self.last_change_s = t;
+        Some(&self.plan)
+    }
+
+    /// The partition with `l` regions (built once, then cached).
+    pub fn partition(&mut self, l: usize) -> &PartitionModels {
+        let inp = &self.inputs;
+        let (dens, dt) = (self.plan.density.clone(), self.plan.dt_s);
+        self.partitions.entry(l).or_insert_with(|| {
+            let p = partition(&inp.field, &inp.targets, l, inp.kmeans_seed);
+            let models = density_models(&inp.field, &inp.targets, &p.regions, &dens, dt);
+            PartitionModels { regions: p.regions, models }
+        })
+    }
+}
+
+/// The next version of `plan`: `regions` (its partition), the members allocated by M-ACO from
+/// their `positions`, every other robot [`UNASSIGNED`]. Bases stay the robots' bases.
+pub fn reallocate(
+    plan: &Layer1Plan,
+    regions: &[Region],
+    members: &[bool],
+    positions: &[Vec2],
+    maco_params: &MacoParams,
+) -> Layer1Plan {
+    let idx: Vec<usize> = (0..members.len()).filter(|&i| members[i]).collect();
+    let pos: Vec<Vec2> = idx.iter().map(|&i| positions[i]).collect();
+    let radii: Vec<f64> = idx.iter().map(|&i| plan.radii[i]).collect();
+    let problem = allocation_problem(regions, &pos, &radii);
+    let a = maco(&problem, maco_params);
+    let mut region_of_robot = vec![UNASSIGNED; plan.robots()];
+    for (k, &i) in idx.iter().enumerate() {
+        region_of_robot[i] = a.region_of_robot.get(k).copied().unwrap_or(UNASSIGNED);
+    }
+    Layer1Plan {
+        version: plan.version.saturating_add(1),
+        regions: regions.to_vec(),
+        region_of_robot,
+        efficiency_maco: a.efficiency,
+        efficiency_optimum: None,
+        ..plan.clone()
+    }
+}
+
+/// φ of every new region from the old states (see the module docs); `field_min` is the
+/// rasters' common lattice origin, `step` the current step.
+pub fn carry_states(
+    old: &[DensityState],
+    new_models: &[Arc<DensityModel>],
+    field_min: Vec2,
+    step: u64,
+) -> Vec<DensityState> {
+    new_models
+        .iter()
+        .map(|m| {
+            let g = m.geom;
+            let lattice = |o: [f64; 2]| {
+                (((o[0] - field_min.x) / g.res).round() as i64, ((o[1] - field_min.y) / g.res).round() as i64)
+            };
+            let (ox, oy) = lattice(g.origin);
+            let mut values = m.phi_hat.clone();
+            for iy in 0..g.ny {
+                for ix in 0..g.nx {
+                    let c = g.index(ix, iy);
+                    if m.phi_hat[c] <= 0.0 {
+                        continue;
+                    }
+                    let (gx, gy) = (ox + i64::from(ix), oy + i64::from(iy));
+                    for s in old {
+                        let og = s.model().geom;
+                        let (px, py) = lattice(og.origin);
+                        let (lx, ly) = (gx - px, gy - py);
+                        if lx < 0 || ly < 0 || lx >= i64::from(og.nx) || ly >= i64::from(og.ny) {
+                            continue;
+                        }
+                        let oc = og.index(lx as i32, ly as i32);
+                        let h = s.model().phi_hat[oc];
+                        if h > 0.0 {
+                            values[c] = m.phi_hat[c] * (s.value(oc) / h).clamp(0.0, 1.0);
+                            break;
+                        }
+                    }
+                }
+            }
+            DensityState::with_values(m.clone(), &values, step)
+        })
+        .collect()
+}
+
+/// What happens to a robot in a headless adaptive run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// Stops at once (no sensing, no motion, no status); it is not an obstacle any more.
+    Lost,
+    /// Is back at its base and reports again.
+    Returned,
+}
+
+/// At `t_s`, robot `robot` (0-based) is lost or returns.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotEvent {
+    pub t_s: f64,
+    pub robot: usize,
+    pub kind: EventKind,
+}
+
+/// One headless run with robot events.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveRun {
+    pub scenario: String,
+    pub regions: usize,
+    pub start: usize,
+    pub reallocation: bool,
+    /// ζ every record interval from t = 0.
+    pub t_s: Vec<f64>,
+    pub zeta: Vec<f64>,
+    /// Each re-allocation: (time, plan version, ℓ of its partition, members).
+    pub plans: Vec<(f64, u32, usize, usize)>,
+    pub travel_m: Vec<f64>,
+    pub min_distance_m: f64,
+}
+
+/// A headless run of `duration_s` with `events`; with `reallocation` the allocator re-runs
+/// layer 1 as in the DDS system (every flying robot is heard every step), else the plan made
+/// before deployment stays (a returned robot resumes its first region from its base).
+pub fn run_adaptive(
+    config: &crate::config::Config,
+    sc: &crate::experiment::PreparedScenario,
+    l: usize,
+    start: usize,
+    duration_s: f64,
+    events: &[RobotEvent],
+    reallocation: bool,
+) -> AdaptiveRun {
+    use crate::experiment::{allocate_start, build_world, plan_of};
+    let (bases, a) = allocate_start(config, sc, l, start);
+    let mut w = build_world(config, sc, l, &bases, &a);
+    let plan = plan_of(config, sc, l, start, bases.clone(), &a);
+    let n = bases.len();
+    let dt = config.simulation.dt_s;
+    let steps = (duration_s / dt).round() as u64;
+    let every = config.simulation.record_every();
+    let cfg = &config.adaptive.reallocation;
+    let inputs = Layer1Inputs {
+        field: config.field(),
+        targets: sc.targets.clone(),
+        kmeans_seed: config.allocation.kmeans_seed,
+        maco: config.allocation.maco.clone(),
+        regions: l,
+    };
+    let mut re = Reallocator::new(inputs, plan, sc.partitions[&l].models.clone(), cfg, 0.0);
+    let mut alive = vec![true; n];
+    let mut done = vec![false; events.len()];
+    let mut run = AdaptiveRun {
+        scenario: sc.name.clone(),
+        regions: l,
+        start,
+        reallocation,
+        t_s: Vec::new(),
+        zeta: Vec::new(),
+        plans: Vec::new(),
+        travel_m: Vec::new(),
+        min_distance_m: f64::INFINITY,
+    };
+    let sample = |w: &World, run: &mut AdaptiveRun| {
+        run.t_s.push(w.time_s());
+        run.zeta.push(w.coverage_ratio().0);
+    };
+    sample(&w, &mut run);
+    for k in 1..=steps {
+        let t = (k - 1) as f64 * dt;
+        for (e, d) in events.iter().zip(done.iter_mut()) {
+            if !*d && e.t_s <= t + 1e-9 && e.robot < n {
+                *d = true;
+                match e.kind {
+                    EventKind::Lost => {
+                        alive[e.robot] = false;
+                        w.set_active(e.robot, false, None);
+                    }
+                    EventKind::Returned => {
+                        alive[e.robot] = true;
+                        // Static: back to its first region at once; adaptive: waits at its base
+                        // until the allocator takes it in.
+                        w.set_active(e.robot, !reallocation, Some(bases[e.robot]));
+                    }
+                }
+            }
+        }
+        if reallocation {
+            for (i, &on) in alive.iter().enumerate() {
+                if on {
+                    re.heard(i, t);
+                }
+            }
+            let pos = w.positions().to_vec();
+            let old_l = re.plan().l();
+            if let Some(p) = re.poll(t, &pos) {
+                let p = p.clone();
+                let tasks: Vec<Option<crate::coverage::RobotTask>> =
+                    (0..n).map(|i| (p.region_of_robot[i] != UNASSIGNED).then(|| p.robot_task(i))).collect();
+                let states = if p.l() == old_l {
+                    w.densities().to_vec()
+                } else {
+                    let models = re.current_partition().models.clone();
+                    carry_states(w.densities(), &models, config.field().min, w.step_index())
+                };
+                let members = tasks.iter().filter(|t| t.is_some()).count();
+                run.plans.push((t, p.version, p.l(), members));
+                w.reassign(tasks, states);
+            }
+        }
+        w.step();
+        if k % every == 0 || k == steps {
+            sample(&w, &mut run);
+        }
+    }
+    run.travel_m = w.travel().to_vec();
+    run.min_distance_m = w.min_distance();
+    run
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> ReallocationConfig {
+        ReallocationConfig { enabled: true, lost_after_s: 3.0, rejoin_after_s: 5.0, min_interval_s: 2.0 }
+    }
+
+    #[test]
+    fn a_silent_member_is_lost_after_the_documented_time_only() {
+        let mut l = Liveness::new(2, &cfg(), 0.0);
+        for k in 0..=30 {
+            let t = k as f64 * 0.1;
+            l.heard(0, t);
+        }
+        assert!(!l.update(3.0), "robot 1 silent for exactly 3 s is still a member");
+        assert_eq!(l.members(), &[true, true]);
+        assert!(l.update(3.01));
+        assert_eq!(l.members(), &[true, false]);
+    }
+
+    #[test]
+    fn rejoining_needs_a_steady_streak_so_flapping_does_not_count() {
+        let mut l = Liveness::new(1, &cfg(), 0.0);
+        l.update(4.0);
+        assert_eq!(l.members(), &[false]);
+        // Heard every 0.5 s from t = 10: a member once the streak is 5 s long.
+        for k in 0..=9 {
+            let t = 10.0 + 0.5 * k as f64;
+            l.heard(0, t);
+            l.update(t);
+        }
+        assert_eq!(l.members(), &[false], "4.5 s of streak");
+        l.heard(0, 15.0);
+        assert!(l.update(15.0));
+        assert_eq!(l.members(), &[true]);
+        // A robot heard for 1 s, then silent for 4 s, again and again, never rejoins.
+        let mut f = Liveness::new(1, &cfg(), 0.0);
+        f.update(4.0);
+        for cycle in 0..10 {
+            let t0 = 10.0 + 5.0 * cycle as f64;
+            for k in 0..=10 {
+                f.heard(0, t0 + 0.1 * k as f64);
+                f.update(t0 + 0.1 * k as f64);
+            }
+            f.update(t0 + 4.9);
+            assert_eq!(f.members(), &[false], "cycle {cycle}");
+        }
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        let mut c = cfg();
+        c.lost_after_s = 0.0;
+        assert_eq!(c.validate("adaptive.reallocation").unwrap_err().field, "adaptive.reallocation.lost_after_s");
+        let mut c = cfg();
+        c.min_interval_s = f64::NAN;
+        assert_eq!(c.validate("adaptive.reallocation").unwrap_err().field, "adaptive.reallocation.min_interval_s");
+        let mut c = cfg();
+        c.rejoin_after_s = 1e9;
+        assert_eq!(c.validate("adaptive.reallocation").unwrap_err().field, "adaptive.reallocation.rejoin_after_s");
+    }
+}
