@@ -92,6 +92,28 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Adaptive layer 1, headless: robots lost (and returned) mid-run, ζ(t) with and without online
+    /// re-allocation (see docs/adaptive.md).
+    Adaptive {
+        #[arg(long, default_value = "config/paper.yaml")]
+        config: PathBuf,
+        #[arg(long, default_value = "clustered-heterogeneous")]
+        scenario: String,
+        /// ℓ (default: allocation.regions of the config).
+        #[arg(long)]
+        regions: Option<usize>,
+        /// Number of base-station sets (default: all the config has).
+        #[arg(long)]
+        starts: Option<usize>,
+        /// Run length in seconds (default: simulation.duration_s).
+        #[arg(long = "duration-s")]
+        duration_s: Option<f64>,
+        #[arg(long, default_value = "out/adaptive")]
+        out: PathBuf,
+        /// Skip the PNG figures.
+        #[arg(long)]
+        no_figures: bool,
+    },
     /// Starts the nodes of a ROS 2 YAML launch spec and supervises them (see docs/launch.md).
     Launch {
         /// The launch spec (YAML).
@@ -217,6 +239,26 @@ where
             }
             let opts = ExperimentOptions { out, figures: !no_figures, shard, resume };
             experiment(&cfg, &plan, &opts)
+        }
+        Command::Adaptive { config, scenario, regions, starts, duration_s, out, no_figures } => {
+            let cfg = load(&config)?;
+            let l = regions.unwrap_or(cfg.allocation.regions);
+            let starts = starts.unwrap_or(cfg.start_count());
+            if starts == 0 || starts > cfg.start_count() {
+                bail!("--starts {starts}: must be between 1 and the config's {} base sets", cfg.start_count());
+            }
+            let d = duration_s.unwrap_or(cfg.simulation.duration_s);
+            if !(d.is_finite() && d >= cfg.simulation.dt_s) {
+                bail!("--duration-s {d}: must be a number of seconds ≥ dt_s ({})", cfg.simulation.dt_s);
+            }
+            let n = cfg.robot_sets.values().map(|r| r.radii_m.len()).max().unwrap_or(0);
+            coverage_core::config::check_run_length("--duration-s", d, cfg.simulation.dt_s, n)?;
+            let t0 = Instant::now();
+            let results = crate::adaptive::run_experiments(&cfg, &scenario, l, starts, d)?;
+            let files = crate::adaptive::write_results(&results, &cfg, &scenario, l, &out, !no_figures)?;
+            print!("{}", crate::adaptive::summary_markdown(&results, &scenario, l, &cfg));
+            println!("wrote {} files to {} in {:.1} s", files.len(), out.display(), t0.elapsed().as_secs_f64());
+            Ok(())
         }
         Command::Figures { config, dir, out } => figures(config.as_deref(), &dir, out.as_deref()),
         Command::Launch { file, args, grace_ms, dry_run } => launch(&file, &args, grace_ms, dry_run),

@@ -78,7 +78,7 @@ const FOOTER_ROW_H: u32 = 26;
 pub const SD_NOTE: &str = "Bars: mean ± standard deviation over the starts. The paper's caption reads \"variance\"; \
      a variance (m²) cannot be read on this metre axis.";
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Colour of region / robot `k` (0-based).
@@ -105,7 +105,7 @@ fn read_font(path: &str) -> std::result::Result<&'static [u8], String> {
 }
 
 /// Registers DejaVu Sans as "sans-serif" once; a clear error if the font is not installed.
-fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<()> {
     static FONT_READY: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     FONT_READY
         .get_or_init(|| {
@@ -165,18 +165,23 @@ fn panel_label(k: usize, name: &str) -> String {
     format!("({letter}) {name}")
 }
 
-fn font(size: f64) -> TextStyle<'static> {
+pub(crate) fn font(size: f64) -> TextStyle<'static> {
     (FONT, size).into_font().color(&BLACK)
 }
 
 /// Height of the title + legend strip for `items` legend entries, `per_row` to a row.
-fn header_h(items: usize, per_row: usize) -> u32 {
+pub(crate) fn header_h(items: usize, per_row: usize) -> u32 {
     TITLE_H + LEGEND_ROW_H * items.div_ceil(per_row.max(1)).max(1) as u32 + 2
 }
 
 /// Draws a figure title and a legend (filled dots + labels, `per_row` to a centred row) into
 /// the top strip of `root`, returning the area below it.
-fn header<'a>(root: &Area<'a>, title: &str, legend: &[(String, RGBColor)], per_row: usize) -> Result<Area<'a>> {
+pub(crate) fn header<'a>(
+    root: &Area<'a>,
+    title: &str,
+    legend: &[(String, RGBColor)],
+    per_row: usize,
+) -> Result<Area<'a>> {
     let (top, body) = root.split_vertically(header_h(legend.len(), per_row));
     let (w, _) = top.dim_in_pixel();
     let title_style = font(24.0).pos(Pos::new(HPos::Center, VPos::Center));
@@ -201,12 +206,12 @@ fn header<'a>(root: &Area<'a>, title: &str, legend: &[(String, RGBColor)], per_r
 }
 
 /// Height of a bottom caption strip of `lines` lines.
-fn footer_h(lines: usize) -> u32 {
+pub(crate) fn footer_h(lines: usize) -> u32 {
     FOOTER_ROW_H * lines as u32 + 10
 }
 
 /// Draws caption lines (left-aligned) into the bottom strip of `root`, returning the area above.
-fn footer<'a>(root: &Area<'a>, lines: &[&str]) -> Result<Area<'a>> {
+pub(crate) fn footer<'a>(root: &Area<'a>, lines: &[&str]) -> Result<Area<'a>> {
     let (_, h) = root.dim_in_pixel();
     let (body, bottom) = root.split_vertically(h - footer_h(lines.len()));
     let style = font(16.0).pos(Pos::new(HPos::Left, VPos::Center));

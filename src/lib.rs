@@ -2,6 +2,7 @@
 //! runner that reproduces the paper's Section VI, its records, summary and figures, and the process
 //! launcher for the ROS 2 nodes (`swarm launch`).
 
+pub mod adaptive;
 pub mod allocate;
 pub mod cli;
 pub mod figures;

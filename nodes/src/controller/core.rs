@@ -82,6 +82,8 @@ pub struct Accepted {
 }
 
 struct Task {
+    /// The plan version it comes from.
+    version: u32,
     task: RobotTask,
     /// Teammates' core indices, id order.
     mates: Vec<usize>,
@@ -152,8 +154,18 @@ pub struct ControllerCore {
     stats_before: CbfStats,
     /// Judges input steps against the last answered one: a restarted simulator is followed.
     window: StepWindow,
+    /// Per plan version newer than the task's: (ℓ, regions seen), to tell when this robot is
+    /// in none of its regions (adaptive re-allocation took it out).
+    versions: std::collections::BTreeMap<u32, (u32, std::collections::BTreeSet<u32>)>,
+    /// The newest complete plan version leaves this robot out: it reports a heartbeat status
+    /// (so the allocator hears it and can take it back in).
+    excluded: Option<u32>,
+    last_heartbeat: Option<Instant>,
     pub out: ControllerOutcome,
 }
+
+/// Wall time between two heartbeat statuses of a robot left out of the allocation.
+pub const HEARTBEAT: Duration = Duration::from_secs(1);
 
 impl ControllerCore {
     pub fn new(
@@ -187,6 +199,9 @@ impl ControllerCore {
             last_status: None,
             stats_before: CbfStats::default(),
             window: StepWindow::default().following(),
+            versions: Default::default(),
+            excluded: None,
+            last_heartbeat: None,
             out: ControllerOutcome::default(),
         }
     }
@@ -241,11 +256,19 @@ impl ControllerCore {
     /// A validated assignment sample. Ok(Some) when it is this robot's and accepted; Ok(None)
     /// for another region's or a repeat; Err when it contradicts this robot's start facts (the
     /// robot must not fly on it: the shell stops the node with the reason).
+    ///
+    /// A newer plan version (adaptive re-allocation) replaces the task: the robot approaches its
+    /// new region as in the paper. A complete newer version without this robot leaves the task as
+    /// it is and makes the robot report a heartbeat status every [`HEARTBEAT`].
     pub fn on_assignment(&mut self, a: &RegionAssignment) -> Result<Option<Accepted>, String> {
-        let Some(task) = task_of(a, self.id) else { return Ok(None) };
-        if self.task.is_some() {
+        let current = self.task.as_ref().map(|t| t.version);
+        if current.is_some_and(|v| a.plan_version <= v) {
             return Ok(None);
         }
+        let Some(task) = task_of(a, self.id) else {
+            self.note_version(a);
+            return Ok(None);
+        };
         let plan = controller_params_of(a);
         let checks = [
             ("radius_m", self.facts.radius_m, task.radius),
@@ -276,14 +299,48 @@ impl ControllerCore {
             mates.iter().map(|i| i + 1).collect::<Vec<_>>()
         );
         self.out.region = Some(a.region_index);
+        if current.is_some() {
+            log::info!("robot {}: plan version {}: now in region {}", self.id, a.plan_version, a.region_index);
+            // The old region's patches are of no use any more.
+            self.patches.clear();
+            self.raster = None;
+        }
+        self.excluded = None;
+        self.versions.retain(|&v, _| v > a.plan_version);
         let accepted = Accepted {
             region: a.region_index,
             teammates: mates.iter().map(|&i| i as u32 + 1).collect(),
             params: plan.clone(),
             radius_m: task.radius,
         };
-        self.task = Some(Task { task, mates, n, clock, plan });
+        self.task = Some(Task { version: a.plan_version, task, mates, n, clock, plan });
         Ok(Some(accepted))
+    }
+
+    /// Counts a sample of another region of a version newer than the task's.
+    fn note_version(&mut self, a: &RegionAssignment) {
+        let e = self.versions.entry(a.plan_version).or_insert_with(|| (a.region_count, Default::default()));
+        if e.0 != a.region_count || e.1.len() > 4096 {
+            return;
+        }
+        e.1.insert(a.region_index);
+        if e.1.len() as u32 == e.0 && self.excluded.is_none_or(|v| v < a.plan_version) {
+            log::warn!(
+                "robot {}: plan version {} leaves this robot out; reporting a heartbeat until it is taken back",
+                self.id,
+                a.plan_version
+            );
+            self.excluded = Some(a.plan_version);
+        }
+        // Bounded: only the newest few versions are tracked.
+        while self.versions.len() > 4 {
+            self.versions.pop_first();
+        }
+    }
+
+    /// The newest plan version that leaves this robot out, if that is the newest it saw.
+    pub fn excluded(&self) -> Option<u32> {
+        self.excluded
     }
 
     /// After an assignment: answer the newest pose if its inputs are already in.
@@ -386,6 +443,20 @@ impl ControllerCore {
 
     /// The staleness check (the shell calls it a few times per `stale_after`).
     pub fn on_tick(&mut self, now: Instant) -> Vec<ControllerOutput> {
+        if self.excluded.is_some() && self.last_heartbeat.is_none_or(|h| now.saturating_duration_since(h) >= HEARTBEAT)
+        {
+            self.last_heartbeat = Some(now);
+            let k = self.answered.map(|(k, _)| k).max(self.latest_pose_step).unwrap_or(0);
+            let stamp = self.task.as_ref().map_or(Time::ZERO, |t| t.clock.stamp(k));
+            let mut outs = Vec::new();
+            if !self.stale && self.task.is_some() {
+                // Its region's patches stop: hold still until taken back in.
+                self.stale = true;
+                outs.push(ControllerOutput::Cmd(twist_stamped(v2(0.0, 0.0), stamp)));
+            }
+            outs.push(ControllerOutput::Status(self.status_msg(k, stamp, false, 0.0, 0.0)));
+            return outs;
+        }
         let (Some(first), false) = (self.last_pose_rx.or(self.last_patch_rx), self.stale) else { return Vec::new() };
         let pose_age = now.saturating_duration_since(self.last_pose_rx.unwrap_or(first));
         let patch_age = now.saturating_duration_since(self.last_patch_rx.unwrap_or(first));
@@ -714,5 +785,53 @@ mod tests {
         mars.header.frame_id = "map_of_mars".into();
         assert!(c.on_patch(&mars, now).unwrap_err().1.contains("map_of_mars"));
         assert_eq!(cmds(&c.on_patch(&good, now).unwrap()).len(), 1);
+    }
+
+    #[test]
+    fn a_newer_plan_version_moves_the_robot_and_one_without_it_makes_it_report_a_heartbeat() {
+        let (config, sc, plan) = setup();
+        let msgs = assignment_messages(&plan, Time::ZERO);
+        let mut c = core(1, Duration::from_secs(60));
+        for m in &msgs {
+            c.on_assignment(m).unwrap();
+        }
+        let r1 = c.out.region.unwrap();
+        // A version where robot 1 is in another region.
+        let mut v2 = plan.clone();
+        v2.version = 2;
+        let other = (plan.region_of_robot[0] + 1) % plan.l();
+        v2.region_of_robot[0] = other;
+        let m2 = assignment_messages(&v2, Time::ZERO);
+        let acc = c.on_assignment(&m2[other]).unwrap().expect("taken");
+        assert_eq!(acc.region as usize, other + 1);
+        assert_ne!(acc.region, r1);
+        assert_eq!(c.on_assignment(&msgs[plan.region_of_robot[0]]).unwrap(), None, "older version ignored");
+        assert!(c.on_tick(Instant::now()).is_empty(), "no heartbeat while in the plan");
+        // A version 3 without robot 1: once all its regions are seen, a heartbeat every second.
+        let mut v3 = plan.clone();
+        v3.version = 3;
+        v3.region_of_robot[0] = coverage_core::adaptive::UNASSIGNED;
+        let m3 = assignment_messages(&v3, Time::ZERO);
+        for m in &m3[..m3.len() - 1] {
+            c.on_assignment(m).unwrap();
+        }
+        assert_eq!(c.excluded(), None, "not yet complete");
+        c.on_assignment(m3.last().unwrap()).unwrap();
+        assert_eq!(c.excluded(), Some(3));
+        let t = Instant::now();
+        let outs = c.on_tick(t);
+        assert_eq!(cmds(&outs).len(), 1, "holds still");
+        assert_eq!(statuses(&outs).len(), 1);
+        assert_eq!(statuses(&outs)[0].robot_id, 1);
+        assert!(c.on_tick(t + Duration::from_millis(500)).is_empty());
+        assert_eq!(statuses(&c.on_tick(t + HEARTBEAT)).len(), 1);
+        // Taken back in by version 4.
+        let mut v4 = plan.clone();
+        v4.version = 4;
+        let m4 = assignment_messages(&v4, Time::ZERO);
+        assert!(c.on_assignment(&m4[plan.region_of_robot[0]]).unwrap().is_some());
+        assert_eq!(c.excluded(), None);
+        assert!(c.on_tick(t + 3 * HEARTBEAT).is_empty());
+        let _ = (config, sc);
     }
 }

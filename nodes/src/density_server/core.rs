@@ -12,10 +12,11 @@
 //! simulator) is followed by a re-synchronisation (forward: unsensed recovery in O(1); back:
 //! φ starts again from φ̂).
 
-use crate::assignment::{clock_of, density_model_of};
+use crate::assignment::{clock_of, density_model_of, field_of};
 use crate::conv::{id_of, index_of, patch_msg, positions, StepClock, FRAME};
 use crate::inbox::DropKind;
 use crate::window::{StepWindow, Verdict};
+use coverage_core::adaptive::carry_states;
 use coverage_core::density::{DensityState, Patch, RasterGeom};
 use coverage_core::geom::Vec2;
 use coverage_core::world::{step_region, zeta};
@@ -82,7 +83,37 @@ pub struct DensityCore {
     last_pos: Option<Vec<Vec2>>,
     cache: Option<StepOutput>,
     warned_size: bool,
+    /// The plan version that retired this server (fewer regions than its index).
+    retired: Option<u32>,
     pub counters: DensityOutcome,
+}
+
+/// Whether `b` is a later version of `a`'s run: the same scenario, start, team, targets, field,
+/// step and model (only the partition and the allocation may change).
+fn same_run(a: &RegionAssignment, b: &RegionAssignment) -> Result<(), String> {
+    let key = |x: &RegionAssignment| {
+        (
+            x.scenario.clone(),
+            x.start,
+            x.robot_count,
+            x.target_count,
+            [x.field_min.x, x.field_min.y, x.field_max.x, x.field_max.y, x.grid_size_m, x.dt_s].map(f64::to_bits),
+            [
+                x.density_floor,
+                x.density_gain,
+                x.density_sigma_m,
+                x.sensing_rate_per_s,
+                x.recovery_rate_per_s,
+                x.resolution_m,
+            ]
+            .map(f64::to_bits),
+        )
+    };
+    if key(a) == key(b) {
+        Ok(())
+    } else {
+        Err("its scenario, start, team, field, step or density model differs from the served plan's".into())
+    }
 }
 
 impl DensityCore {
@@ -95,6 +126,7 @@ impl DensityCore {
             last_pos: None,
             cache: None,
             warned_size: false,
+            retired: None,
             counters: DensityOutcome::default(),
         }
     }
@@ -128,21 +160,33 @@ impl DensityCore {
     /// starts serving it (the shell creates their patch publishers); Ok(None) when it is another
     /// region's or the one already served; Err for one this server cannot serve.
     pub fn on_assignment(&mut self, a: &RegionAssignment) -> Result<Option<Vec<u32>>, (DropKind, String)> {
-        if a.region_index != self.region {
-            return Ok(None);
-        }
+        let invalid = |w: String| Err((DropKind::Invalid, w));
         if let Some(s) = &self.served {
-            if s.assignment.plan_version != a.plan_version {
+            if a.plan_version <= s.assignment.plan_version {
+                return Ok(None);
+            }
+            // A newer version (adaptive re-allocation) of the same plan only.
+            if let Err(why) = same_run(&s.assignment, a) {
+                return invalid(format!("plan version {}: {why}; ignored", a.plan_version));
+            }
+            if a.region_count < self.region {
                 log::info!(
-                    "region {}: assignment version {} ignored (serving version {}; re-allocation needs a restart)",
+                    "region {}: plan version {} has {} regions: this server retires",
                     self.region,
                     a.plan_version,
-                    s.assignment.plan_version
+                    a.region_count
                 );
+                self.retired = Some(a.plan_version);
+                self.served = None;
+                self.cache = None;
+                return Ok(None);
             }
+            if a.region_index != self.region {
+                return Ok(None);
+            }
+        } else if self.retired.is_some_and(|v| a.plan_version <= v) || a.region_index != self.region {
             return Ok(None);
         }
-        let invalid = |w: String| Err((DropKind::Invalid, w));
         let clock = match clock_of(a) {
             Ok(c) => c,
             Err(e) => return invalid(e),
@@ -157,9 +201,25 @@ impl DensityCore {
         if robots.len() != a.robot_ids.len() || robots.windows(2).any(|w| w[0].0 >= w[1].0) {
             return invalid(format!("region {}: robot ids {:?} not ascending in 1..={n}", a.region_index, a.robot_ids));
         }
-        let model = density_model_of(a);
         let margin_m = std::f64::consts::SQRT_2 * a.max_speed_mps * a.dt_s;
-        log::info!("region {}: serving robots {:?}", self.region, a.robot_ids);
+        let state = match self.served.take() {
+            // Same region geometry: φ is kept as it is.
+            Some(old) if old.assignment.grid_indices == a.grid_indices && old.assignment.hull == a.hull => old.state,
+            // A new partition: φ carried over where this server's old region covered it.
+            Some(old) => {
+                let model = Arc::new(density_model_of(a));
+                let step = old.state.step_index();
+                carry_states(std::slice::from_ref(&old.state), &[model], field_of(a).min, step).remove(0)
+            }
+            None => DensityState::new(Arc::new(density_model_of(a))),
+        };
+        if a.plan_version > 1 {
+            log::info!("region {}: plan version {}: serving robots {:?}", self.region, a.plan_version, a.robot_ids);
+        } else {
+            log::info!("region {}: serving robots {:?}", self.region, a.robot_ids);
+        }
+        self.retired = None;
+        self.cache = None;
         self.served = Some(Served {
             j: (self.region - 1) as usize,
             n,
@@ -167,7 +227,7 @@ impl DensityCore {
             record_every: u64::from(a.record_every_steps.max(1)),
             margin_m,
             robots,
-            state: DensityState::new(Arc::new(model)),
+            state,
             assignment: a.clone(),
         });
         Ok(Some(a.robot_ids.clone()))
@@ -391,5 +451,86 @@ mod tests {
         assert_eq!(c.on_poses(short).unwrap_err().0, DropKind::Invalid);
         let off = pose_array(&plan.bases, Time::new(0, 1));
         assert_eq!(c.on_poses(off).unwrap_err().0, DropKind::Invalid);
+    }
+
+    /// The next plan version of `plan` with the members `keep` (0-based), from the bases.
+    fn next_version(
+        config: &Config,
+        sc: &coverage_core::experiment::PreparedScenario,
+        plan: &Layer1Plan,
+        keep: &[usize],
+        l: usize,
+    ) -> Layer1Plan {
+        let members: Vec<bool> = (0..plan.robots()).map(|i| keep.contains(&i)).collect();
+        let mut re = coverage_core::adaptive::Reallocator::new(
+            coverage_core::adaptive::Layer1Inputs {
+                field: config.field(),
+                targets: sc.targets.clone(),
+                kmeans_seed: config.allocation.kmeans_seed,
+                maco: config.allocation.maco.clone(),
+                regions: plan.l(),
+            },
+            plan.clone(),
+            sc.partitions[&plan.l()].models.clone(),
+            &config.adaptive.reallocation,
+            0.0,
+        );
+        let regions = re.partition(l).regions.clone();
+        coverage_core::adaptive::reallocate(plan, &regions, &members, &plan.bases, &config.allocation.maco)
+    }
+
+    #[test]
+    fn a_newer_version_is_taken_with_phi_kept_merged_regions_carry_it_and_extra_servers_retire() {
+        let (config, sc, plan) = setup();
+        let clock = StepClock::new(plan.dt_s).unwrap();
+        let mut cores: Vec<DensityCore> = (1..=3).map(|j| serving(&plan, j)).collect();
+        for k in 0..50 {
+            for c in &mut cores {
+                c.on_poses(pose_array(&plan.bases, clock.stamp(k))).unwrap();
+            }
+        }
+        let before: Vec<Vec<f64>> = cores.iter().map(|c| c.state().unwrap().snapshot()).collect();
+        // Robot 1 (index 0) lost: same partition, φ kept bit for bit, robots re-allocated.
+        let v2 = next_version(&config, &sc, &plan, &[1, 2, 3, 4, 5], 3);
+        for m in assignment_messages(&v2, Time::ZERO) {
+            for c in &mut cores {
+                let got = c.on_assignment(&m).unwrap();
+                if m.region_index == c.region() {
+                    assert_eq!(got, Some(m.robot_ids.clone()));
+                }
+            }
+        }
+        for (j, c) in cores.iter().enumerate() {
+            assert_eq!(c.assignment().unwrap().plan_version, 2);
+            assert_eq!(c.state().unwrap().snapshot(), before[j], "region {}", j + 1);
+            assert!(!c.assignment().unwrap().robot_ids.contains(&1));
+        }
+        // An older version again changes nothing.
+        for m in assignment_messages(&plan, Time::ZERO) {
+            assert_eq!(cores[0].on_assignment(&m).unwrap(), None);
+        }
+        // Another run's "newer version" is refused by reason.
+        let mut fake = assignment_messages(&v2, Time::ZERO)[0].clone();
+        fake.plan_version = 9;
+        fake.scenario = "elsewhere".into();
+        assert!(cores[0].on_assignment(&fake).unwrap_err().1.contains("differs"));
+        // Two members left: ℓ' = 2. Server 3 retires; servers 1 and 2 carry φ to the merged regions.
+        let mut v3 = next_version(&config, &sc, &plan, &[4, 5], 2);
+        v3.version = 3;
+        for m in assignment_messages(&v3, Time::ZERO) {
+            for c in &mut cores {
+                c.on_assignment(&m).unwrap();
+            }
+        }
+        assert!(cores[2].state().is_none(), "server 3 retired");
+        for c in &cores[..2] {
+            let st = c.state().unwrap();
+            assert_eq!(c.assignment().unwrap().plan_version, 3);
+            assert_eq!(st.step_index(), 50);
+            let (a, b) = st.coverage_integrals();
+            assert!(a < b, "some sensed importance carried over: {a} < {b}");
+        }
+        assert_eq!(cores[2].on_poses(pose_array(&plan.bases, clock.stamp(50))).unwrap(), None);
+        assert!(cores[0].on_poses(pose_array(&plan.bases, clock.stamp(50))).unwrap().is_some());
     }
 }

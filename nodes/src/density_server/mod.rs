@@ -131,8 +131,10 @@ pub async fn run_density_server(
                     Ok(None) => None,
                     Ok(Some(ids)) => {
                         for id in ids {
-                            let t = topics::density_patch(id as usize);
-                            patch_pubs.insert(id, node.publisher::<DensityPatch>(&t, &topics::qos_of(&t, 1))?);
+                            if !patch_pubs.contains_key(&id) {
+                                let t = topics::density_patch(id as usize);
+                                patch_pubs.insert(id, node.publisher::<DensityPatch>(&t, &topics::qos_of(&t, 1))?);
+                            }
                         }
                         learn_plan(&table, &node.node, &a);
                         table.learn(&node.node, "resolution_m", ParameterValue::Double(a.resolution_m));

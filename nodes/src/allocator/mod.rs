@@ -1,6 +1,12 @@
 //! `task_allocator`: runs layer 1 (prepare + allocate_start for the selected start) once and
 //! publishes one latched RegionAssignment per region on `/swarm/region_assignments`
 //! (reliable, transient-local, keep-last ℓ), then stays up so late joiners get them.
+//!
+//! With `adaptive.reallocation.enabled` in its config it also listens to every robot's
+//! `/robot_N/controller_status` and to `/swarm/poses`, and publishes a new plan version when a
+//! robot is lost or comes back ([`core::AllocatorCore`]).
+
+pub mod core;
 
 use crate::cli::RosArgs;
 use crate::error::NodeError;
@@ -92,11 +98,84 @@ pub async fn run_task_allocator(
         );
         publisher.publish(m.clone()).map_err(|e| NodeError::Run(format!("publishing the assignment: {e:?}")))?;
     }
-    if !stopped {
+    let mut msgs = msgs;
+    if !stopped && plan.selection.config.adaptive.reallocation.enabled {
+        msgs = adapt(&mut node, plan, &publisher, &clock, msgs, &mut shutdown).await?;
+    } else if !stopped {
         shutdown.await;
     }
     drop(clock_sub);
     drop(publisher);
     node.shutdown().await;
     Ok(AllocatorOutcome { assignments: msgs })
+}
+
+/// The online part: statuses and poses in, a new plan version out when membership changes.
+async fn adapt(
+    node: &mut RosNode,
+    plan: &Plan,
+    publisher: &ros2_client::Publisher<RegionAssignment>,
+    clock: &NodeClock,
+    mut msgs: Vec<RegionAssignment>,
+    shutdown: &mut (impl Future<Output = ()> + Unpin),
+) -> Result<Vec<RegionAssignment>, NodeError> {
+    use coverage_msgs::coverage_swarm_msgs::ControllerStatus;
+    use coverage_msgs::geometry_msgs::PoseArray;
+    use futures::stream::select_all;
+    enum Ev<S, P> {
+        Status(S),
+        Poses(P),
+    }
+    let n = plan.selection.robots;
+    let q = topics::qos_of(topics::POSES, 1);
+    let names: Vec<String> = (1..=n).map(topics::controller_status).collect();
+    let subs = names.iter().map(|t| node.subscription::<ControllerStatus>(t, &q)).collect::<Result<Vec<_>, _>>()?;
+    let poses_sub = node.subscription::<PoseArray>(topics::POSES, &q)?;
+    let mut core = core::AllocatorCore::new(plan, std::time::Instant::now());
+    let cfg = &plan.selection.config.adaptive.reallocation;
+    log::info!(
+        "adaptive re-allocation on: a robot silent for {} s is lost, one heard for {} s is back, at most one change per {} s",
+        cfg.lost_after_s,
+        cfg.rejoin_after_s,
+        cfg.min_interval_s
+    );
+    let mut inbox = crate::inbox::Inbox::default();
+    {
+        let mut v: Vec<futures::stream::BoxStream<'_, _>> = Vec::new();
+        for s in &subs {
+            v.push(s.async_stream().map(Ev::Status).boxed());
+        }
+        v.push(poses_sub.async_stream().map(Ev::Poses).boxed());
+        let mut events = select_all(v);
+        let mut tick = tokio::time::interval(std::time::Duration::from_millis(100));
+        loop {
+            tokio::select! {
+                _ = &mut *shutdown => break,
+                Some(e) = events.next() => match e {
+                    Ev::Status(r) => if let Some((s, _)) = inbox.accept("/robot_N/controller_status", r) {
+                        if let Err((k, why)) = core.on_status(&s, std::time::Instant::now()) {
+                            inbox.drop("/robot_N/controller_status", k, &why);
+                        }
+                    },
+                    Ev::Poses(r) => if let Some((p, _)) = inbox.accept(topics::POSES, r) {
+                        if let Err((k, why)) = core.on_poses(&p) {
+                            inbox.drop(topics::POSES, k, &why);
+                        }
+                    },
+                },
+                _ = tick.tick() => if let Some(p) = core.on_tick(std::time::Instant::now()) {
+                    let members: Vec<u32> = (0..p.robots()).filter(|&i| p.region_of_robot[i] != coverage_core::adaptive::UNASSIGNED).map(|i| i as u32 + 1).collect();
+                    log::warn!("re-allocation: plan version {} with ℓ = {} for robots {members:?}", p.version, p.l());
+                    msgs = crate::assignment::assignment_messages(&p, clock.now());
+                    for m in &msgs {
+                        log::info!("  region {}/{}: robots {:?}", m.region_index, m.region_count, m.robot_ids);
+                        publisher.publish(m.clone()).map_err(|e| NodeError::Run(format!("publishing the assignment: {e:?}")))?;
+                    }
+                },
+            }
+        }
+    }
+    drop(poses_sub);
+    drop(subs);
+    Ok(msgs)
 }

@@ -1,0 +1,164 @@
+//! The allocator's online part without I/O (adaptive re-allocation, `adaptive.reallocation`):
+//! controller statuses and `/swarm/poses` in, new plan versions out; wall time is passed in.
+//!
+//! A robot is heard whenever a status of its controller arrives (every `--status-every` steps,
+//! on every change of its counters, and as a heartbeat every second while it is left out of
+//! the allocation). [`Reallocator`] applies the documented hysteresis and re-runs layer 1 on
+//! the robots heard, from their latest positions on `/swarm/poses` (their bases until the
+//! first poses arrive).
+
+use crate::conv::{index_of, positions, FRAME};
+use crate::inbox::DropKind;
+use crate::plan::Plan;
+use coverage_core::adaptive::{Layer1Inputs, Reallocator};
+use coverage_core::geom::Vec2;
+use coverage_core::layer1::Layer1Plan;
+use coverage_msgs::coverage_swarm_msgs::ControllerStatus;
+use coverage_msgs::geometry_msgs::PoseArray;
+use std::time::Instant;
+
+/// Counters of the allocator's online part.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AllocatorCounters {
+    pub statuses: u64,
+    pub poses: u64,
+    /// Plan versions published after the first.
+    pub reallocations: u64,
+}
+
+pub struct AllocatorCore {
+    re: Reallocator,
+    t0: Instant,
+    positions: Vec<Vec2>,
+    pub counters: AllocatorCounters,
+}
+
+impl AllocatorCore {
+    /// From the node's plan (version 1), at wall time `now`.
+    pub fn new(plan: &Plan, now: Instant) -> AllocatorCore {
+        let s = &plan.selection;
+        let c = &s.config;
+        let layer1 = plan.layer1();
+        let inputs = Layer1Inputs {
+            field: c.field(),
+            targets: plan.prepared.targets.clone(),
+            kmeans_seed: c.allocation.kmeans_seed,
+            maco: c.allocation.maco.clone(),
+            regions: s.regions,
+        };
+        let models = plan.prepared.partitions[&s.regions].models.clone();
+        let positions = layer1.bases.clone();
+        let re = Reallocator::new(inputs, layer1, models, &c.adaptive.reallocation, 0.0);
+        AllocatorCore { re, t0: now, positions, counters: AllocatorCounters::default() }
+    }
+
+    fn secs(&self, now: Instant) -> f64 {
+        now.saturating_duration_since(self.t0).as_secs_f64()
+    }
+
+    /// The current plan.
+    pub fn plan(&self) -> &Layer1Plan {
+        self.re.plan()
+    }
+
+    /// Which robots are members now.
+    pub fn members(&self) -> &[bool] {
+        self.re.liveness().members()
+    }
+
+    /// A validated controller status.
+    pub fn on_status(&mut self, s: &ControllerStatus, now: Instant) -> Result<(), (DropKind, String)> {
+        let n = self.positions.len();
+        let Some(i) = index_of(s.robot_id).filter(|&i| i < n) else {
+            return Err((DropKind::Invalid, format!("robot_id {} is not in 1..={n}", s.robot_id)));
+        };
+        self.counters.statuses += 1;
+        let t = self.secs(now);
+        self.re.heard(i, t);
+        Ok(())
+    }
+
+    /// A validated `/swarm/poses` sample: the robots' latest positions.
+    pub fn on_poses(&mut self, p: &PoseArray) -> Result<(), (DropKind, String)> {
+        let n = self.positions.len();
+        if p.poses.len() != n {
+            return Err((DropKind::Invalid, format!("{} poses, expected {n}", p.poses.len())));
+        }
+        if p.header.frame_id != FRAME {
+            return Err((DropKind::Invalid, format!("frame_id '{}' is not '{FRAME}'", p.header.frame_id)));
+        }
+        self.positions = positions(p);
+        self.counters.poses += 1;
+        Ok(())
+    }
+
+    /// The periodic check: a new plan version to publish, if membership changed.
+    pub fn on_tick(&mut self, now: Instant) -> Option<Layer1Plan> {
+        let t = self.secs(now);
+        let p = self.re.poll(t, &self.positions)?.clone();
+        self.counters.reallocations += 1;
+        Some(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use coverage_core::adaptive::UNASSIGNED;
+    use std::time::Duration;
+
+    fn plan() -> Plan {
+        let (mut config, _, _) = crate::test_support::paper(3, 0);
+        config.adaptive.reallocation.enabled = true;
+        crate::plan::Selection::new(config, "clustered-heterogeneous", Some(3), 0).unwrap().prepare().unwrap()
+    }
+
+    fn status(id: u32) -> ControllerStatus {
+        ControllerStatus { robot_id: id, ..Default::default() }
+    }
+
+    #[test]
+    fn a_silent_controller_is_reallocated_and_a_returning_one_taken_back() {
+        let p = plan();
+        let cfg = p.selection.config.adaptive.reallocation.clone();
+        let t0 = Instant::now();
+        let mut c = AllocatorCore::new(&p, t0);
+        let at = |s: f64| t0 + Duration::from_secs_f64(s);
+        let mut v2 = None;
+        let mut t = 0.0;
+        // Robot 4 stops reporting at once; the others report every 0.5 s.
+        while t < 10.0 {
+            for id in [1, 2, 3, 5, 6] {
+                c.on_status(&status(id), at(t)).unwrap();
+            }
+            if let Some(pl) = c.on_tick(at(t)) {
+                v2.get_or_insert((t, pl));
+            }
+            t += 0.5;
+        }
+        let (t2, pl) = v2.expect("a re-allocation");
+        assert!(t2 > cfg.lost_after_s && t2 <= cfg.lost_after_s + 0.5, "at {t2}");
+        assert_eq!(pl.version, 2);
+        assert_eq!(pl.region_of_robot[3], UNASSIGNED);
+        assert!((0..6).filter(|&i| i != 3).all(|i| pl.region_of_robot[i] < 3));
+        // Robot 4 reports again: taken back after the rejoin streak, not before.
+        let back = t;
+        let mut v3 = None;
+        while t < back + 10.0 {
+            for id in 1..=6 {
+                c.on_status(&status(id), at(t)).unwrap();
+            }
+            if let Some(pl) = c.on_tick(at(t)) {
+                v3.get_or_insert((t, pl));
+            }
+            t += 0.5;
+        }
+        let (t3, pl) = v3.expect("robot 4 back");
+        assert!(t3 >= back + cfg.rejoin_after_s, "at {t3}");
+        assert_eq!(pl.version, 3);
+        assert!(pl.region_of_robot.iter().all(|&j| j < 3));
+        assert_eq!(c.counters.reallocations, 2);
+        // Bad samples are refused by name.
+        assert!(c.on_status(&status(7), at(t)).unwrap_err().1.contains("robot_id 7"));
+    }
+}

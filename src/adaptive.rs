@@ -1,0 +1,229 @@
+//! `swarm adaptive`: the adaptive layer-1 experiments, headless — robots lost (and returned)
+//! during a run, ζ(t) with and without online re-allocation, mean over the starts; CSV, a
+//! Markdown summary and one figure per experiment.
+
+use crate::figures::{colour, ensure_font, font, footer, footer_h, header, header_h};
+use anyhow::{Context, Result};
+use coverage_core::adaptive::{run_adaptive, AdaptiveRun, EventKind, RobotEvent};
+use coverage_core::config::Config;
+use coverage_core::experiment::{layer1_plan, prepare, PreparedScenario};
+use coverage_core::layer1::Layer1Plan;
+use plotters::prelude::*;
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// One experiment: its name, what it shows, and the events of a start.
+pub struct AdaptiveExperiment {
+    pub name: &'static str,
+    pub title: &'static str,
+    pub events: fn(&Layer1Plan) -> Vec<RobotEvent>,
+}
+
+/// The robot whose loss hurts most by the plan: the lowest id among the robots of the regions
+/// with the fewest robots, of the robots not in `except`.
+pub fn weakest_robot(plan: &Layer1Plan, except: &[usize]) -> usize {
+    let team = |j: usize| plan.robots_of(j).iter().filter(|i| !except.contains(i)).count();
+    (0..plan.robots()).filter(|i| !except.contains(i)).min_by_key(|&i| (team(plan.region_of_robot[i]), i)).unwrap_or(0)
+}
+
+fn one_lost(plan: &Layer1Plan) -> Vec<RobotEvent> {
+    vec![RobotEvent { t_s: 40.0, robot: weakest_robot(plan, &[]), kind: EventKind::Lost }]
+}
+
+fn two_lost_one_back(plan: &Layer1Plan) -> Vec<RobotEvent> {
+    let a = weakest_robot(plan, &[]);
+    let b = weakest_robot(plan, &[a]);
+    vec![
+        RobotEvent { t_s: 40.0, robot: a, kind: EventKind::Lost },
+        RobotEvent { t_s: 40.0, robot: b, kind: EventKind::Lost },
+        RobotEvent { t_s: 80.0, robot: a, kind: EventKind::Returned },
+    ]
+}
+
+pub const EXPERIMENTS: [AdaptiveExperiment; 2] = [
+    AdaptiveExperiment { name: "loss", title: "one robot lost at t = 40 s", events: one_lost },
+    AdaptiveExperiment {
+        name: "loss-return",
+        title: "two robots lost at t = 40 s, one back at t = 80 s",
+        events: two_lost_one_back,
+    },
+];
+
+/// Mean ζ(t) over the starts of one variant.
+#[derive(Clone, Debug)]
+pub struct MeanCurve {
+    pub t_s: Vec<f64>,
+    pub zeta: Vec<f64>,
+}
+
+fn mean_curve(runs: &[AdaptiveRun]) -> MeanCurve {
+    let len = runs.iter().map(|r| r.zeta.len()).min().unwrap_or(0);
+    let t_s = runs.first().map(|r| r.t_s[..len].to_vec()).unwrap_or_default();
+    let zeta = (0..len).map(|k| runs.iter().map(|r| r.zeta[k]).sum::<f64>() / runs.len() as f64).collect();
+    MeanCurve { t_s, zeta }
+}
+
+/// Mean of ζ over `t ∈ [a, b]`.
+pub fn window_mean(c: &MeanCurve, a: f64, b: f64) -> f64 {
+    let v: Vec<f64> =
+        c.t_s.iter().zip(&c.zeta).filter(|(t, _)| **t >= a - 1e-9 && **t <= b + 1e-9).map(|(_, z)| *z).collect();
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// One experiment's result: the runs of both variants.
+pub struct ExperimentResult {
+    pub name: &'static str,
+    pub title: &'static str,
+    pub static_runs: Vec<AdaptiveRun>,
+    pub adaptive_runs: Vec<AdaptiveRun>,
+}
+
+/// Runs every experiment on `starts` starts of `scenario` with ℓ = `l` for `duration_s`.
+pub fn run_experiments(
+    config: &Config,
+    scenario: &str,
+    l: usize,
+    starts: usize,
+    duration_s: f64,
+) -> Result<Vec<ExperimentResult>> {
+    let mut cfg = config.clone();
+    cfg.adaptive.reallocation.enabled = true;
+    let sc: PreparedScenario = prepare(&cfg, scenario, &[l])?;
+    let mut out = Vec::new();
+    for ex in &EXPERIMENTS {
+        let jobs: Vec<(usize, bool)> = (0..starts).flat_map(|s| [(s, false), (s, true)]).collect();
+        let runs: Vec<AdaptiveRun> = jobs
+            .par_iter()
+            .map(|&(s, re)| {
+                let events = (ex.events)(&layer1_plan(&cfg, &sc, l, s));
+                run_adaptive(&cfg, &sc, l, s, duration_s, &events, re)
+            })
+            .collect();
+        let (adaptive_runs, static_runs): (Vec<_>, Vec<_>) = runs.into_iter().partition(|r| r.reallocation);
+        out.push(ExperimentResult { name: ex.name, title: ex.title, static_runs, adaptive_runs });
+    }
+    Ok(out)
+}
+
+/// The Markdown summary of the results.
+pub fn summary_markdown(results: &[ExperimentResult], scenario: &str, l: usize, config: &Config) -> String {
+    let r = &config.adaptive.reallocation;
+    let mut s = String::new();
+    let _ = writeln!(s, "# Adaptive layer 1: robot loss and return\n");
+    let _ = writeln!(
+        s,
+        "Scenario `{scenario}`, ℓ = {l}, {} starts each, headless. Lost after {} s of silence, back after {} s \
+         of steady reports, at most one re-allocation per {} s. The lost robot is the lowest-id robot of the \
+         regions with the fewest robots (the loss the static allocation suffers most from).\n",
+        results.first().map_or(0, |x| x.static_runs.len()),
+        r.lost_after_s,
+        r.rejoin_after_s,
+        r.min_interval_s
+    );
+    let _ = writeln!(s, "| experiment | variant | mean ζ, 0–40 s | mean ζ, 40–80 s | mean ζ, 80–120 s | ζ(end) | re-allocations per run |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for x in results {
+        for (name, runs) in [("static (paper)", &x.static_runs), ("re-allocation", &x.adaptive_runs)] {
+            let c = mean_curve(runs);
+            let end = c.t_s.last().copied().unwrap_or(0.0);
+            let plans = runs.iter().map(|r| r.plans.len()).sum::<usize>() as f64 / runs.len().max(1) as f64;
+            let _ = writeln!(
+                s,
+                "| {} | {name} | {:.4} | {:.4} | {:.4} | {:.4} | {plans:.2} |",
+                x.title,
+                window_mean(&c, 0.0, 40.0),
+                window_mean(&c, 40.0, 80.0),
+                window_mean(&c, 80.0, end),
+                c.zeta.last().copied().unwrap_or(f64::NAN),
+            );
+        }
+    }
+    s
+}
+
+/// `t, static, reallocation` rows of the mean ζ(t).
+pub fn curves_csv(x: &ExperimentResult) -> String {
+    let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
+    let mut s = String::from("t_s,zeta_static,zeta_reallocation\n");
+    for k in 0..a.t_s.len().min(b.t_s.len()) {
+        let _ = writeln!(s, "{:.3},{:.6},{:.6}", a.t_s[k], a.zeta[k], b.zeta[k]);
+    }
+    s
+}
+
+/// The figure of one experiment: mean ζ(t) of both variants.
+pub fn figure(path: &Path, x: &ExperimentResult, scenario: &str, l: usize) -> Result<()> {
+    ensure_font()?;
+    let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
+    let legend =
+        vec![("static allocation (the paper)".to_string(), colour(3)), ("online re-allocation".to_string(), colour(0))];
+    let caption = format!(
+        "Mean ζ(t) over {} starts of {scenario}, ℓ = {l}: {}. Lower is better covered.",
+        x.static_runs.len(),
+        x.title
+    );
+    let lines =
+        [caption.as_str(), "Dashed lines: the events (losses at 40 s; in the second experiment a return at 80 s)."];
+    let (w, h) = (1000u32, 520 + header_h(2, 2) + footer_h(lines.len()));
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let body = header(&root, &format!("Adaptive layer 1: {}", x.title), &legend, 2)?;
+    let body = footer(&body, &lines)?;
+    let t_end = a.t_s.last().copied().unwrap_or(1.0);
+    let mut chart = ChartBuilder::on(&body)
+        .margin(12)
+        .margin_right(24)
+        .x_label_area_size(42)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, 0.0..1.02)?;
+    chart
+        .configure_mesh()
+        .light_line_style(RGBColor(242, 242, 242))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .x_desc("t (s)")
+        .y_desc("ζ(t)")
+        .label_style(font(14.0))
+        .axis_desc_style(font(15.0))
+        .draw()?;
+    let events: Vec<f64> = x.static_runs.first().map(|_| vec![40.0]).unwrap_or_default();
+    let mut ev = events;
+    if x.name == "loss-return" {
+        ev.push(80.0);
+    }
+    for t in ev {
+        chart.draw_series(DashedLineSeries::new([(t, 0.0), (t, 1.02)], 6, 4, RGBColor(120, 120, 120).into()))?;
+    }
+    for (c, col) in [(&a, colour(3)), (&b, colour(0))] {
+        chart.draw_series(LineSeries::new(c.t_s.iter().copied().zip(c.zeta.iter().copied()), col.stroke_width(2)))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Writes the summary, the curves and the figures into `out`; returns the files.
+pub fn write_results(
+    results: &[ExperimentResult],
+    config: &Config,
+    scenario: &str,
+    l: usize,
+    out: &Path,
+    figures: bool,
+) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut files = Vec::new();
+    let summary = out.join("adaptive-summary.md");
+    std::fs::write(&summary, summary_markdown(results, scenario, l, config))?;
+    files.push(summary);
+    for x in results {
+        let csv = out.join(format!("adaptive-{}.csv", x.name));
+        std::fs::write(&csv, curves_csv(x))?;
+        files.push(csv);
+        if figures {
+            let png = out.join(format!("adaptive-{}.png", x.name));
+            figure(&png, x, scenario, l).with_context(|| format!("drawing {}", png.display()))?;
+            files.push(png);
+        }
+    }
+    Ok(files)
+}
