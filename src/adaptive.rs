@@ -115,7 +115,7 @@ pub fn summary_markdown(results: &[ExperimentResult], scenario: &str, l: usize, 
         s,
         "Scenario `{scenario}`, ℓ = {l}, {} starts each, headless. Lost after {} s of silence, back after {} s \
          of steady reports, at most one re-allocation per {} s. The lost robot is the lowest-id robot of the \
-         regions with the fewest robots (the loss the static allocation suffers most from).\n",
+         regions with the fewest robots (its loss leaves one of the least-staffed regions short).\n",
         results.first().map_or(0, |x| x.static_runs.len()),
         r.lost_after_s,
         r.rejoin_after_s,

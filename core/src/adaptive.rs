@@ -95,17 +95,21 @@ pub struct Liveness {
     /// Start of the current streak of being heard (gaps ≤ `lost_after_s`).
     streak_since: Vec<Option<f64>>,
     member: Vec<bool>,
+    /// When any robot was first heard: the swarm runs from then on.
+    first_any: Option<f64>,
 }
 
 impl Liveness {
-    /// `n` robots, all members, counted as heard at `t0` (so a robot never heard is lost at
-    /// `t0 + lost_after_s`).
-    pub fn new(n: usize, cfg: &ReallocationConfig, t0: f64) -> Liveness {
+    /// `n` robots, all members, none heard yet. A member never heard is lost `lost_after_s`
+    /// after the first robot was heard (so robots that start late are not lost, but one that
+    /// never comes is).
+    pub fn new(n: usize, cfg: &ReallocationConfig) -> Liveness {
         Liveness {
             cfg: cfg.clone(),
-            last_heard: vec![Some(t0); n],
-            streak_since: vec![Some(t0); n],
+            last_heard: vec![None; n],
+            streak_since: vec![None; n],
             member: vec![true; n],
+            first_any: None,
         }
     }
 
@@ -118,6 +122,7 @@ impl Liveness {
         if i >= self.member.len() || !t.is_finite() {
             return;
         }
+        self.first_any.get_or_insert(t);
         let fresh = match self.last_heard[i] {
             Some(l) => t - l > self.cfg.lost_after_s,
             None => true,
@@ -134,7 +139,8 @@ impl Liveness {
     pub fn update(&mut self, t: f64) -> bool {
         let mut changed = false;
         for i in 0..self.member.len() {
-            let silent = self.last_heard[i].is_none_or(|l| t - l > self.cfg.lost_after_s);
+            // Never heard: silent once the swarm has run for lost_after_s.
+            let silent = self.last_heard[i].or(self.first_any).is_some_and(|l| t - l > self.cfg.lost_after_s);
             if self.member[i] && silent {
                 self.member[i] = false;
                 self.streak_since[i] = None;
@@ -199,7 +205,7 @@ impl Reallocator {
             inputs,
             partitions,
             plan,
-            liveness: Liveness::new(n, cfg, t0),
+            liveness: Liveness::new(n, cfg),
             cfg: cfg.clone(),
             last_change_s: t0,
             planned_for: vec![true; n],
@@ -473,7 +479,7 @@ mod tests {
 
     #[test]
     fn a_silent_member_is_lost_after_the_documented_time_only() {
-        let mut l = Liveness::new(2, &cfg(), 0.0);
+        let mut l = Liveness::new(2, &cfg());
         for k in 0..=30 {
             let t = k as f64 * 0.1;
             l.heard(0, t);
@@ -486,7 +492,9 @@ mod tests {
 
     #[test]
     fn rejoining_needs_a_steady_streak_so_flapping_does_not_count() {
-        let mut l = Liveness::new(1, &cfg(), 0.0);
+        let mut l = Liveness::new(1, &cfg());
+        assert!(!l.update(100.0), "nobody heard yet: nobody lost");
+        l.heard(0, 0.0);
         l.update(4.0);
         assert_eq!(l.members(), &[false]);
         // Heard every 0.5 s from t = 10: a member once the streak is 5 s long.
@@ -500,7 +508,8 @@ mod tests {
         assert!(l.update(15.0));
         assert_eq!(l.members(), &[true]);
         // A robot heard for 1 s, then silent for 4 s, again and again, never rejoins.
-        let mut f = Liveness::new(1, &cfg(), 0.0);
+        let mut f = Liveness::new(1, &cfg());
+        f.heard(0, 0.0);
         f.update(4.0);
         for cycle in 0..10 {
             let t0 = 10.0 + 5.0 * cycle as f64;

@@ -100,7 +100,7 @@ pub const TOPICS: &[TopicSpec] = &[
         type_name: "geometry_msgs/msg/PoseArray",
         qos: QosClass::Stream,
         publisher: "swarm_sim",
-        subscribers: "density_server, coverage_controller, swarm_viz",
+        subscribers: "density_server, coverage_controller, swarm_viz, task_allocator",
     },
     TopicSpec {
         name: "/robot_N/pose",
@@ -156,7 +156,7 @@ pub const TOPICS: &[TopicSpec] = &[
         type_name: "coverage_swarm_msgs/msg/ControllerStatus",
         qos: QosClass::Stream,
         publisher: "coverage_controller",
-        subscribers: "swarm_sim",
+        subscribers: "swarm_sim, task_allocator",
     },
     TopicSpec {
         name: "/swarm/markers",

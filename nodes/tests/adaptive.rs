@@ -1,0 +1,164 @@
+//! Adaptive layer 1 over DDS: killing a controller in a real-time run re-allocates its region's
+//! work within the documented time; restarting it brings the robot back into the allocation.
+
+mod common;
+
+use common::*;
+use coverage_msgs::coverage_swarm_msgs::{DensityPatch, RegionAssignment};
+use coverage_nodes::qos;
+use coverage_nodes::ros::{context, RosNode};
+use coverage_nodes::sim::{Mode, SimOptions};
+use coverage_nodes::topics;
+use futures::StreamExt;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// Reads assignments until a complete set of a version above `after` arrives; returns it.
+async fn next_version<I, E: std::fmt::Debug>(
+    st: &mut (impl futures::Stream<Item = Result<(RegionAssignment, I), E>> + Unpin),
+    after: u32,
+    deadline: Duration,
+) -> Vec<RegionAssignment> {
+    let mut by_version: BTreeMap<u32, BTreeMap<u32, RegionAssignment>> = BTreeMap::new();
+    let t0 = Instant::now();
+    loop {
+        let left = deadline
+            .checked_sub(t0.elapsed())
+            .unwrap_or_else(|| panic!("no version above {after} within {deadline:?}"));
+        let (a, _) = tokio::time::timeout(left, st.next())
+            .await
+            .unwrap_or_else(|_| panic!("no version above {after} within {deadline:?}"))
+            .unwrap()
+            .unwrap();
+        if a.plan_version <= after {
+            continue;
+        }
+        let set = by_version.entry(a.plan_version).or_default();
+        set.insert(a.region_index, a.clone());
+        if set.len() == a.region_count as usize {
+            return set.values().cloned().collect();
+        }
+    }
+}
+
+fn region_of(set: &[RegionAssignment], robot: u32) -> Option<u32> {
+    set.iter().find(|a| a.robot_ids.contains(&robot)).map(|a| a.region_index)
+}
+
+/// Waits until robot `id`'s patches come from region `region`.
+async fn patches_from(ctx: &ros2_client::Context, id: usize, region: u32, deadline: Duration) {
+    let mut node = RosNode::new(ctx, "/", &format!("test_patch_probe_{id}_{region}")).unwrap();
+    let t = topics::density_patch(id);
+    let sub = node.subscription::<DensityPatch>(&t, &topics::qos_of(&t, 1)).unwrap();
+    {
+        let mut st = Box::pin(sub.async_stream());
+        let t0 = Instant::now();
+        loop {
+            let left = deadline.checked_sub(t0.elapsed()).expect("patches from the new region in time");
+            let r = tokio::time::timeout(left, st.next()).await.expect("patches from the new region in time");
+            if let Some(Ok((p, _))) = r {
+                if p.region_index == region {
+                    break;
+                }
+            }
+        }
+    }
+    drop(sub);
+    node.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_killed_controller_is_reallocated_and_taken_back_when_restarted() {
+    let (domain, l) = (140, 3);
+    let mut cfg = config(600.0);
+    cfg.simulation.record_interval_s = 0.1;
+    let r = &mut cfg.adaptive.reallocation;
+    r.enabled = true;
+    r.lost_after_s = 1.5;
+    r.rejoin_after_s = 2.0;
+    r.min_interval_s = 0.5;
+    let (lost_after, rejoin_after) = (r.lost_after_s, r.rejoin_after_s);
+    let plan = plan(cfg, l, 0);
+    let layer1 = plan.layer1();
+    // The robot whose region has the fewest robots (its region is uncovered once it is gone).
+    let victim =
+        (0..layer1.robots()).min_by_key(|&i| (layer1.robots_of(layer1.region_of_robot[i]).len(), i)).unwrap() + 1;
+    let ctx = context(domain).unwrap();
+    let stop = Stop::new();
+    let n = plan.selection.robots;
+    let mut probe = RosNode::new(&ctx, "/", "test_adaptive_probe").unwrap();
+    let sub = probe.subscription::<RegionAssignment>(topics::ASSIGNMENTS, &qos::latched(64)).unwrap();
+    let mut st = Box::pin(sub.async_stream());
+    let alloc = spawn_allocator(&ctx, &plan, &stop);
+    let dens: Vec<_> = (1..=l).map(|j| spawn_density(&ctx, j, &stop)).collect();
+    let victim_stop = Stop::new();
+    let mut ctls = Vec::new();
+    let mut victim_task = None;
+    for i in 1..=n {
+        if i == victim {
+            victim_task = Some(spawn_controller(&ctx, i, Duration::from_millis(500), &victim_stop));
+        } else {
+            ctls.push(spawn_controller(&ctx, i, Duration::from_millis(500), &stop));
+        }
+    }
+    let v1 = next_version(&mut st, 0, Duration::from_secs(30)).await;
+    assert_eq!(v1[0].plan_version, 1);
+    let sim_stop = Stop::new();
+    let sim = {
+        let (ctx, plan, sig) = (ctx.clone(), plan.clone(), sim_stop.signal());
+        tokio::spawn(async move {
+            run_sim(&ctx, &plan, SimOptions { mode: Mode::Realtime, progress: false, ..SimOptions::default() }, sig)
+                .await
+                .expect("sim")
+        })
+    };
+    // The victim is running: its patches arrive from its first region.
+    patches_from(&ctx, victim, region_of(&v1, victim as u32).unwrap(), Duration::from_secs(60)).await;
+    victim_stop.fire();
+    let killed = victim_task.take().unwrap().await.unwrap();
+    assert!(killed.commands > 0, "the victim flew before it was killed");
+    let t_kill = Instant::now();
+    let v2 = next_version(&mut st, 1, Duration::from_secs(30)).await;
+    let took = t_kill.elapsed();
+    // Documented: lost after `lost_after_s` of silence (its last status is at most one status
+    // period old when it is killed), noticed within the allocator's 0.1 s check.
+    assert!(took <= Duration::from_secs_f64(lost_after + 1.0), "re-allocated {took:?} after the kill");
+    assert_eq!(v2[0].plan_version, 2);
+    assert_eq!(region_of(&v2, victim as u32), None, "the victim is out");
+    for i in (1..=n as u32).filter(|&i| i != victim as u32) {
+        assert_eq!(v2.iter().filter(|a| a.robot_ids.contains(&i)).count(), 1, "robot {i} in one region");
+    }
+    // The density servers and controllers took version 2 without a restart: every robot's
+    // patches come from its new region.
+    for i in (1..=n).filter(|&i| i != victim) {
+        patches_from(&ctx, i, region_of(&v2, i as u32).unwrap(), Duration::from_secs(20)).await;
+    }
+    // Restarted, the victim's controller hears version 2 without it, reports a heartbeat and
+    // is taken back after the rejoin streak.
+    let restarted_stop = Stop::new();
+    let restarted = spawn_controller(&ctx, victim, Duration::from_millis(500), &restarted_stop);
+    let t_back = Instant::now();
+    let v3 = next_version(&mut st, 2, Duration::from_secs(30)).await;
+    let took = t_back.elapsed();
+    assert!(took >= Duration::from_secs_f64(rejoin_after), "taken back after {took:?}, before the rejoin streak");
+    assert!(took <= Duration::from_secs_f64(rejoin_after + 5.0), "taken back after {took:?}");
+    let back_region = region_of(&v3, victim as u32).expect("the victim is back");
+    patches_from(&ctx, victim, back_region, Duration::from_secs(20)).await;
+    sim_stop.fire();
+    let sim = sim.await.unwrap();
+    assert!(sim.steps > 0);
+    stop.fire();
+    restarted_stop.fire();
+    restarted.await.unwrap();
+    alloc.await.unwrap();
+    for d in futures::future::join_all(dens).await {
+        d.unwrap();
+    }
+    for c in futures::future::join_all(ctls).await {
+        assert!(c.unwrap().region.is_some());
+    }
+    drop(st);
+    drop(sub);
+    probe.shutdown().await;
+    drop(ctx);
+}
