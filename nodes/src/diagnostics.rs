@@ -43,6 +43,8 @@ pub struct SwarmHealth {
     pub nonfinite_cmds: u64,
     pub malformed: u64,
     pub stale_dropped: u64,
+    /// `cmd_vel` samples from writers that are not the robot's controller.
+    pub foreign_cmds: u64,
     pub missed_ticks: u64,
     /// Steps at which some pair of robots was closer than D, and the smallest distance seen.
     pub too_close_steps: u64,
@@ -97,6 +99,7 @@ impl Diagnostics {
                 KeyValue::new("nonfinite_cmds", h.nonfinite_cmds),
                 KeyValue::new("malformed", h.malformed),
                 KeyValue::new("stale_dropped", h.stale_dropped),
+                KeyValue::new("foreign_cmds", h.foreign_cmds),
                 KeyValue::new("missed_ticks", h.missed_ticks),
                 KeyValue::new("qp_fallbacks", h.robots.iter().map(|r| r.qp_fallbacks).sum::<u64>()),
                 KeyValue::new("too_close_steps", h.too_close_steps),

@@ -22,6 +22,8 @@ pub enum DropKind {
     Invalid,
     /// A stamp or step outside what the node accepts now (too old, too far ahead, not a step).
     OutOfWindow,
+    /// From a writer that is not the one node allowed to publish it.
+    ForeignWriter,
 }
 
 impl DropKind {
@@ -30,6 +32,7 @@ impl DropKind {
             DropKind::Undecodable => "does not decode",
             DropKind::Invalid => "invalid",
             DropKind::OutOfWindow => "outside the accepted steps",
+            DropKind::ForeignWriter => "not from its controller",
         }
     }
 }

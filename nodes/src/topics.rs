@@ -13,6 +13,14 @@ pub const POSES: &str = "/swarm/poses";
 pub const ASSIGNMENTS: &str = "/swarm/region_assignments";
 pub const MARKERS: &str = "/swarm/markers";
 pub const DIAGNOSTICS: &str = "/diagnostics";
+/// The DDS topic (no `rt/` prefix) where every ROS 2 participant announces its nodes and their
+/// readers and writers (`rmw_dds_common/msg/ParticipantEntitiesInfo`).
+pub const ROS_DISCOVERY_INFO: &str = "ros_discovery_info";
+
+/// The node that commands robot N: `/robot_N/coverage_controller`.
+pub fn controller_node(robot: usize) -> String {
+    format!("/robot_{robot}/coverage_controller")
+}
 
 /// `/robot_N/pose`.
 pub fn pose(robot: usize) -> String {

@@ -9,7 +9,7 @@ use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::geometry_msgs::{PoseArray, TwistStamped};
 use coverage_nodes::conv::{pose_array, twist_stamped};
 use coverage_nodes::ros::{context, RosNode};
-use coverage_nodes::sim::SimOptions;
+use coverage_nodes::sim::{Mode, SimOptions};
 use coverage_nodes::topics;
 use futures::StreamExt;
 use std::time::Duration;
@@ -139,4 +139,128 @@ async fn a_restarted_sim_is_followed_by_the_running_nodes() {
         }
         w.step();
     }
+}
+
+/// Property: a participant that is not robot 1's controller (node `/rogue_driver`) answering every
+/// step of `/robot_1/cmd_vel` at once with full speed toward robot 2 steers nothing: the lockstep
+/// run is still the headless one, and its commands are counted as foreign.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn commands_from_another_node_steer_nothing() {
+    let (domain, l, duration) = (102, 3, 6.0);
+    let cfg = config(duration);
+    let plan = plan(cfg.clone(), l, 0);
+    let clock = plan.selection.clock;
+    let umax = cfg.control.cbf.max_speed_mps;
+    let run = run_system(
+        domain,
+        plan.clone(),
+        SimOptions { keep_trajectory: true, ..SimOptions::default() },
+        Duration::from_secs(60),
+        |_| async move {
+            tokio::spawn(async move {
+                let ctx = context(domain).unwrap();
+                let mut node = RosNode::new(&ctx, "/", "rogue_driver").unwrap();
+                let q = topics::qos_of(topics::POSES, 1);
+                let cmd_pub = node.publisher::<TwistStamped>(&topics::cmd_vel(1), &q).unwrap();
+                let poses_sub = node.subscription::<PoseArray>(topics::POSES, &q).unwrap();
+                let mut st = Box::pin(poses_sub.async_stream());
+                let mut sent = 0;
+                while sent < 200 {
+                    let Some(Ok((p, _))) = st.next().await else { break };
+                    let Some(k) = clock.step(&p.header.stamp) else { continue };
+                    let (a, b) = (&p.poses[0].position, &p.poses[1].position);
+                    let u = v2(umax * (b.x - a.x).signum(), umax * (b.y - a.y).signum());
+                    let _ = cmd_pub.publish(twist_stamped(u, clock.stamp(k)));
+                    sent += 1;
+                }
+                drop(st);
+                drop((cmd_pub, poses_sub));
+                node.shutdown().await;
+                drop(ctx);
+            });
+        },
+    )
+    .await;
+    let sim = &run.sim;
+    assert!(sim.completed);
+    assert_eq!((sim.cmd_timeouts, sim.status_timeouts), (0, 0));
+    assert!(sim.foreign_cmds >= 1, "the rogue's commands were seen and refused: {}", sim.foreign_cmds);
+    let (bases, a) = plan.allocate();
+    let mut w = build_world(&cfg, &plan.prepared, l, &bases, &a);
+    for (k, dds) in sim.trajectory.iter().enumerate() {
+        for (i, (p, q)) in dds.iter().zip(w.positions()).enumerate() {
+            assert!((p - q).norm() <= 1e-9, "robot {} at step {k}: {p:?} vs headless {q:?}", i + 1);
+        }
+        w.step();
+    }
+}
+
+/// Property (stale → stop, real time): when region 1's density server stops in the middle of a
+/// 50 Hz run, its robots' controllers go stale (no patch for `stale_after` = 300 ms = 15 steps)
+/// and command zero, and each of those robots is at zero velocity within the staleness limit plus
+/// a few steps (the stale check runs four times per limit; one step of delivery) — not after
+/// swarm_sim's own 2 s command timeout; the other robots keep moving.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_whose_inputs_go_stale_stops_within_the_limit() {
+    let (domain, l, duration, k_stop) = (103, 3, 8.0, 150u64);
+    let stale_after = Duration::from_millis(300);
+    let cfg = config(duration);
+    let plan = plan(cfg.clone(), l, 0);
+    let (n, dt, clock) = (plan.selection.robots, cfg.simulation.dt_s, plan.selection.clock);
+    let region_of = plan.allocate().1.maco.region_of_robot;
+    let ctx = context(domain).unwrap();
+    let (stop, stop_region_1) = (Stop::new(), Stop::new());
+    let alloc = spawn_allocator(&ctx, &plan, &stop);
+    let dens: Vec<_> = (1..=l).map(|j| spawn_density(&ctx, j, if j == 1 { &stop_region_1 } else { &stop })).collect();
+    let ctls: Vec<_> = (1..=n).map(|i| spawn_controller(&ctx, i, stale_after, &stop)).collect();
+    // Stops region 1's server as the sim publishes step k_stop.
+    let killer = {
+        let ctx = context(domain).unwrap();
+        tokio::spawn(async move {
+            let mut node = RosNode::new(&ctx, "/", "test_stopper").unwrap();
+            let sub = node.subscription::<PoseArray>(topics::POSES, &topics::qos_of(topics::POSES, 1)).unwrap();
+            let mut st = Box::pin(sub.async_stream());
+            while let Some(r) = st.next().await {
+                if r.ok().and_then(|(p, _)| clock.step(&p.header.stamp)).is_some_and(|k| k >= k_stop) {
+                    break;
+                }
+            }
+            stop_region_1.fire();
+            drop(st);
+            drop(sub);
+            node.shutdown().await;
+        })
+    };
+    let opts = SimOptions { mode: Mode::Realtime, keep_trajectory: true, ..SimOptions::default() };
+    let sim = run_sim(&ctx, &plan, opts, Stop::new().signal()).await.expect("sim");
+    killer.await.unwrap();
+    stop.fire();
+    alloc.await.unwrap();
+    for d in futures::future::join_all(dens).await {
+        d.unwrap();
+    }
+    let controllers: Vec<_> = futures::future::join_all(ctls).await.into_iter().map(Result::unwrap).collect();
+    drop(ctx);
+    assert!(sim.completed);
+    let t = &sim.trajectory;
+    let limit_steps = (stale_after.as_secs_f64() / dt).ceil() as u64;
+    let bound = k_stop + limit_steps + limit_steps / 4 + 2;
+    let moved = |i: usize, a: u64, b: u64| (t[b as usize][i] - t[a as usize][i]).norm() > 1e-12;
+    let last = t.len() as u64 - 1;
+    for i in 0..n {
+        if region_of[i] == 0 {
+            assert!(moved(i, k_stop - 20, k_stop), "robot {} was moving before its server stopped", i + 1);
+            let still_from = (k_stop..last).rev().find(|&k| moved(i, k, k + 1)).map_or(k_stop, |k| k + 1);
+            assert!(
+                still_from <= bound,
+                "robot {}: still from step {still_from}, expected by step {bound} (server stopped at {k_stop}, \
+                 staleness limit {limit_steps} steps)",
+                i + 1
+            );
+            assert!(controllers[i].stale_events >= 1, "robot {}: {:?}", i + 1, controllers[i]);
+        } else {
+            assert!(moved(i, bound, last), "robot {} (another region) kept working", i + 1);
+        }
+    }
+    assert!(sim.holds >= 1, "the zero commands were taken as holds: {}", sim.holds);
 }

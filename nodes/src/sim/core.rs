@@ -44,6 +44,8 @@ pub struct SimOutcome {
     /// Real time: zero commands that superseded a robot's previous command.
     pub holds: u64,
     pub malformed: u64,
+    /// `cmd_vel` samples dropped because their writer is not the robot's controller.
+    pub foreign_cmds: u64,
     /// Steps with some pair closer than the collision distance D, and the smallest distance seen.
     pub too_close_steps: u64,
     /// Steps with some robot outside the field.
@@ -169,6 +171,7 @@ impl SimCore {
                 future_cmds: 0,
                 holds: 0,
                 malformed: 0,
+                foreign_cmds: 0,
                 too_close_steps: 0,
                 outside_field_steps: 0,
                 missed_ticks: 0,

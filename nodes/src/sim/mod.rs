@@ -19,15 +19,17 @@
 //! counted and sim time falls behind wall time) using the latest command per robot.
 
 pub mod core;
+pub mod gate;
 
 pub use self::core::{SimCore, SimOutcome};
 
+use self::gate::{CmdGate, Gated, NodeWriters, ParticipantInfo};
 use crate::assignment::plan_from;
 use crate::cli::RosArgs;
 use crate::conv::{pose_array, pose_stamped, StepClock};
 use crate::diagnostics::{Diagnostics, RobotHealth, SwarmHealth};
 use crate::error::NodeError;
-use crate::inbox::Inbox;
+use crate::inbox::{DropKind, Inbox};
 use crate::params::{as_bool, as_f64, as_i64, learn_plan, plan_specs, ParamSpec, ParamTable, Rule};
 use crate::ros::{fuse_shutdown, publish, RosNode};
 use crate::topics;
@@ -37,7 +39,7 @@ use coverage_msgs::diagnostic_msgs::DiagnosticArray;
 use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
 use coverage_msgs::rosgraph_msgs::Clock;
 use futures::stream::{select_all, StreamExt};
-use ros2_client::{Context, ParameterValue, Publisher};
+use ros2_client::{Context, Gid, ParameterValue, Publisher};
 use std::collections::BTreeMap;
 use std::future::Future;
 use std::path::PathBuf;
@@ -84,6 +86,8 @@ pub struct SimOptions {
     /// The (scenario, ℓ, start) the operator asked for: a plan from the assignments that differs
     /// is refused (a stale allocator of another run on the same domain).
     pub expect: Option<(String, usize, usize)>,
+    /// Take `/robot_N/cmd_vel` only from the writer of node `/robot_N/coverage_controller`.
+    pub cmd_from_controller_only: bool,
     pub ros: RosArgs,
 }
 
@@ -103,6 +107,7 @@ impl Default for SimOptions {
             progress: false,
             diagnostics_rate_hz: 2.0,
             expect: None,
+            cmd_from_controller_only: true,
             ros: RosArgs::default(),
         }
     }
@@ -115,10 +120,16 @@ fn raw<M>(r: Result<(M, ros2_client::MessageInfo), ros2_client::ReadError>) -> R
     r.map(|x| (x.0, ())).map_err(|e| format!("{e:?}"))
 }
 
+/// A received sample with its writer.
+fn with_writer<M>(r: Result<(M, ros2_client::MessageInfo), ros2_client::ReadError>) -> Result<(M, Gid), String> {
+    r.map(|(m, info)| (m, info.publisher_gid())).map_err(|e| format!("{e:?}"))
+}
+
 enum Event {
-    Cmd(usize, Raw<TwistStamped>),
+    Cmd(usize, Result<(TwistStamped, Gid), String>),
     Status(usize, Raw<RegionStatus>),
     CtlStatus(usize, Raw<ControllerStatus>),
+    Discovery(Raw<ParticipantInfo>),
 }
 
 struct Pubs {
@@ -184,6 +195,12 @@ pub fn sim_param_table(opts: &SimOptions) -> Result<ParamTable, NodeError> {
         ),
         ParamSpec::fixed("robots", ParameterValue::Integer(-1), "team size n (from the assignments)"),
         ParamSpec::fixed("record", ParameterValue::String(record), "run record file ('' = none)"),
+        ParamSpec::fixed(
+            "cmd_from_controller_only",
+            ParameterValue::Boolean(opts.cmd_from_controller_only),
+            "take /robot_N/cmd_vel only from the writer of node /robot_N/coverage_controller \
+             (false: from any writer, e.g. a test driver or teleop)",
+        ),
     ];
     specs.extend(plan_specs());
     let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
@@ -323,10 +340,17 @@ pub async fn run_swarm_sim(
         status_names.iter().map(|t| node.subscription::<RegionStatus>(t, &q)).collect::<Result<Vec<_>, _>>()?;
     let ctl_subs =
         ctl_names.iter().map(|t| node.subscription::<ControllerStatus>(t, &q)).collect::<Result<Vec<_>, _>>()?;
+    let discovery = node.discovery_info_subscription(ctx)?;
+    let enforce = table.value("cmd_from_controller_only").and_then(as_bool).unwrap_or(true);
+    if !enforce {
+        log::warn!("cmd_from_controller_only is false: any writer on this domain can command the robots");
+    }
+    let mut writers = NodeWriters::default();
+    let mut gate = CmdGate::new((1..=n).map(topics::controller_node).collect(), enforce);
     let mut events = {
         let mut v: Vec<futures::stream::BoxStream<'_, Event>> = Vec::new();
         for (i, s) in cmd_subs.iter().enumerate() {
-            v.push(s.async_stream().map(move |r| Event::Cmd(i, raw(r))).boxed());
+            v.push(s.async_stream().map(move |r| Event::Cmd(i, with_writer(r))).boxed());
         }
         for (j, s) in status_subs.iter().enumerate() {
             v.push(s.async_stream().map(move |r| Event::Status(j, raw(r))).boxed());
@@ -334,6 +358,7 @@ pub async fn run_swarm_sim(
         for (i, s) in ctl_subs.iter().enumerate() {
             v.push(s.async_stream().map(move |r| Event::CtlStatus(i, raw(r))).boxed());
         }
+        v.push(discovery.async_stream().map(|r| Event::Discovery(raw(r))).boxed());
         select_all(v)
     };
     let mut last_progress = Instant::now();
@@ -366,25 +391,58 @@ pub async fn run_swarm_sim(
             }
             _ = diag_timer.tick() => {
                 if opts.diagnostics_rate_hz > 0.0 {
-                    let h = health(&core, &opts, t0, inbox.dropped());
+                    let mut h = health(&core, &opts, t0, inbox.dropped());
+                    h.foreign_cmds = inbox.dropped_of_kind(DropKind::ForeignWriter);
                     publish(&diag_pub, diag.build(&h, clock.stamp(core.k)), topics::DIAGNOSTICS);
                 }
                 false
             }
             Some(ev) = events.next() => {
                 let now = Instant::now();
-                match ev {
-                    Event::Cmd(i, r) => if let Some((m, ())) = inbox.decoded(&cmd_names[i], r) {
-                        if let Err((kind, why)) = core.on_cmd(i, &m, now) {
-                            inbox.drop(&cmd_names[i], kind, &why);
+                let gated = match ev {
+                    Event::Cmd(i, r) => match inbox.decoded(&cmd_names[i], r) {
+                        Some((m, w)) => gate.on_cmd(i, w, m, &writers),
+                        None => Vec::new(),
+                    },
+                    Event::Discovery(r) => match inbox.decoded(topics::ROS_DISCOVERY_INFO, r) {
+                        Some((info, ())) => match writers.update(&info) {
+                            Ok(moved) => {
+                                for name in moved {
+                                    log::warn!("node {name} is now in another DDS participant (a restart, or a second node of that name): \
+                                                commands are taken from its newest participant");
+                                }
+                                gate.release(&writers)
+                            }
+                            Err(gate::InfoRefused::TooLarge(why)) => {
+                                inbox.drop(topics::ROS_DISCOVERY_INFO, DropKind::Invalid, &why);
+                                Vec::new()
+                            }
+                        },
+                        None => Vec::new(),
+                    },
+                    Event::Status(j, r) => {
+                        if let Some((m, ())) = inbox.accept(&status_names[j], r) {
+                            core.on_region_status(j, &m);
                         }
-                    },
-                    Event::Status(j, r) => if let Some((m, ())) = inbox.accept(&status_names[j], r) {
-                        core.on_region_status(j, &m);
-                    },
-                    Event::CtlStatus(i, r) => if let Some((m, ())) = inbox.accept(&ctl_names[i], r) {
-                        core.on_ctl_status(i, m);
-                    },
+                        Vec::new()
+                    }
+                    Event::CtlStatus(i, r) => {
+                        if let Some((m, ())) = inbox.accept(&ctl_names[i], r) {
+                            core.on_ctl_status(i, m);
+                        }
+                        Vec::new()
+                    }
+                };
+                for g in gated {
+                    match g {
+                        Gated::Pass(i, m) => if let Err((kind, why)) = core.on_cmd(i, &m, now) {
+                            inbox.drop(&cmd_names[i], kind, &why);
+                        },
+                        Gated::Foreign { robot, writer, node } => inbox.drop(&cmd_names[robot], DropKind::ForeignWriter,
+                            &format!("from writer {writer} of node {node}, not {}", topics::controller_node(robot + 1))),
+                        Gated::Displaced { robot, writer } => inbox.drop(&cmd_names[robot], DropKind::ForeignWriter,
+                            &format!("from writer {writer}, which no ROS participant has announced as {}", topics::controller_node(robot + 1))),
+                    }
                 }
                 if finishing {
                     if core.final_statuses_in() { break 'run }
@@ -478,14 +536,19 @@ pub async fn run_swarm_sim(
         deadline = tokio::time::Instant::now() + opts.cmd_timeout;
     }
     let malformed = inbox.dropped();
+    let foreign_cmds = inbox.dropped_of_kind(DropKind::ForeignWriter);
+    if !gate.holding().is_empty() {
+        log::warn!("robots {:?}: a command from a writer no participant announced was never taken", gate.holding());
+    }
     drop(events);
-    drop((cmd_subs, status_subs, ctl_subs));
+    drop((cmd_subs, status_subs, ctl_subs, discovery));
     drop(pubs);
     drop(diag_pub);
     node.shutdown().await;
 
     let mut out = core.finish(t0.elapsed());
     out.malformed = malformed;
+    out.foreign_cmds = foreign_cmds;
     if let Some(path) = &opts.record {
         let mut s = serde_json::to_string(&out.record).map_err(|e| NodeError::Run(format!("record: {e}")))?;
         s.push('\n');
@@ -531,6 +594,7 @@ fn health(core: &SimCore, opts: &SimOptions, t0: Instant, malformed: u64) -> Swa
         nonfinite_cmds: o.nonfinite_cmds,
         malformed,
         stale_dropped: o.stale_dropped,
+        foreign_cmds: 0,
         missed_ticks: o.missed_ticks,
         too_close_steps: o.too_close_steps,
         min_distance_m: core.min_distance(),
