@@ -13,8 +13,15 @@ use serde::Serialize;
 use std::future::Future;
 use tokio::task::JoinHandle;
 
-/// A Context on DDS domain `domain` (`Context::new()` would always use 0).
+/// The largest sample a node receives: larger ones are dropped by the DDS layer at their first
+/// fragments, before anything is allocated or decoded (docs/limits.md). Twice the largest
+/// legitimate one: a region's density grid or assignment at the config's raster and grid limits.
+pub const MAX_SAMPLE_BYTES: usize = 8 << 20;
+
+/// A Context on DDS domain `domain` (`Context::new()` would always use 0); sets the process's
+/// sample size limit ([`MAX_SAMPLE_BYTES`]).
 pub fn context(domain: u16) -> Result<Context, NodeError> {
+    ros2_client::dds::rustdds::set_max_sample_size(MAX_SAMPLE_BYTES);
     Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros)
 }
 

@@ -264,3 +264,64 @@ async fn a_robot_whose_inputs_go_stale_stops_within_the_limit() {
     }
     assert!(sim.holds >= 1, "the zero commands were taken as holds: {}", sim.holds);
 }
+
+/// Property: `/swarm/poses` samples of 17.9 MB (320 000 poses, above the nodes' sample size
+/// limit) sent mid-run are dropped by the DDS layer before anything is allocated or decoded: no
+/// density server decodes one (none counted as malformed), each is counted as refused, and the
+/// lockstep run is unchanged (no timeout, the headless trajectory).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn oversized_samples_are_dropped_before_decoding() {
+    use coverage_msgs::geometry_msgs::Pose;
+    let (domain, l, duration) = (104, 3, 6.0);
+    let cfg = config(duration);
+    let plan = plan(cfg.clone(), l, 0);
+    let clock = plan.selection.clock;
+    let refused_before = ros2_client::dds::rustdds::refused_fragmented_samples();
+    let run = run_system(
+        domain,
+        plan.clone(),
+        SimOptions { keep_trajectory: true, ..SimOptions::default() },
+        Duration::from_secs(60),
+        |_| async move {
+            tokio::spawn(async move {
+                let ctx = context(domain).unwrap();
+                let mut node = RosNode::new(&ctx, "/", "test_oversized").unwrap();
+                let q = topics::qos_of(topics::POSES, 1);
+                let poses_pub = node.publisher::<PoseArray>(topics::POSES, &q).unwrap();
+                let poses_sub = node.subscription::<PoseArray>(topics::POSES, &q).unwrap();
+                let mut st = Box::pin(poses_sub.async_stream());
+                let mut sent = 0;
+                while sent < 3 {
+                    let Some(Ok((p, _))) = st.next().await else { break };
+                    let Some(k) = clock.step(&p.header.stamp).filter(|&k| k >= 50 && k % 40 == 10) else { continue };
+                    let mut big = p.clone();
+                    big.poses = vec![Pose::default(); 320_000];
+                    big.header.stamp = clock.stamp(k);
+                    let _ = poses_pub.publish(big);
+                    sent += 1;
+                }
+                drop(st);
+                drop((poses_pub, poses_sub));
+                node.shutdown().await;
+                drop(ctx);
+            });
+        },
+    )
+    .await;
+    let sim = &run.sim;
+    assert!(sim.completed);
+    assert_eq!((sim.cmd_timeouts, sim.status_timeouts), (0, 0));
+    let refused = ros2_client::dds::rustdds::refused_fragmented_samples() - refused_before;
+    assert!(refused >= l, "every density server's reader refused them: {refused}");
+    for (j, d) in run.densities.iter().enumerate() {
+        assert_eq!(d.malformed, 0, "region {}: nothing oversized was decoded: {d:?}", j + 1);
+    }
+    let (bases, a) = plan.allocate();
+    let mut w = build_world(&cfg, &plan.prepared, l, &bases, &a);
+    for (k, dds) in sim.trajectory.iter().enumerate() {
+        for (i, (p, q)) in dds.iter().zip(w.positions()).enumerate() {
+            assert!((p - q).norm() <= 1e-9, "robot {} at step {k}: {p:?} vs headless {q:?}", i + 1);
+        }
+        w.step();
+    }
+}
