@@ -227,3 +227,69 @@ pub fn write_results(
     }
     Ok(files)
 }
+
+/// Experiment (d): automatic ℓ. Per scenario and start, the ℓ the criterion picks
+/// (`coverage_core::auto_l`) and that run's steady ζ (mean over the run's second half) and mean
+/// travel per robot.
+pub struct AutoLRow {
+    pub scenario: String,
+    pub start: usize,
+    pub regions: usize,
+    pub steady_zeta: f64,
+    pub travel_m: f64,
+}
+
+pub fn run_auto_l(config: &Config, starts: usize, duration_s: f64) -> Result<Vec<AutoLRow>> {
+    let jobs: Vec<(String, usize)> =
+        config.scenarios.iter().flat_map(|s| (0..starts).map(move |k| (s.name.clone(), k))).collect();
+    jobs.par_iter()
+        .map(|(name, start)| {
+            let sc = prepare(config, name, &[])?;
+            let a = coverage_core::auto_l::choose(config, &sc, *start);
+            let sc = prepare(config, name, &[a.chosen])?;
+            let r = coverage_core::experiment::run_one(config, &sc, a.chosen, *start, duration_s);
+            let half = duration_s / 2.0;
+            let z: Vec<f64> =
+                r.samples.t_s.iter().zip(&r.samples.zeta).filter(|(t, _)| **t >= half).map(|(_, z)| *z).collect();
+            Ok(AutoLRow {
+                scenario: name.clone(),
+                start: *start,
+                regions: a.chosen,
+                steady_zeta: z.iter().sum::<f64>() / z.len().max(1) as f64,
+                travel_m: r.travel_m.iter().sum::<f64>() / r.travel_m.len().max(1) as f64,
+            })
+        })
+        .collect()
+}
+
+/// The Markdown summary of experiment (d).
+pub fn auto_l_markdown(rows: &[AutoLRow], duration_s: f64) -> String {
+    let mut s = String::from("# Automatic ℓ\n\n");
+    let _ = writeln!(
+        s,
+        "Each start runs {duration_s} s headless with the ℓ that `allocation.regions: auto` picks for it \
+         (docs/adaptive.md). Steady ζ: the mean over the second half of a run; travel: per robot.\n"
+    );
+    let _ = writeln!(s, "| scenario | starts | ℓ chosen (starts) | steady ζ, mean | travel per robot (m), mean |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    let mut names: Vec<&str> = rows.iter().map(|r| r.scenario.as_str()).collect();
+    names.dedup();
+    for name in names {
+        let rs: Vec<&AutoLRow> = rows.iter().filter(|r| r.scenario == name).collect();
+        let mut counts = std::collections::BTreeMap::new();
+        for r in &rs {
+            *counts.entry(r.regions).or_insert(0) += 1;
+        }
+        let chosen: Vec<String> = counts.iter().map(|(l, c)| format!("{l} ({c})")).collect();
+        let m = rs.len().max(1) as f64;
+        let _ = writeln!(
+            s,
+            "| {name} | {} | {} | {:.3} | {:.1} |",
+            rs.len(),
+            chosen.join(", "),
+            rs.iter().map(|r| r.steady_zeta).sum::<f64>() / m,
+            rs.iter().map(|r| r.travel_m).sum::<f64>() / m
+        );
+    }
+    s
+}

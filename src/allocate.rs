@@ -135,3 +135,15 @@ pub fn to_text(r: &AllocationReport) -> String {
     let _ = writeln!(o, "allocation took {:.1} ms", r.maco_time_s * 1e3);
     o
 }
+
+/// The automatic-ℓ curve and its choice (`allocation.regions: auto`), as `swarm allocate` prints it.
+pub fn auto_text(a: &coverage_core::auto_l::AutoChoice) -> String {
+    let mut o = String::from("automatic ℓ: J(ℓ) = ΣA(Q^j)/ΣπR² + mean base–centroid distance/√(ΣπR²)\n");
+    let _ = writeln!(o, "   ℓ   area term  travel term       J(ℓ)");
+    for c in &a.curve {
+        let mark = if c.regions == a.chosen { "  ← chosen" } else { "" };
+        let _ = writeln!(o, "{:>4}  {:>10.4}  {:>11.4}  {:>9.4}{mark}", c.regions, c.area_term, c.travel_term, c.cost);
+    }
+    let _ = writeln!(o, "automatic ℓ = {}\n", a.chosen);
+    o
+}

@@ -113,6 +113,9 @@ pub enum Command {
         /// Skip the PNG figures.
         #[arg(long)]
         no_figures: bool,
+        /// Run experiment (d) instead: every scenario with the automatic ℓ of each start.
+        #[arg(long)]
+        auto_l: bool,
     },
     /// Starts the nodes of a ROS 2 YAML launch spec and supervises them (see docs/launch.md).
     Launch {
@@ -176,7 +179,19 @@ where
         Command::Allocate { config, scenario, regions, start, json } => {
             let cfg = load(&config)?;
             let name = scenario.unwrap_or_else(|| cfg.scenarios[0].name.clone());
-            let l = regions.unwrap_or(cfg.allocation.regions);
+            if start >= cfg.start_count() {
+                bail!("--start {start}: the config has base sets 0..{}", cfg.start_count());
+            }
+            let l = match regions {
+                Some(l) => l,
+                None => {
+                    let (l, auto) = coverage_core::auto_l::resolve(&cfg, &name, start)?;
+                    if let Some(a) = auto {
+                        print!("{}", crate::allocate::auto_text(&a));
+                    }
+                    l
+                }
+            };
             let r = allocation_report(&cfg, &name, l, start)?;
             print!("{}", to_text(&r));
             if let Some(p) = json {
@@ -240,9 +255,12 @@ where
             let opts = ExperimentOptions { out, figures: !no_figures, shard, resume };
             experiment(&cfg, &plan, &opts)
         }
-        Command::Adaptive { config, scenario, regions, starts, duration_s, out, no_figures } => {
+        Command::Adaptive { config, scenario, regions, starts, duration_s, out, no_figures, auto_l } => {
             let cfg = load(&config)?;
-            let l = regions.unwrap_or(cfg.allocation.regions);
+            let l = match regions {
+                Some(l) => l,
+                None => coverage_core::auto_l::resolve(&cfg, &scenario, 0)?.0,
+            };
             let starts = starts.unwrap_or(cfg.start_count());
             if starts == 0 || starts > cfg.start_count() {
                 bail!("--starts {starts}: must be between 1 and the config's {} base sets", cfg.start_count());
@@ -254,6 +272,15 @@ where
             let n = cfg.robot_sets.values().map(|r| r.radii_m.len()).max().unwrap_or(0);
             coverage_core::config::check_run_length("--duration-s", d, cfg.simulation.dt_s, n)?;
             let t0 = Instant::now();
+            if auto_l {
+                let rows = crate::adaptive::run_auto_l(&cfg, starts, d)?;
+                let md = crate::adaptive::auto_l_markdown(&rows, d);
+                std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+                std::fs::write(out.join("auto-l-summary.md"), &md)?;
+                print!("{md}");
+                println!("wrote {} in {:.1} s", out.join("auto-l-summary.md").display(), t0.elapsed().as_secs_f64());
+                return Ok(());
+            }
             let results = crate::adaptive::run_experiments(&cfg, &scenario, l, starts, d)?;
             let files = crate::adaptive::write_results(&results, &cfg, &scenario, l, &out, !no_figures)?;
             print!("{}", crate::adaptive::summary_markdown(&results, &scenario, l, &cfg));

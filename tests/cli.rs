@@ -126,3 +126,30 @@ fn a_config_error_is_printed_once() {
     assert_eq!(err.matches("must be > 0").count(), 1, "the reason is printed once:\n{err}");
     assert_eq!(err.lines().filter(|l| !l.trim().is_empty()).count(), 1, "one line:\n{err}");
 }
+
+#[test]
+fn allocate_with_automatic_regions_prints_the_curve_and_uses_the_choice() {
+    let d = tmp("auto");
+    let cfg = d.join("auto.yaml");
+    let text_cfg = std::fs::read_to_string("config/paper.yaml").unwrap().replace("regions: 3 ", "regions: auto ");
+    std::fs::write(&cfg, text_cfg).unwrap();
+    let o = swarm(&["allocate", "--config", cfg.to_str().unwrap(), "--scenario", "clustered-heterogeneous"]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("automatic ℓ: J(ℓ)"), "{out}");
+    let chosen_line = out.lines().find(|l| l.starts_with("automatic ℓ = ")).expect("the choice");
+    let chosen: usize = chosen_line.trim_start_matches("automatic ℓ = ").trim().parse().unwrap();
+    // The curve: ℓ = 1..=6 with J; the chosen one is its minimum and is the one allocated.
+    let costs: Vec<(usize, f64)> = out
+        .lines()
+        .filter_map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            (w.len() >= 4).then(|| Some((w[0].parse().ok()?, w[3].parse().ok()?))).flatten()
+        })
+        .collect();
+    assert_eq!(costs.iter().map(|c| c.0).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5, 6], "{out}");
+    let best = costs.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap().0;
+    assert_eq!(chosen, best);
+    assert!(out.contains(&format!("ℓ = {chosen}")), "the report is for ℓ = {chosen}: {out}");
+    assert!(out.contains(&format!("Q{chosen}:")) && !out.contains(&format!("Q{}:", chosen + 1)), "{out}");
+}

@@ -113,7 +113,9 @@ pub struct ScenarioConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AllocationConfig {
-    /// ℓ, the number of regions for `allocate` and the launch specs.
+    /// ℓ, the number of regions for `allocate` and the launch specs; `auto` (stored as
+    /// [`crate::auto_l::AUTO`]) chooses it per scenario and start by [`crate::auto_l`]'s criterion.
+    #[serde(with = "crate::auto_l::regions_serde")]
     pub regions: usize,
     /// Seed of K-means' random initial centroids.
     pub kmeans_seed: u64,
@@ -617,7 +619,7 @@ impl Config {
 
         let a = &self.allocation;
         check(
-            a.regions >= 1 && a.regions <= max_l,
+            a.regions == crate::auto_l::AUTO || a.regions <= max_l,
             "allocation.regions",
             format!("ℓ = {} must satisfy 1 ≤ ℓ ≤ min(n robots, m grids) = {max_l} for every scenario", a.regions),
         )?;
@@ -637,7 +639,8 @@ impl Config {
         let m = &a.maco;
         within_limit("allocation.maco.ants", "N", m.ants as f64, limits::MAX_ANTS as f64)?;
         within_limit("allocation.maco.iterations", "M", m.iterations as f64, limits::MAX_ITERATIONS as f64)?;
-        let l_max = self.experiment.regions.iter().copied().chain([a.regions]).max().unwrap_or(1);
+        let auto_max = if a.regions == crate::auto_l::AUTO { max_l.min(crate::auto_l::MAX_CANDIDATES) } else { 1 };
+        let l_max = self.experiment.regions.iter().copied().chain([a.regions, auto_max]).max().unwrap_or(1);
         within_limit(
             "allocation.maco",
             &format!("the M-ACO work ants × iterations × n × ℓ (n = {n_max}, ℓ = {l_max})"),

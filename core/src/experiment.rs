@@ -421,7 +421,7 @@ pub struct Fig8Data {
 /// `allocation.regions`, start 0, for 45 s with snapshots at 0, 15, 30 and 45 s.
 pub fn fig8_example(config: &Config) -> Result<Option<Fig8Data>> {
     let Some(sc) = config.scenario("clustered-heterogeneous").or(config.scenarios.last()) else { return Ok(None) };
-    let l = config.allocation.regions;
+    let (l, _) = crate::auto_l::resolve(config, &sc.name, 0)?;
     let prepared = prepare(config, &sc.name, &[l])?;
     let (bases, a) = allocate_start(config, &prepared, l, 0);
     let mut w = build_world(config, &prepared, l, &bases, &a);

@@ -9,6 +9,7 @@
 //! Nothing here opens a socket or reads a clock: time is always an explicit `dt`.
 
 pub mod adaptive;
+pub mod auto_l;
 pub mod cbf;
 pub mod config;
 pub mod coverage;

@@ -41,15 +41,28 @@ impl Selection {
             )));
         };
         let robots = config.robot_sets.get(&sc.robots).map_or(0, |r| r.radii_m.len());
-        let l = regions.unwrap_or(config.allocation.regions);
-        if l < 1 || l > robots {
-            return Err(NodeError::Plan(format!("--regions {l}: must be between 1 and the team size {robots}")));
-        }
         if start >= config.start_count() {
             return Err(NodeError::Plan(format!(
                 "--start {start}: the config has {} base sets (0-based)",
                 config.start_count()
             )));
+        }
+        let l = match regions {
+            Some(l) => l,
+            None => {
+                let (l, auto) = coverage_core::auto_l::resolve(&config, scenario, start)
+                    .map_err(|e| NodeError::Plan(format!("allocation.regions: auto: {e}")))?;
+                if let Some(a) = auto {
+                    log::info!(
+                        "allocation.regions: auto chose ℓ = {l} (cost {:?})",
+                        a.curve.iter().map(|c| (c.regions, (c.cost * 1000.0).round() / 1000.0)).collect::<Vec<_>>()
+                    );
+                }
+                l
+            }
+        };
+        if l < 1 || l > robots {
+            return Err(NodeError::Plan(format!("--regions {l}: must be between 1 and the team size {robots}")));
         }
         let clock = StepClock::new(config.simulation.dt_s).map_err(NodeError::Plan)?;
         Ok(Selection { scenario: scenario.to_owned(), robots, regions: l, start, clock, config })

@@ -197,7 +197,13 @@ impl Lookup for Ctx<'_> {
             .ok_or_else(|| format!("config {config}: scenario '{scenario}' names no robot set"))
     }
     fn allocation_regions(&self, config: &str) -> Result<usize, String> {
-        Ok(self.config(config)?.allocation.regions)
+        let l = self.config(config)?.allocation.regions;
+        if l == coverage_core::auto_l::AUTO {
+            return Err(format!(
+                "{config}: allocation.regions is auto (chosen per scenario and start): pass regions:=L to the launch spec"
+            ));
+        }
+        Ok(l)
     }
 }
 

@@ -131,9 +131,9 @@ pub async fn run_density_server(
                     Ok(None) => None,
                     Ok(Some(ids)) => {
                         for id in ids {
-                            if !patch_pubs.contains_key(&id) {
+                            if let std::collections::btree_map::Entry::Vacant(e) = patch_pubs.entry(id) {
                                 let t = topics::density_patch(id as usize);
-                                patch_pubs.insert(id, node.publisher::<DensityPatch>(&t, &topics::qos_of(&t, 1))?);
+                                e.insert(node.publisher::<DensityPatch>(&t, &topics::qos_of(&t, 1))?);
                             }
                         }
                         learn_plan(&table, &node.node, &a);
