@@ -40,6 +40,9 @@ fn paper_spec_with_four_regions_runs_the_nodes_in_lockstep_and_the_record_equals
     let (so, se) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "launch failed:\n{so}\n{se}");
     assert!(t0.elapsed() < Duration::from_secs(300));
+    // A clean run ends in a clean shutdown (the launcher SIGINTs the nodes once swarm_sim is done).
+    let errors: Vec<&str> = se.lines().filter(|l| l.contains("ERROR")).collect();
+    assert!(errors.is_empty(), "a clean run and shutdown print no ERROR line: {errors:#?}");
     // Every node was started as its own process: ℓ density servers, n controllers (labels made
     // unique in spec order).
     let n = cfg.robot_sets[&cfg.scenario(scenario).unwrap().robots].radii_m.len();

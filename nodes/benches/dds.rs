@@ -8,6 +8,11 @@
 //! 2. Real-time 50 Hz: swarm_sim in this process, the other nodes as separate processes:
 //!    pose → cmd_vel latency per robot (p50/p99), missed ticks; once with the controllers on
 //!    `--sync step` (each waits for its step's patch) and once on `--sync latest`.
+//!
+//!    Flood (`BENCH_PARTS` includes `flood`): the real-time run of 2 with and without a flood of
+//!    `BENCH_FLOOD_RATE` (5000) samples per second on `/robot_1/cmd_vel` from another participant
+//!    (not robot 1's controller; half of them with a stamp that is not a step), A/B interleaved
+//!    with alternating order: robots 2–6's pose → cmd_vel p50/p99 and the flooded/unflooded ratio.
 //! 3. Scale: every node in this process, spread over `BENCH_SCALE_PARTICIPANTS` DDS participants
 //!    (default 4: one participant's single event-loop thread is the bottleneck; a real deployment has
 //!    one per robot process), n robots at 50 Hz: the largest
@@ -188,13 +193,94 @@ async fn realtime_in_process_sim(
     clock_every: u64,
     sync: SyncPolicy,
 ) -> (Vec<Vec<Duration>>, u64, u64) {
+    realtime_run(domain, duration, clock_every, sync, 0).await
+}
+
+/// Publishes `rate` samples per second on `/robot_1/cmd_vel` from its own participant (on its own
+/// thread) until `stop` is set: half stamped at the latest step, half at a stamp that is no step.
+fn flooder(domain: u16, rate: usize, stop: Arc<std::sync::atomic::AtomicBool>) -> std::thread::JoinHandle<u64> {
+    use coverage_msgs::builtin_interfaces::Time;
+    use coverage_msgs::geometry_msgs::TwistStamped;
+    use coverage_nodes::conv::twist_stamped;
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        rt.block_on(async move {
+            let ctx = coverage_nodes::ros::context(domain).unwrap();
+            let mut node = coverage_nodes::ros::RosNode::new(&ctx, "/", "bench_flooder").unwrap();
+            let q = coverage_nodes::topics::qos_of(coverage_nodes::topics::POSES, 1);
+            let p = node.publisher::<TwistStamped>(&coverage_nodes::topics::cmd_vel(1), &q).unwrap();
+            let burst = (rate / 100).max(1);
+            let mut tick = tokio::time::interval(Duration::from_millis(10));
+            let mut sent = 0u64;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                tick.tick().await;
+                for b in 0..burst {
+                    let stamp =
+                        if b % 2 == 0 { Time::new(0, 20_000_000 * (sent as u32 % 1000)) } else { Time::new(0, 7) };
+                    let _ = p.publish(twist_stamped(coverage_core::geom::v2(1.0, 1.0), stamp));
+                    sent += 1;
+                }
+            }
+            drop(p);
+            node.shutdown().await;
+            sent
+        })
+    })
+}
+
+async fn realtime_run(
+    domain: u16,
+    duration: f64,
+    clock_every: u64,
+    sync: SyncPolicy,
+    flood_rate: usize,
+) -> (Vec<Vec<Duration>>, u64, u64) {
     let kids = others(domain, 3, 6, sync);
+    let stop_flood = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flood = (flood_rate > 0).then(|| flooder(domain, flood_rate, stop_flood.clone()));
     let ctx = coverage_nodes::ros::context(domain).unwrap();
     let opts = SimOptions { mode: Mode::Realtime, duration_s: duration, clock_every, ..SimOptions::default() };
     let out = run_swarm_sim(&ctx, opts, std::future::pending()).await.unwrap();
+    stop_flood.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(f) = flood {
+        let sent = f.join().unwrap_or(0);
+        println!("      flood: {sent} samples in {duration} s sent; swarm_sim dropped {} as foreign", out.foreign_cmds);
+    }
     stop(kids);
     drop(ctx);
     (out.latencies, out.missed_ticks, out.steps)
+}
+
+/// Part 2b: robots 2–6's latency with and without a flood on robot 1's topic, A/B interleaved.
+fn flood(rt: &tokio::runtime::Runtime, duration: f64, pairs: usize, rate: usize) {
+    println!("[flood: real-time 50 Hz, {duration} s, {rate} samples/s on /robot_1/cmd_vel; robots 2-6 pose→cmd_vel]");
+    let others_ms = |lat: &[Vec<Duration>]| -> (f64, f64) {
+        let mut all: Vec<Duration> = lat.iter().skip(1).flatten().copied().collect();
+        (pct(&mut all, 0.5).as_secs_f64() * 1e3, pct(&mut all, 0.99).as_secs_f64() * 1e3)
+    };
+    let (mut r50, mut r99) = (Vec::new(), Vec::new());
+    for p in 0..pairs {
+        let mut res = [(0.0, 0.0, 0u64); 2];
+        let order = if p % 2 == 0 { [0usize, 1] } else { [1, 0] };
+        for (k, &flooded) in order.iter().enumerate() {
+            let domain = 54 + ((2 * p + k) % 4) as u16;
+            let (lat, missed, _) =
+                rt.block_on(realtime_run(domain, duration, 1, SyncPolicy::Step, if flooded == 1 { rate } else { 0 }));
+            let (a, b) = others_ms(&lat);
+            res[flooded] = (a, b, missed);
+        }
+        let ((a50, a99, am), (b50, b99, bm)) = (res[0], res[1]);
+        println!(
+            "    pair {}: unflooded p50 {a50:.2} ms p99 {a99:.2} ms (missed {am}); flooded p50 {b50:.2} ms p99 {b99:.2} ms \
+             (missed {bm}); ratio p50 {:.2}, p99 {:.2}",
+            p + 1,
+            b50 / a50.max(1e-9),
+            b99 / a99.max(1e-9)
+        );
+        r50.push(b50 / a50.max(1e-9));
+        r99.push(b99 / a99.max(1e-9));
+    }
+    println!("    median ratio flooded/unflooded over {pairs} pairs: p50 {:.2}, p99 {:.2}", median(r50), median(r99));
 }
 
 fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize, clock_every: u64, sync: SyncPolicy) {
@@ -413,6 +499,10 @@ fn main() {
             let clock_every = env_or("BENCH_REALTIME_CLOCK_EVERY", 1u64).max(1);
             realtime(&rt, env_or("BENCH_REALTIME_S", 10.0), repeats, clock_every, sync);
         }
+    }
+    if parts.contains("flood") {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        flood(&rt, env_or("BENCH_REALTIME_S", 10.0), repeats, env_or("BENCH_FLOOD_RATE", 5000usize));
     }
     if parts.contains("scale") {
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
