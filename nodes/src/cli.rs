@@ -155,35 +155,15 @@ pub fn parse_domain_id(v: Option<&str>) -> Result<u16, NodeError> {
 /// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`; two known-benign
 /// lines silenced: the ROS_DISTRO notice and RustDDS's "Inconsistent topic update" for `/clock`,
 /// which ros2-client's spinner always subscribes as `builtin_interfaces/Time` while we publish
-/// `rosgraph_msgs/Clock`). Always dropped: RustDDS's error line for a reader creation that found
-/// its event-loop queue full, which [`crate::ros::RosNode::subscription`] retries.
+/// `rosgraph_msgs/Clock`).
 pub fn init_logging() {
     let env = env_logger::Env::default().default_filter_or(
         "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error,rustdds::discovery::discovery_db=off",
     );
     let inner = env_logger::Builder::from_env(env).format_timestamp_millis().build();
     let level = inner.filter();
-    if log::set_boxed_logger(Box::new(DropRetried(inner))).is_ok() {
+    if log::set_boxed_logger(Box::new(inner)).is_ok() {
         log::set_max_level(level);
-    }
-}
-
-/// Drops the RustDDS error line of a reader creation that is retried (see [`init_logging`]).
-struct DropRetried(env_logger::Logger);
-
-impl log::Log for DropRetried {
-    fn enabled(&self, m: &log::Metadata<'_>) -> bool {
-        self.0.enabled(m)
-    }
-    fn log(&self, r: &log::Record<'_>) {
-        let retried = r.target() == "rustdds::dds::pubsub"
-            && r.args().to_string().starts_with("Cannot add DataReader. Error: sending on a full channel");
-        if !retried {
-            self.0.log(r)
-        }
-    }
-    fn flush(&self) {
-        self.0.flush()
     }
 }
 
@@ -284,39 +264,6 @@ mod tests {
         assert!(e.contains("not a valid node name"), "{e}");
         assert!(parse_ros_args(&s(&["-p"])).is_err());
         assert!(parse_ros_args(&s(&["--frobnicate"])).is_err());
-    }
-
-    #[test]
-    fn the_retried_reader_creation_error_is_dropped_and_nothing_else() {
-        use log::Log;
-        #[derive(Clone, Default)]
-        struct Buf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
-        impl std::io::Write for Buf {
-            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-                self.0.lock().unwrap().extend_from_slice(b);
-                Ok(b.len())
-            }
-            fn flush(&mut self) -> std::io::Result<()> {
-                Ok(())
-            }
-        }
-        let buf = Buf::default();
-        let inner = env_logger::Builder::new()
-            .filter_level(log::LevelFilter::Info)
-            .target(env_logger::Target::Pipe(Box::new(buf.clone())))
-            .build();
-        let logger = DropRetried(inner);
-        let emit = |target: &str, msg: &str| {
-            logger.log(
-                &log::Record::builder().level(log::Level::Error).target(target).args(format_args!("{msg}")).build(),
-            )
-        };
-        emit("rustdds::dds::pubsub", "Cannot add DataReader. Error: sending on a full channel");
-        emit("rustdds::dds::pubsub", "Cannot remove Reader GUID 1");
-        emit("other", "Cannot add DataReader. Error: sending on a full channel");
-        let out = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
-        assert_eq!(out.lines().count(), 2, "{out}");
-        assert!(out.contains("Cannot remove Reader"), "{out}");
     }
 
     #[test]
