@@ -4,10 +4,11 @@
 swarm_sim runs alone (real time, 50 Hz, no controllers): rclpy nodes named
 /robot_i/coverage_controller answer every /robot_i/pose with a TwistStamped stamped with that pose's
 stamp — a constant U for robot 1, zero for the others (the sim starts stepping once every robot has
-answered step 0). Robot 1 must move by U·dt a step; the others must not move, although the test's
-own node (not robot 2's controller) sends robot 2 U right after its controller's zero: swarm_sim
-takes a robot's commands only from the writer its participant announced (ros_discovery_info, as
-rmw_fastrtps publishes it) as that robot's controller.
+answered step 0). Robot 1 must move by U·dt a step, although the test's own node (not robot 1's
+controller) sends robot 1 −U for each step just before its controller does (the sim takes the
+first command of a step): swarm_sim takes a robot's commands only from the writer its participant
+announced (ros_discovery_info, as rmw_fastrtps publishes it) as that robot's controller. The
+others must not move.
 """
 import math
 import sys
@@ -25,7 +26,7 @@ STEPS = 100  # 2 s of sim time
 def body(node, procs):
     ctls = {i: rclpy.create_node("coverage_controller", namespace=f"/robot_{i}") for i in range(1, N_ROBOTS + 1)}
     pubs = {i: ctls[i].create_publisher(TwistStamped, f"/robot_{i}/cmd_vel", STREAM_QOS) for i in range(1, N_ROBOTS + 1)}
-    rogue = node.create_publisher(TwistStamped, "/robot_2/cmd_vel", STREAM_QOS)
+    rogue = node.create_publisher(TwistStamped, "/robot_1/cmd_vel", STREAM_QOS)
     poses = {i: {} for i in range(1, N_ROBOTS + 1)}  # robot -> step -> (x, y)
 
     def on_pose(i, m):
@@ -34,11 +35,11 @@ def body(node, procs):
         c = TwistStamped()
         c.header.stamp = m.header.stamp
         c.header.frame_id = "world"
+        if i == 1:
+            c.twist.linear.x, c.twist.linear.y = -U[0], -U[1]
+            rogue.publish(c)
         c.twist.linear.x, c.twist.linear.y = U if i == 1 else (0.0, 0.0)
         pubs[i].publish(c)
-        if i == 2:
-            c.twist.linear.x, c.twist.linear.y = U
-            rogue.publish(c)
 
     # swarm_sim learns the plan from the allocator's assignments.
     procs.start("task_allocator", "task_allocator")
@@ -67,7 +68,7 @@ def body(node, procs):
     for i in range(2, N_ROBOTS + 1):
         if poses[i]:
             a, b = poses[i][min(poses[i])], poses[i][max(poses[i])]
-            check(a == b, f"robot {i} was commanded zero by its controller but moved from {a} to {b}")
+            check(a == b, f"robot {i} was commanded zero but moved from {a} to {b}")
 
 
 if __name__ == "__main__":
