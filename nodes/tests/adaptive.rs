@@ -5,6 +5,7 @@ mod common;
 
 use common::*;
 use coverage_msgs::coverage_swarm_msgs::{DensityPatch, RegionAssignment};
+use coverage_msgs::geometry_msgs::TwistStamped;
 use coverage_nodes::qos;
 use coverage_nodes::ros::{context, RosNode};
 use coverage_nodes::sim::{Mode, SimOptions};
@@ -112,8 +113,20 @@ async fn a_killed_controller_is_reallocated_and_taken_back_when_restarted() {
                 .expect("sim")
         })
     };
-    // The victim is running: its patches arrive from its first region.
+    // The victim is running: its patches arrive from its first region, and it commands.
     patches_from(&ctx, victim, region_of(&v1, victim as u32).unwrap(), Duration::from_secs(60)).await;
+    {
+        let mut node = RosNode::new(&ctx, "/", "test_cmd_probe").unwrap();
+        let t = topics::cmd_vel(victim);
+        let sub = node.subscription::<TwistStamped>(&t, &topics::qos_of(&t, 1)).unwrap();
+        {
+            let mut cs = Box::pin(sub.async_stream());
+            let got = tokio::time::timeout(Duration::from_secs(60), cs.next()).await;
+            assert!(matches!(got, Ok(Some(Ok(_)))), "the victim commands within 60 s");
+        }
+        drop(sub);
+        node.shutdown().await;
+    }
     victim_stop.fire();
     let killed = victim_task.take().unwrap().await.unwrap();
     assert!(killed.commands > 0, "the victim flew before it was killed");
