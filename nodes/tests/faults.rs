@@ -29,7 +29,9 @@ async fn samples_stamped_far_ahead_change_nothing() {
     let run = run_system(
         domain,
         plan.clone(),
-        SimOptions { keep_trajectory: true, ..SimOptions::default() },
+        // The command stamped ahead must reach the step check (not the writer check, which comes
+        // first and refuses this node's commands: commands_from_another_node_steer_nothing).
+        SimOptions { keep_trajectory: true, cmd_from_controller_only: false, ..SimOptions::default() },
         Duration::from_secs(60),
         |_| {
             let bases = bases.clone();

@@ -299,7 +299,8 @@ async fn nan_and_oversized_commands_are_dropped_or_clamped_by_the_sim() {
     let sim = common::run_sim(
         &ctx,
         &plan,
-        SimOptions { keep_trajectory: true, ..SimOptions::default() },
+        // The test plays the controllers: the sim takes commands from any writer.
+        SimOptions { keep_trajectory: true, cmd_from_controller_only: false, ..SimOptions::default() },
         Stop::new().signal(),
     )
     .await
