@@ -1,49 +1,73 @@
 #!/usr/bin/env bash
-# Checks that vendor/rustdds is exactly the crates.io release rustdds 0.15.1 plus the patch series
-# in vendor/rustdds-patches (index and reasons: vendor/rustdds/PATCHED.md).
+# Checks that each vendored crate, vendor/<crate>, is exactly its crates.io release plus the patch
+# series in vendor/<crate>-patches (index and reasons: vendor/<crate>/PATCHED.md). The crates:
+# rustdds 0.15.1 and ros2-client 0.12.1.
 #
-#   scripts/check-vendor.sh               check (read-only; what scripts/test-all.sh runs)
-#   scripts/check-vendor.sh --export DIR  write 0.15.1 + the series to DIR as a git repository,
-#                                         one commit per patch (its header is the commit message)
-#   scripts/check-vendor.sh --import DIR  rewrite the series from DIR's commits and vendor/rustdds
-#                                         from DIR's last commit, then check
+#   scripts/check-vendor.sh [--crate C]               check C, or every vendored crate (read-only;
+#                                                     what scripts/test-all.sh runs)
+#   scripts/check-vendor.sh [--crate C] --export DIR  write the release + the series to DIR as a git
+#                                                     repository, one commit per patch (its header
+#                                                     is the commit message); C defaults to rustdds
+#   scripts/check-vendor.sh [--crate C] --import DIR  rewrite the series from DIR's commits and
+#                                                     vendor/<crate> from DIR's last commit, then check
 #
-# Changing the fork: --export to a new directory, edit there with git (amend a commit, `git rebase
+# Changing a fork: --export to a new directory, edit there with git (amend a commit, `git rebase
 # -i`, or add a commit whose message says what, why, which test guards it and whether it is worth
-# offering upstream), --import, then update the table in vendor/rustdds/PATCHED.md.
+# offering upstream), --import, then update the table in vendor/<crate>/PATCHED.md.
 #
 # The pristine source is the .crate file in cargo's cache (checked against the SHA-256 that
-# crates.io publishes); when it is not there, a throwaway project depending on rustdds =0.15.1 is
+# crates.io publishes); when it is not there, a throwaway project depending on <crate> =<version> is
 # fetched with `cargo fetch` (offline first, then from crates.io). Temporary files are removed.
 set -euo pipefail
 
-CRATE=rustdds
-VERSION=0.15.1
-# The checksum of rustdds-0.15.1.crate in the crates.io index (as a Cargo.lock records it).
-SHA256=42683a88b9dc025d7d45771b88d20846443b4901ec4b045ca78b8dd316ab616f
-# What is vendored of the published package; the rest (examples, tests, CI files) is not.
-KEEP=(Cargo.toml LICENSE.md README.md src)
-# Files of vendor/rustdds that are ours, not part of the patched source.
+CRATES=(rustdds ros2-client)
+# Selects crate $1: its version, the checksum of its .crate in the crates.io index (as a Cargo.lock
+# records it) and what is vendored of the published package (the rest: examples, tests, CI files).
+select_crate() {
+    case $1 in
+        rustdds)
+            CRATE=rustdds VERSION=0.15.1
+            SHA256=42683a88b9dc025d7d45771b88d20846443b4901ec4b045ca78b8dd316ab616f
+            KEEP=(Cargo.toml LICENSE.md README.md src)
+            ;;
+        ros2-client)
+            CRATE=ros2-client VERSION=0.12.1
+            SHA256=1fe08f96d441e37bffbfa487f3feebbdc5952ee6db2edc7861592913328f7031
+            KEEP=(Cargo.toml README.md src)
+            ;;
+        *)
+            echo "check-vendor: unknown crate '$1' (vendored: ${CRATES[*]})" >&2
+            exit 2
+            ;;
+    esac
+    VENDOR=$ROOT/vendor/$CRATE
+    PATCHES=$ROOT/vendor/$CRATE-patches
+    SERIES=$PATCHES/series
+}
+# Files of vendor/<crate> that are ours, not part of the patched source.
 OWN=(PATCHED.md)
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
-VENDOR=$ROOT/vendor/rustdds
-PATCHES=$ROOT/vendor/rustdds-patches
-SERIES=$PATCHES/series
 
 die() {
     echo "check-vendor: $*" >&2
     exit 1
 }
 usage() {
-    sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//' >&2
     exit "${1:-2}"
 }
 
 mode=check
 dir=
+only=
+if [ "${1:-}" = --crate ]; then
+    [ $# -ge 2 ] || usage
+    only=$2
+    shift 2
+fi
 case "${1:-}" in
-    "") ;;
+    "") [ $# -eq 0 ] || usage ;;
     --export | --import)
         [ $# -eq 2 ] || usage
         mode=${1#--}
@@ -181,9 +205,9 @@ compare_trees() {
     while read -r f; do
         d=
         if ! grep -qxF -- "$f" "$tmp/got.list"; then
-            d="missing (0.15.1 + the series has it)"
+            d="missing ($VERSION + the series has it)"
         elif ! grep -qxF -- "$f" "$tmp/exp.list"; then
-            d="extra (neither 0.15.1 nor a patch has it)"
+            d="extra (neither $VERSION nor a patch has it)"
         elif [ -L "$exp/$f" ] || [ -L "$got/$f" ]; then
             [ -L "$exp/$f" ] && [ -L "$got/$f" ] && [ "$(readlink "$exp/$f")" = "$(readlink "$got/$f")" ] ||
                 d="symlink differs"
@@ -202,7 +226,7 @@ compare_trees() {
     done < <(LC_ALL=C sort -u "$tmp/exp.list" "$tmp/got.list")
     [ "$n" -eq 0 ] && return 0
     {
-        echo "check-vendor: $name is not $CRATE $VERSION + vendor/rustdds-patches/series"
+        echo "check-vendor: $name is not $CRATE $VERSION + vendor/$CRATE-patches/series"
         echo "  first difference: $name/$first: $why ($n file(s) differ in all)"
         if [ "$why" = "content differs" ]; then
             echo "  diff (expected → $name), first 40 lines:"
@@ -219,8 +243,8 @@ check() {
     fetch_pristine
     make_base "$tmp/work"
     apply_series "$SERIES" "$tmp/work"
-    compare_trees "$tmp/work" "$VENDOR" vendor/rustdds own || exit 1
-    echo "check-vendor: vendor/rustdds = $CRATE $VERSION + $(series_of "$SERIES" | wc -l | tr -d ' ') patches (vendor/rustdds-patches/series)"
+    compare_trees "$tmp/work" "$VENDOR" "vendor/$CRATE" own || exit 1
+    echo "check-vendor: vendor/$CRATE = $CRATE $VERSION + $(series_of "$SERIES" | wc -l | tr -d ' ') patches (vendor/$CRATE-patches/series)"
 }
 
 GIT_ID=(-c user.name=check-vendor -c user.email=check-vendor@localhost -c commit.gpgsign=false -c core.autocrlf=false)
@@ -236,7 +260,7 @@ export_series() {
     git -C "$dir" init -q
     git -C "$dir" add -A
     git "${GIT_ID[@]}" -C "$dir" commit -q --no-verify -m "$CRATE $VERSION as published on crates.io" \
-        -m "Only ${KEEP[*]} of the package (the base of vendor/rustdds-patches/series)."
+        -m "Only ${KEEP[*]} of the package (the base of vendor/$CRATE-patches/series)."
     while read -r p; do
         # The header: everything before the first `diff --git`.
         sed '/^diff --git /,$d' "$PATCHES/$p" >"$tmp/msg"
@@ -262,7 +286,7 @@ import_series() {
     [ "$(git -C "$dir" rev-list --max-parents=0 HEAD | wc -l)" -eq 1 ] || die "$dir's history has more than one root"
     [ -z "$(git -C "$dir" rev-list --merges HEAD)" ] || die "$dir's history has merges; make it linear"
     for own in "${OWN[@]}"; do
-        [ -z "$(git -C "$dir" ls-files -- "$own")" ] || die "$dir tracks $own, which lives in vendor/rustdds only"
+        [ -z "$(git -C "$dir" ls-files -- "$own")" ] || die "$dir tracks $own, which lives in vendor/$CRATE only"
     done
     root=$(git -C "$dir" rev-list --max-parents=0 HEAD)
     fetch_pristine
@@ -273,7 +297,7 @@ import_series() {
     compare_trees "$tmp/base" "$tmp/root" "$dir (root commit)" || die "$dir's root commit is not $CRATE $VERSION"
     # One patch per later commit: message, blank line, diff.
     mkdir -p "$tmp/patches"
-    echo "# Applied in this order to $CRATE $VERSION by scripts/check-vendor.sh (index: vendor/rustdds/PATCHED.md)." \
+    echo "# Applied in this order to $CRATE $VERSION by scripts/check-vendor.sh (index: vendor/$CRATE/PATCHED.md)." \
         >"$tmp/patches/series"
     while read -r c; do
         n=$((n + 1))
@@ -298,12 +322,29 @@ import_series() {
     cp "$tmp/patches"/* "$PATCHES/"
     find "$VENDOR" -mindepth 1 -maxdepth 1 $(printf '! -name %s ' "${OWN[@]}") -exec rm -rf {} +
     git -C "$dir" archive HEAD | tar -x -C "$VENDOR"
-    echo "check-vendor: wrote $n patches to vendor/rustdds-patches and vendor/rustdds from $dir"
+    echo "check-vendor: wrote $n patches to vendor/$CRATE-patches and vendor/$CRATE from $dir"
     check
 }
 
 case $mode in
-    check) check ;;
-    export) export_series ;;
-    import) import_series ;;
+    check)
+        if [ -n "$only" ]; then
+            select_crate "$only"
+            check
+        else
+            for c in "${CRATES[@]}"; do
+                select_crate "$c"
+                rm -rf "${tmp:?}"/*
+                check
+            done
+        fi
+        ;;
+    export)
+        select_crate "${only:-rustdds}"
+        export_series
+        ;;
+    import)
+        select_crate "${only:-rustdds}"
+        import_series
+        ;;
 esac
