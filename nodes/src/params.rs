@@ -9,6 +9,7 @@
 //! the middle of one).
 
 use crate::error::NodeError;
+use ros2_client::parameters::{NumericRange, ParameterDescriptor};
 use ros2_client::{NodeOptions, ParameterValue};
 use std::collections::BTreeMap;
 use std::sync::Mutex;
@@ -75,6 +76,40 @@ impl ParamSpec {
     /// A read-only parameter whose start value (flag or `-p`) must satisfy `rule`.
     pub fn fixed_in(name: &'static str, value: ParameterValue, rule: Rule, doc: &'static str) -> ParamSpec {
         ParamSpec { name, value, live: false, rule, doc }
+    }
+
+    /// What `describe_parameters` (`ros2 param describe`) reports: the doc line, read-only
+    /// unless live, and the rule as a numeric range (what a range cannot say, an exclusive
+    /// lower bound or "0 = off", in the additional constraints).
+    pub fn descriptor(&self) -> ParameterDescriptor {
+        let (range, additional_constraints) = match self.rule {
+            Rule::Double { min, max, min_inclusive } => (
+                NumericRange::FloatingPointRange { from_value: min, to_value: max, step: 0.0 },
+                if min_inclusive { String::new() } else { format!("greater than {min}") },
+            ),
+            Rule::ZeroOr { min, max } => (
+                NumericRange::FloatingPointRange { from_value: 0.0, to_value: max, step: 0.0 },
+                format!("0 (off) or at least {min}"),
+            ),
+            Rule::Integer { min, max } => {
+                (NumericRange::IntegerRange { from_value: min, to_value: max, step: 1 }, String::new())
+            }
+            Rule::Any => (NumericRange::NotSpecified, String::new()),
+        };
+        let additional_constraints = match (self.live, additional_constraints.is_empty()) {
+            (true, _) => additional_constraints,
+            (false, true) => "read-only after start".to_owned(),
+            (false, false) => format!("{additional_constraints}; read-only after start"),
+        };
+        ParameterDescriptor {
+            name: self.name.to_owned(),
+            param_type: self.value.to_parameter_type(),
+            description: self.doc.to_owned(),
+            additional_constraints,
+            read_only: !self.live,
+            dynamic_typing: false,
+            range,
+        }
     }
 }
 
@@ -208,7 +243,7 @@ impl ParamTable {
         let (tx, rx) = unbounded_channel();
         let mut opts = base.start_parameter_services(true);
         for s in &self.specs {
-            opts = opts.declare_parameter(s.name, s.value.clone());
+            opts = opts.declare_parameter(s.name, s.value.clone()).describe_parameter(s.descriptor());
         }
         let table = self.clone();
         let current: BTreeMap<String, ParameterValue> =
@@ -397,6 +432,24 @@ mod tests {
             ],
             false,
         )
+    }
+
+    #[test]
+    fn descriptors_carry_the_doc_the_range_and_read_only() {
+        let d: BTreeMap<_, _> = table().specs().iter().map(|s| (s.name, s.descriptor())).collect();
+        let gain = &d["gain"];
+        assert_eq!((gain.description.as_str(), gain.read_only), ("a gain", false));
+        assert_eq!(gain.range, NumericRange::FloatingPointRange { from_value: 0.0, to_value: 10.0, step: 0.0 });
+        assert_eq!(gain.additional_constraints, "greater than 0");
+        assert_eq!(d["rate_hz"].additional_constraints, "", "an inclusive minimum is all in the range");
+        assert_eq!(d["timeout_ms"].range, NumericRange::IntegerRange { from_value: 1, to_value: 1000, step: 1 });
+        let robot = &d["robot"];
+        assert!(robot.read_only && robot.range == NumericRange::NotSpecified, "{robot:?}");
+        assert_eq!(robot.additional_constraints, "read-only after start");
+        assert!(d["use_sim_time"].read_only);
+        let off = ParamSpec::live("grid_rate_hz", V::Double(2.0), Rule::rate_hz_or_off(50.0), "grid").descriptor();
+        assert_eq!(off.range, NumericRange::FloatingPointRange { from_value: 0.0, to_value: 50.0, step: 0.0 });
+        assert_eq!(off.additional_constraints, format!("0 (off) or at least {MIN_RATE_HZ}"));
     }
 
     #[test]
