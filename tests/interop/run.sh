@@ -16,11 +16,11 @@ if [[ "${INTEROP_NO_BUILD:-0}" != 1 && -z "${BIN_DIR:-}" ]]; then
   else cargo build --workspace --bins --quiet; fi
 fi
 export BIN_DIR="${BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/$profile}"
-# Domains 70..99: below 102, so DDS ports stay out of Linux's ephemeral range (32768+); the cargo tests use 60..65.
-# A run of n tests uses base + 0..n-1 for the tests and base + n..2n-1 for retries (at most 15 domains).
-base="${INTEROP_DOMAIN_BASE:-$((70 + 15 * ($$ % 2)))}"
+# Domains 70..101: below 102, so DDS ports stay out of Linux's ephemeral range (32768+); the cargo tests use 60..65.
+# A run of n tests uses base + 0..n-1 for the tests and base + n..2n-1 for retries (at most 16 domains).
+base="${INTEROP_DOMAIN_BASE:-$((70 + 16 * ($$ % 2)))}"
 if [[ $# -gt 0 ]]; then tests=("$@"); else tests=(tests/interop/test_*.py); fi
-if [[ ${#tests[@]} -gt 7 ]]; then echo "run.sh: more than 7 tests: widen the domain ranges" >&2; exit 2; fi
+if [[ ${#tests[@]} -gt 8 ]]; then echo "run.sh: more than 7 tests: widen the domain ranges" >&2; exit 2; fi
 fails=0; retries=0; i=0
 for t in "${tests[@]}"; do
   [[ -f "$t" ]] || t="tests/interop/${t%.py}.py"
