@@ -60,12 +60,14 @@ def body(node, procs):
                 print(f"missing nodes {sorted(missing_n)}; missing topics {sorted(missing_t)}", file=sys.stderr)
         topics = state["topics"]
         for name, ty in ALL_TOPICS.items():
-            # /clock: ros2-client's spinner also subscribes it as builtin_interfaces/msg/Time (a known
-            # ros2-client quirk), so rclpy lists both types; the publisher's type is checked below.
-            if name == "/clock":
-                check(ty in topics[name], f"{name}: rclpy reports types {topics[name]}, expected {ty} among them")
-            else:
-                check(topics[name] == [ty], f"{name}: rclpy reports types {topics[name]}, expected [{ty}]")
+            # One type each, /clock included: every node's ros2-client spinner subscribes /clock as
+            # rosgraph_msgs/msg/Clock (vendor/ros2-client-patches; it was builtin_interfaces/msg/Time).
+            check(topics[name] == [ty], f"{name}: rclpy reports types {topics[name]}, expected [{ty}]")
+        clock_subs = [(i.node_name, i.topic_type) for i in late.get_subscriptions_info_by_topic("/clock")]
+        check(clock_subs and all(ty == ALL_TOPICS["/clock"] for _, ty in clock_subs),
+              f"/clock subscriptions {clock_subs}: expected every one of type {ALL_TOPICS['/clock']}")
+        check(all(n != "_NODE_NAME_UNKNOWN_" for n, _ in clock_subs),
+              f"/clock subscriptions of no known node: {clock_subs}")
         names = late.get_node_names_and_namespaces()
         ours = [n for n in names if n in EXPECTED_NODES]
         check(len(ours) == len(EXPECTED_NODES), f"duplicate node entries: {sorted(ours)}")

@@ -77,8 +77,10 @@ class Client:
         return [value_of(v) for v in vals]
 
     def types(self, *names):
-        ds = call(self.node, lambda: self.c.describe_parameters(list(names)), f"{self.name} describe_parameters").descriptors
-        return [d.type for d in ds]
+        return [d.type for d in self.describe(*names)]
+
+    def describe(self, *names):
+        return call(self.node, lambda: self.c.describe_parameters(list(names)), f"{self.name} describe_parameters").descriptors
 
     def set(self, name, value):
         r = call(self.node, lambda: self.c.set_parameters([Parameter(name, value=value)]), f"{self.name} set {name}")
@@ -149,6 +151,19 @@ def checks(node, procs, alloc):
     check(ctl.types("approach_gain_per_s", "robot", "scenario", "use_sim_time") ==
           [ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_STRING,
            ParameterType.PARAMETER_BOOL], "describe_parameters types")
+    # describe: the README's parameter table (description, range, read-only), as `ros2 param describe` shows it.
+    gain, stale, robot, sim_time = ctl.describe("approach_gain_per_s", "stale_after_ms", "robot", "use_sim_time")
+    check(not gain.read_only and gain.description and [(r.from_value, r.to_value) for r in gain.floating_point_range]
+          == [(0.0, 100.0)] and "greater than 0" in gain.additional_constraints,
+          f"approach_gain_per_s descriptor: {gain}")
+    check(not stale.read_only and [(r.from_value, r.to_value, r.step) for r in stale.integer_range] == [(1, 600000, 1)],
+          f"stale_after_ms descriptor: {stale}")
+    check(robot.read_only and robot.description and not robot.integer_range, f"robot descriptor: {robot}")
+    check(sim_time.read_only, f"use_sim_time descriptor: {sim_time}")
+    for name, c in clients.items():
+        ds = c.describe(*sorted(c.list()))
+        check(all(d.description and d.description != "(description missing, not implemented)" for d in ds),
+              f"{name}: parameters without a description: {[d.name for d in ds if not d.description]}")
     r = clients["/region_2/density_server"].get("region", "resolution_m")
     check(r == [2, 0.125], f"density server 2: region, resolution_m = {r}")
     r = clients["/task_allocator"].get("maco_ants", "maco_iterations", "maco_evaporation")
