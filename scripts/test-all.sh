@@ -3,7 +3,7 @@
 # (unit, property, integration over DDS, CLI and launcher tests).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-echo "== vendor/rustdds = rustdds 0.15.1 + vendor/rustdds-patches (fetches 0.15.1 through cargo)"
+echo "== vendor/rustdds, vendor/ros2-client = their crates.io releases + vendor/<crate>-patches (fetched through cargo)"
 bash scripts/check-vendor.sh
 echo "== cargo fmt --check"
 cargo fmt --all --check
@@ -14,6 +14,6 @@ echo "== cargo test"
 cargo test --workspace --lib --bins --tests --examples
 echo "== doc tests"
 cargo test --workspace --doc
-echo "== interop (rclpy on Fast DDS; installs .venv from PyPI on first use)"
+echo "== interop (rclpy on Fast DDS, the Jazzy wheels; installs .venv from PyPI on first use)"
 # The node binaries `cargo test` just built (debug); saves a release build of the workspace.
 INTEROP_PROFILE=debug bash tests/interop/run.sh
