@@ -35,7 +35,7 @@ EXPECTED = {
     "/robot_1/coverage_controller": SELECTION | {"approach_gain_per_s", "barrier_gain", "stale_after_ms", "robot",
                                                  "radius_m", "collision_distance_m", "max_speed_mps"},
     "/swarm_sim": SELECTION | {"rate_hz", "cmd_timeout_ms", "progress", "diagnostics_rate_hz", "mode", "duration_s", "max_speed_mps",
-                               "robots", "record"},
+                               "robots", "record", "cmd_from_controller_only"},
 }
 GAIN = 0.02  # 1/s: small enough that γ_p (c − p) stays inside the ±1 m/s box
 
