@@ -30,9 +30,17 @@ struct Cli {
     /// Write the RunRecord JSON (as the headless runner does) to FILE.
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
-    /// Lockstep: a robot without cmd_vel for a step after this long commands zero (1 to 600000).
+    /// A robot whose cmd_vel has not arrived for this long: real time commands zero; lockstep warns
+    /// and keeps re-requesting the step (1 to 600000).
     #[arg(long, value_name = "MS", default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=MAX_MS as u64))]
     cmd_timeout_ms: u64,
+    /// Lockstep: a step still unanswered after this long fails the run, naming the nodes that did
+    /// not answer, s (default 10, at most 86400).
+    #[arg(long, value_name = "S")]
+    lockstep_timeout_s: Option<f64>,
+    /// Record every step (not every simulation.record_interval_s) in --record.
+    #[arg(long)]
+    record_every_step: bool,
     /// How long to wait for every node to answer step 0, s (default 60, at most 86400).
     #[arg(long, value_name = "S", conflicts_with = "startup_timeout")]
     startup_timeout_s: Option<f64>,
@@ -64,12 +72,15 @@ fn main() -> ExitCode {
         renamed("swarm_sim", "--startup-timeout-s", cli.startup_timeout_s, "--startup-timeout", cli.startup_timeout)
             .unwrap_or(60.0);
     let rate_hz = renamed("swarm_sim", "--rate-hz", cli.rate_hz, "--rate", cli.rate).unwrap_or(50.0);
+    let lockstep_timeout_s = cli.lockstep_timeout_s.unwrap_or(10.0);
     let quiet = renamed("swarm_sim", "--progress false", None, "--quiet", cli.quiet.then_some(true)).is_some();
     let opts = SimOptions {
         mode: cli.mode,
         record: cli.record.clone(),
         cmd_timeout: Duration::from_millis(cli.cmd_timeout_ms),
         startup_timeout: duration_from_secs(startup_timeout_s),
+        lockstep_timeout: duration_from_secs(lockstep_timeout_s),
+        record_every_step: cli.record_every_step,
         rate_hz,
         clock_every: cli.clock_every,
         progress: cli.progress && !quiet,
@@ -83,6 +94,11 @@ fn main() -> ExitCode {
             if !(startup_timeout_s.is_finite() && startup_timeout_s > 0.0 && startup_timeout_s <= max) {
                 return Err(NodeError::Usage(format!(
                     "--startup-timeout-s {startup_timeout_s:?}: must be a number of seconds in (0, {max}]"
+                )));
+            }
+            if !(lockstep_timeout_s.is_finite() && lockstep_timeout_s > 0.0 && lockstep_timeout_s <= max) {
+                return Err(NodeError::Usage(format!(
+                    "--lockstep-timeout-s {lockstep_timeout_s:?}: must be a number of seconds in (0, {max}]"
                 )));
             }
             // The selection only: the plan itself comes from the allocator's assignments.

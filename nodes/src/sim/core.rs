@@ -2,9 +2,12 @@
 //! out; wall time is passed in.
 //!
 //! Lockstep: step k is complete once every robot's command stamped k and (at the record-interval
-//! steps) every region's status of step k are in, or at the command timeout (the missing robots
-//! command zero, counted). Real time: a step is taken at each tick with the latest command per
-//! robot. Either way the step is p ← p + u·dt in id order through [`integrate`], the kinematics
+//! steps) every region's status of step k are in. A missing answer is never substituted: the
+//! step is re-requested (its poses re-sent, answered from the nodes' caches) every `resend` until
+//! it comes; past the command timeout the missing ones are counted and warned about; past the
+//! lockstep timeout the run fails with a message naming the nodes that did not answer
+//! ([`SimCore::lockstep_wait`]). Real time: a step is taken at each tick with the latest command
+//! per robot (zero once older than the command timeout). Either way the step is p ← p + u·dt in id order through [`integrate`], the kinematics
 //! the headless `World` uses, then the safety checks (a pair closer than D, a robot outside the
 //! field: counted, warned, reported).
 //!
@@ -48,6 +51,8 @@ pub struct SimOutcome {
     pub too_close_steps: u64,
     /// Steps with some robot outside the field.
     pub outside_field_steps: u64,
+    /// Lockstep: times a step's poses were re-sent because some answer was missing.
+    pub rerequests: u64,
     /// Real-time mode: timer ticks that were late by more than a period.
     pub missed_ticks: u64,
     /// Real-time mode: pose publish → first cmd_vel for that step, per robot.
@@ -55,6 +60,26 @@ pub struct SimOutcome {
     pub wall_time: Duration,
     /// False if stopped by the shutdown signal before the duration was reached.
     pub completed: bool,
+}
+
+/// Lockstep: what the shell does while a step waits ([`SimCore::lockstep_wait`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Wait {
+    Nothing,
+    /// Re-send step k's poses.
+    Resend,
+    /// Give up: these nodes did not answer.
+    Fail(Vec<Suspect>),
+}
+
+/// A node that has not answered the step a lockstep run waits for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Suspect {
+    /// `robot_N/coverage_controller` or `region_J/density_server`.
+    pub node: String,
+    /// The topic whose writer tells whether the node is still discovered.
+    pub topic: String,
+    pub what: String,
 }
 
 /// Per-robot health as the diagnostics report it.
@@ -92,6 +117,11 @@ pub struct SimCore {
     latest_cmd: Vec<Option<(u64, Vec2, Instant)>>,
     answered_step: Vec<Option<u64>>,
     sent_at: std::collections::VecDeque<(u64, Instant)>,
+    /// Lockstep: when step k was published and last re-requested; whether its command timeout
+    /// was already counted.
+    step_sent: Instant,
+    last_request: Instant,
+    timeout_counted: bool,
     pub robots: Vec<RobotState>,
     rec: Recorder,
     warn_close: RateLimited,
@@ -151,6 +181,9 @@ impl SimCore {
             latest_cmd: vec![None; n],
             answered_step: vec![None; n],
             sent_at: std::collections::VecDeque::from([(0, now)]),
+            step_sent: now,
+            last_request: now,
+            timeout_counted: false,
             robots: vec![RobotState::default(); n],
             rec: Recorder::new(n, l),
             warn_close: RateLimited::default(),
@@ -171,6 +204,7 @@ impl SimCore {
                 malformed: 0,
                 too_close_steps: 0,
                 outside_field_steps: 0,
+                rerequests: 0,
                 missed_ticks: 0,
                 latencies: vec![Vec::new(); n],
                 wall_time: Duration::ZERO,
@@ -307,25 +341,114 @@ impl SimCore {
         self.last_ctl.iter().all(|c| c.as_ref().is_some_and(|c| c.step == self.steps))
     }
 
-    /// Lockstep: the command timeout of step k passed: missing robots command zero, missing
-    /// statuses keep ζ^j.
-    pub fn on_timeout(&mut self, timeout: Duration) {
-        let k = self.k;
-        for (i, c) in self.cmds.iter_mut().enumerate() {
-            if c.is_none() {
+    /// Lockstep, while step k is incomplete (called every `resend` or so): re-request the step
+    /// (its poses are re-sent; density servers and controllers answer a re-sent step from their
+    /// caches) once `resend` has passed since it was published or last re-requested; count and
+    /// warn once the command timeout has passed; fail once `give_up` has passed, naming what
+    /// is missing. A missing command is never replaced by another one.
+    pub fn lockstep_wait(&mut self, now: Instant, resend: Duration, cmd_timeout: Duration, give_up: Duration) -> Wait {
+        if self.mode != Mode::Lockstep || self.complete() {
+            return Wait::Nothing;
+        }
+        let waited = now.saturating_duration_since(self.step_sent);
+        if waited >= give_up {
+            return Wait::Fail(self.suspects());
+        }
+        if waited >= cmd_timeout && !self.timeout_counted {
+            self.timeout_counted = true;
+            let k = self.k;
+            let (robots, regions) = self.missing();
+            for &id in &robots {
                 self.out.cmd_timeouts += 1;
-                self.robots[i].cmd_timeouts += 1;
-                log::warn!("robot {}: no cmd_vel for step {k} within {timeout:?}: commanding zero", i + 1);
-                *c = Some(v2(0.0, 0.0));
+                self.robots[id - 1].cmd_timeouts += 1;
+            }
+            self.out.status_timeouts += regions.len() as u64;
+            log::warn!(
+                "lockstep: step {k} still waits after {cmd_timeout:?} for the commands of robots {robots:?} and the \
+                 statuses of regions {regions:?}: re-requesting it every {resend:?}, failing after {give_up:?}"
+            );
+        }
+        if now.saturating_duration_since(self.last_request) >= resend {
+            self.last_request = now;
+            self.out.rerequests += 1;
+            return Wait::Resend;
+        }
+        Wait::Nothing
+    }
+
+    /// The nodes that have not answered step k (lockstep), most likely culprit first: the density
+    /// server of a region whose status is missing or none of whose robots answered (its robots
+    /// have no patch to answer with), else each silent robot's controller.
+    pub fn suspects(&self) -> Vec<Suspect> {
+        let k = self.k;
+        let (robots, regions) = self.missing();
+        let mut out = Vec::new();
+        let mut covered = vec![false; self.n()];
+        for j in 0..self.l() {
+            let mine: Vec<usize> =
+                (0..self.n()).filter(|&i| self.plan.region_of_robot[i] == j).map(|i| i + 1).collect();
+            let all_silent = !mine.is_empty() && mine.iter().all(|id| robots.contains(id));
+            let status_missing = regions.contains(&(j + 1));
+            if !(all_silent || status_missing) {
+                continue;
+            }
+            let what = match (status_missing, all_silent) {
+                (true, true) => format!("no status and no command from any of its robots {mine:?} for step {k}"),
+                (true, false) => format!("no status for step {k}"),
+                _ => format!("no command from any of its robots {mine:?} for step {k} (no patches?)"),
+            };
+            out.push(Suspect {
+                node: format!("region_{}/density_server", j + 1),
+                topic: crate::topics::region_status(j + 1),
+                what,
+            });
+            // A region of one robot: its controller is as likely.
+            if all_silent && mine.len() > 1 {
+                mine.iter().for_each(|id| covered[id - 1] = true);
             }
         }
-        for (j, seen) in self.status_seen.iter_mut().enumerate() {
-            if !*seen {
-                self.out.status_timeouts += 1;
-                log::warn!("region {}: no status for step {k} within {timeout:?}: ζ^j keeps its last value", j + 1);
-                *seen = true;
+        for &id in &robots {
+            if !covered[id - 1] {
+                out.push(Suspect {
+                    node: format!("robot_{id}/coverage_controller"),
+                    topic: crate::topics::cmd_vel(id),
+                    what: format!("no command for step {k}"),
+                });
             }
         }
+        out
+    }
+
+    /// The lockstep failure message: every suspect with whether a writer of its topic is still
+    /// discovered (`alive`), after `waited`.
+    pub fn failure_message(&self, suspects: &[Suspect], waited: Duration, alive: impl Fn(&str) -> bool) -> String {
+        let parts: Vec<String> = suspects
+            .iter()
+            .map(|s| {
+                let state = if alive(&s.topic) {
+                    format!(
+                        "a writer of {} is still discovered (the node is stopped or hung, or died less than a DDS \
+                         lease ago)",
+                        s.topic
+                    )
+                } else {
+                    format!("no writer of {} is discovered (the node is gone)", s.topic)
+                };
+                format!("{}: {} for {:.1} s; {state}", s.node, s.what, waited.as_secs_f64())
+            })
+            .collect();
+        format!(
+            "lockstep: step {} incomplete after {:.1} s (re-requested {} times in the run): {}",
+            self.k,
+            waited.as_secs_f64(),
+            self.out.rerequests,
+            parts.join("; ")
+        )
+    }
+
+    /// Lockstep: how long step k has waited.
+    pub fn waited(&self, now: Instant) -> Duration {
+        now.saturating_duration_since(self.step_sent)
     }
 
     /// Step k is complete: records it; returns false when it was the last (the run is done).
@@ -348,6 +471,7 @@ impl SimCore {
     pub fn advance(&mut self, cmd_timeout: Duration, now: Instant) -> u64 {
         let n = self.n();
         let us: Vec<Vec2> = match self.mode {
+            // Only complete steps advance in lockstep: every command is there.
             Mode::Lockstep => self.cmds.iter().map(|c| c.unwrap_or_else(|| v2(0.0, 0.0))).collect(),
             Mode::Realtime => (0..n)
                 .map(|i| match self.latest_cmd[i] {
@@ -380,6 +504,7 @@ impl SimCore {
         let k = self.k;
         self.status_seen.iter_mut().for_each(|s| *s = !k.is_multiple_of(self.zeta_every));
         self.sent_at.push_back((k, now));
+        (self.step_sent, self.last_request, self.timeout_counted) = (now, now, false);
         while self.sent_at.len() > 64 {
             self.sent_at.pop_front();
         }
@@ -573,6 +698,108 @@ mod tests {
         assert!(c.final_statuses_in());
         let out = c.finish(Duration::ZERO);
         assert!(out.record.qp.iter().all(|q| q.solves == 1 && q.clamped == 1));
+    }
+
+    /// Step 0 with every robot but `silent` commanded `u` and every region's status in.
+    fn all_but(c: &mut SimCore, silent: &[usize], u: Vec2, t: Instant) {
+        let s = c.clock.stamp(c.k);
+        for i in (0..c.n()).filter(|i| !silent.contains(i)) {
+            c.on_cmd(i, &twist_stamped(u, s), t).unwrap();
+        }
+        for j in 0..c.l() {
+            c.on_region_status(j, &status(j, c.k));
+        }
+    }
+
+    #[test]
+    fn lockstep_never_substitutes_a_missing_command_it_re_requests_the_step() {
+        let t0 = Instant::now();
+        let ms = Duration::from_millis;
+        let (resend, timeout, give_up) = (ms(250), ms(2000), ms(10_000));
+        let mut c = SimCore::new(Mode::Lockstep, plan(), 1.0, false, false, t0).unwrap();
+        all_but(&mut c, &[5], v2(0.1, 0.0), t0);
+        assert_eq!(c.lockstep_wait(t0 + ms(100), resend, timeout, give_up), Wait::Nothing);
+        assert_eq!(c.lockstep_wait(t0 + ms(250), resend, timeout, give_up), Wait::Resend);
+        assert_eq!(c.lockstep_wait(t0 + ms(400), resend, timeout, give_up), Wait::Nothing);
+        assert_eq!(c.lockstep_wait(t0 + ms(500), resend, timeout, give_up), Wait::Resend);
+        // Past the command timeout: counted once, warned, still waiting (no zero command).
+        assert_eq!(c.lockstep_wait(t0 + ms(2100), resend, timeout, give_up), Wait::Resend);
+        assert_eq!(c.lockstep_wait(t0 + ms(2400), resend, timeout, give_up), Wait::Resend);
+        assert_eq!((c.out.cmd_timeouts, c.robots[5].cmd_timeouts, c.out.rerequests), (1, 1, 4));
+        assert!(!c.complete(), "robot 6's command is still awaited");
+        // It comes at last (an answer to a re-sent step): the step uses it.
+        c.on_cmd(5, &twist_stamped(v2(0.0, -0.2), c.clock.stamp(0)), t0 + ms(3000)).unwrap();
+        assert!(c.complete());
+        assert_eq!(c.lockstep_wait(t0 + ms(3000), resend, timeout, give_up), Wait::Nothing);
+        let p5 = c.pos[5];
+        c.advance(timeout, t0 + ms(3000));
+        assert_eq!(c.pos[5], p5 + v2(0.0, -0.2) * c.plan.dt_s, "the late command, not zero");
+        // The next step's clock starts at its own publication.
+        assert_eq!(c.lockstep_wait(t0 + ms(3100), resend, timeout, give_up), Wait::Nothing);
+    }
+
+    #[test]
+    fn lockstep_gives_up_after_its_timeout_naming_the_silent_controller() {
+        let t0 = Instant::now();
+        let ms = Duration::from_millis;
+        let p = plan();
+        // A robot of a region with several robots.
+        let silent = (0..p.robots())
+            .find(|&i| p.region_of_robot.iter().filter(|&&j| j == p.region_of_robot[i]).count() > 1)
+            .expect("a shared region");
+        let mut c = SimCore::new(Mode::Lockstep, p, 1.0, false, false, t0).unwrap();
+        all_but(&mut c, &[silent], v2(0.1, 0.0), t0);
+        let Wait::Fail(s) = c.lockstep_wait(t0 + ms(10_000), ms(250), ms(2000), ms(10_000)) else {
+            panic!("no failure after the lockstep timeout")
+        };
+        let node = format!("robot_{}/coverage_controller", silent + 1);
+        assert_eq!(s.len(), 1, "{s:?}");
+        assert_eq!((s[0].node.as_str(), s[0].topic.clone()), (node.as_str(), crate::topics::cmd_vel(silent + 1)));
+        let gone = c.failure_message(&s, ms(10_000), |_| false);
+        assert!(gone.contains(&format!("{node}: no command for step 0 for 10.0 s")), "{gone}");
+        assert!(gone.contains("the node is gone"), "{gone}");
+        let alive = c.failure_message(&s, ms(10_000), |t| t == crate::topics::cmd_vel(silent + 1));
+        assert!(alive.contains("still discovered"), "{alive}");
+    }
+
+    #[test]
+    fn a_region_none_of_whose_robots_answered_names_its_density_server() {
+        let t0 = Instant::now();
+        let ms = Duration::from_millis;
+        let p = plan();
+        let j = (0..p.l()).find(|&j| p.region_of_robot.iter().filter(|&&r| r == j).count() > 1).expect("shared");
+        let mine: Vec<usize> = (0..p.robots()).filter(|&i| p.region_of_robot[i] == j).collect();
+        let mut c = SimCore::new(Mode::Lockstep, p, 1.0, false, false, t0).unwrap();
+        // Step 0 is a status step: region j's status is missing too.
+        let s0 = c.clock.stamp(0);
+        for i in (0..c.n()).filter(|i| !mine.contains(i)) {
+            c.on_cmd(i, &twist_stamped(v2(0.1, 0.0), s0), t0).unwrap();
+        }
+        for jj in (0..c.l()).filter(|&jj| jj != j) {
+            c.on_region_status(jj, &status(jj, 0));
+        }
+        let Wait::Fail(s) = c.lockstep_wait(t0 + ms(5000), ms(250), ms(2000), ms(5000)) else { panic!("no failure") };
+        assert_eq!(s.len(), 1, "only the density server, not each of its robots: {s:?}");
+        assert_eq!(s[0].node, format!("region_{}/density_server", j + 1));
+        assert!(s[0].what.contains("no status"), "{:?}", s[0]);
+    }
+
+    #[test]
+    fn real_time_keeps_its_command_timeout() {
+        let t0 = Instant::now();
+        let ms = Duration::from_millis;
+        let mut c = SimCore::new(Mode::Realtime, plan(), 10.0, false, false, t0).unwrap();
+        for i in 0..6 {
+            c.on_cmd(i, &twist_stamped(v2(0.5, 0.0), c.clock.stamp(0)), t0).unwrap();
+        }
+        assert_eq!(c.lockstep_wait(t0 + ms(60_000), ms(250), ms(500), ms(1000)), Wait::Nothing, "lockstep only");
+        let p = c.pos.clone();
+        c.advance(ms(500), t0 + ms(400));
+        assert_ne!(c.pos[0], p[0], "a fresh command is applied");
+        let p = c.pos.clone();
+        c.advance(ms(500), t0 + ms(600));
+        assert_eq!(c.pos, p, "commands older than the timeout: zero");
+        assert_eq!(c.out.cmd_timeouts, 6);
     }
 
     #[test]

@@ -20,7 +20,7 @@
 
 pub mod core;
 
-pub use self::core::{SimCore, SimOutcome};
+pub use self::core::{SimCore, SimOutcome, Suspect, Wait};
 
 use crate::assignment::plan_from;
 use crate::cli::RosArgs;
@@ -70,6 +70,9 @@ pub struct SimOptions {
     /// Keep the raw (unrounded) positions of every step in the outcome.
     pub keep_trajectory: bool,
     pub cmd_timeout: Duration,
+    /// Lockstep: a step still incomplete after this long fails the run, naming the nodes that did
+    /// not answer (a missing answer is re-requested every `resend`, never substituted).
+    pub lockstep_timeout: Duration,
     pub startup_timeout: Duration,
     pub resend: Duration,
     /// Real-time mode step rate.
@@ -96,6 +99,7 @@ impl Default for SimOptions {
             record_every_step: false,
             keep_trajectory: false,
             cmd_timeout: Duration::from_millis(2000),
+            lockstep_timeout: Duration::from_secs(10),
             startup_timeout: Duration::from_secs(60),
             resend: Duration::from_millis(250),
             rate_hz: 50.0,
@@ -348,6 +352,8 @@ pub async fn run_swarm_sim(
     let mut last_tick: Option<tokio::time::Instant> = None;
     // Real-time mode: when the `/clock` of step k is due (half a period after its poses).
     let mut clock_due: Option<tokio::time::Instant> = None;
+    // Lockstep: why the run gave up.
+    let mut failure: Option<String> = None;
 
     'run: loop {
         // ---- wait for this step's answers (lockstep), or for the next tick (real-time) ----
@@ -393,27 +399,35 @@ pub async fn run_swarm_sim(
                     opts.mode == Mode::Lockstep && core.complete()
                 }
             }
-            _ = resend.tick(), if !started || finishing => {
-                if opts.mode == Mode::Lockstep || !core.all_commanded() || finishing {
+            _ = resend.tick(), if !started || finishing || opts.mode == Mode::Lockstep => {
+                if started && !finishing {
+                    // Lockstep: re-request the step until every answer is in; never substitute.
+                    match core.lockstep_wait(Instant::now(), opts.resend, opts.cmd_timeout, opts.lockstep_timeout) {
+                        Wait::Nothing => {}
+                        Wait::Resend => pubs.step(&clock, core.k, &core.pos, false),
+                        Wait::Fail(suspects) => {
+                            failure = Some(core.failure_message(&suspects, core.waited(Instant::now()), |t| {
+                                node.node.publisher_count(t) > 0
+                            }));
+                            break 'run;
+                        }
+                    }
+                } else if opts.mode == Mode::Lockstep || !core.all_commanded() || finishing {
                     pubs.step(&clock, core.k, &core.pos, true);
                 }
                 false
             }
-            _ = tokio::time::sleep_until(deadline), if opts.mode == Mode::Lockstep || !started || finishing => {
+            _ = tokio::time::sleep_until(deadline), if !started || finishing => {
                 if finishing {
                     let missing: Vec<usize> = (0..n).filter(|&i| core.last_ctl[i].as_ref().is_none_or(|c| c.step != steps)).map(|i| i + 1).collect();
                     log::warn!("robots {missing:?}: no controller status of the final step within {:?}: \
                                 their solver counts in the record are the latest received", opts.cmd_timeout);
                     break 'run;
                 }
-                if !started {
-                    let (robots, regions) = core.missing();
-                    return Err(NodeError::Run(format!(
-                        "start-up: no answer to step 0 within {:?} from robots {robots:?} / regions {regions:?} \
-                         (are their controllers and density servers running on this ROS_DOMAIN_ID?)", opts.startup_timeout)));
-                }
-                core.on_timeout(opts.cmd_timeout);
-                true
+                let (robots, regions) = core.missing();
+                return Err(NodeError::Run(format!(
+                    "start-up: no answer to step 0 within {:?} from robots {robots:?} / regions {regions:?} \
+                     (are their controllers and density servers running on this ROS_DOMAIN_ID?)", opts.startup_timeout)));
             }
             _ = tokio::time::sleep_until(clock_due.unwrap_or_else(tokio::time::Instant::now)), if clock_due.is_some() => {
                 clock_due = None;
@@ -483,6 +497,9 @@ pub async fn run_swarm_sim(
     drop(pubs);
     drop(diag_pub);
     node.shutdown().await;
+    if let Some(msg) = failure {
+        return Err(NodeError::Run(msg));
+    }
 
     let mut out = core.finish(t0.elapsed());
     out.malformed = malformed;
