@@ -152,6 +152,71 @@ pub fn parse_domain_id(v: Option<&str>) -> Result<u16, NodeError> {
     }
 }
 
+/// The discovery settings of ROS 2 Jazzy's environment: `ROS_STATIC_PEERS` (addresses or host
+/// names, `;`-separated) gets SPDP sent to those hosts by unicast, so nodes there are found
+/// without multicast; `ROS_AUTOMATIC_DISCOVERY_RANGE` is checked (`SUBNET`, `LOCALHOST`,
+/// `SYSTEM_DEFAULT` or unset) but does not narrow RustDDS's multicast (see docs/deploy.md);
+/// `OFF` is refused, as a node of this system that discovers nobody cannot work.
+pub fn static_peers_from_env() -> Result<Vec<std::net::IpAddr>, NodeError> {
+    parse_discovery(
+        std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").ok().as_deref(),
+        std::env::var("ROS_STATIC_PEERS").ok().as_deref(),
+        |host| {
+            use std::net::ToSocketAddrs;
+            (host, 0).to_socket_addrs().map(|a| a.map(|a| a.ip()).collect()).unwrap_or_default()
+        },
+    )
+}
+
+/// Parses the two discovery variables (`resolve`: a host name's addresses); errors name the
+/// variable and the entry.
+pub fn parse_discovery(
+    range: Option<&str>,
+    peers: Option<&str>,
+    resolve: impl Fn(&str) -> Vec<std::net::IpAddr>,
+) -> Result<Vec<std::net::IpAddr>, NodeError> {
+    match range.map(str::trim) {
+        None | Some("") | Some("SUBNET") | Some("LOCALHOST") | Some("SYSTEM_DEFAULT") => {}
+        Some("OFF") => {
+            return Err(NodeError::Usage(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: a node of this system must discover the others \
+                 (use SUBNET, or ROS_STATIC_PEERS with LOCALHOST)"
+                    .into(),
+            ))
+        }
+        Some(o) => {
+            return Err(NodeError::Usage(format!(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE='{o}': expected SUBNET, LOCALHOST, OFF or SYSTEM_DEFAULT"
+            )))
+        }
+    }
+    let mut out = Vec::new();
+    for (i, e) in peers.unwrap_or("").split(';').map(str::trim).enumerate() {
+        if e.is_empty() {
+            continue;
+        }
+        if i >= 64 {
+            return Err(NodeError::Usage("ROS_STATIC_PEERS: more than 64 entries".into()));
+        }
+        let ips: Vec<std::net::IpAddr> = match e.parse::<std::net::IpAddr>() {
+            Ok(ip) => vec![ip],
+            Err(_) => resolve(e).into_iter().filter(|ip| ip.is_ipv4()).collect(),
+        };
+        if ips.is_empty() {
+            return Err(NodeError::Usage(format!(
+                "ROS_STATIC_PEERS: entry {} '{e}' is neither an IP address nor a host name with an IPv4 address",
+                i + 1
+            )));
+        }
+        for ip in ips {
+            if !out.contains(&ip) {
+                out.push(ip);
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`; two known-benign
 /// lines silenced: the ROS_DISTRO notice and RustDDS's "Inconsistent topic update" for `/clock`,
 /// which ros2-client's spinner always subscribes as `builtin_interfaces/Time` while we publish
@@ -237,6 +302,30 @@ pub fn parse_or_exit<C: clap::Parser>(argv: Vec<String>) -> (C, RosArgs) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn discovery_variables_give_the_static_peers_or_an_error_naming_the_variable() {
+        let none = |_: &str| Vec::new();
+        let ip = |s: &str| s.parse::<std::net::IpAddr>().unwrap();
+        assert_eq!(parse_discovery(None, None, none).unwrap(), vec![]);
+        assert_eq!(
+            parse_discovery(Some("LOCALHOST"), Some("10.0.0.2; 10.0.0.3;;10.0.0.2"), none).unwrap(),
+            vec![ip("10.0.0.2"), ip("10.0.0.3")],
+            "trimmed, empty entries skipped, duplicates once"
+        );
+        let named =
+            parse_discovery(
+                Some("SUBNET"),
+                Some("ground"),
+                |h| if h == "ground" { vec![ip("10.1.2.3")] } else { vec![] },
+            );
+        assert_eq!(named.unwrap(), vec![ip("10.1.2.3")]);
+        let e = parse_discovery(None, Some("10.0.0.2;no-such-host"), none).unwrap_err().to_string();
+        assert!(e.contains("ROS_STATIC_PEERS") && e.contains("entry 2 'no-such-host'"), "{e}");
+        let e = parse_discovery(Some("WIDE"), None, none).unwrap_err().to_string();
+        assert!(e.contains("ROS_AUTOMATIC_DISCOVERY_RANGE='WIDE'"), "{e}");
+        assert!(parse_discovery(Some("OFF"), None, none).unwrap_err().to_string().contains("OFF"));
+    }
 
     fn s(v: &[&str]) -> Vec<String> {
         v.iter().map(|x| x.to_string()).collect()

@@ -13,9 +13,19 @@ use serde::Serialize;
 use std::future::Future;
 use tokio::task::JoinHandle;
 
-/// A Context on DDS domain `domain` (`Context::new()` would always use 0).
+/// A Context on DDS domain `domain` (`Context::new()` would always use 0), with the static
+/// discovery peers of `ROS_STATIC_PEERS` ([`crate::cli::static_peers_from_env`]).
 pub fn context(domain: u16) -> Result<Context, NodeError> {
-    Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros)
+    let peers = crate::cli::static_peers_from_env()?;
+    if peers.is_empty() {
+        return Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros);
+    }
+    log::info!("static discovery peers (ROS_STATIC_PEERS): {peers:?}");
+    let dp = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain)
+        .static_peers(peers)
+        .build()
+        .map_err(NodeError::ros)?;
+    Context::from_domain_participant(dp).map_err(NodeError::ros)
 }
 
 /// A node with its spinner running on the current tokio runtime. Shutdown order: drop the

@@ -65,6 +65,11 @@ struct Cli {
     quiet: bool,
 }
 
+/// Whether a run was in real time (it measured latencies).
+fn opts_mode_realtime(o: &coverage_nodes::sim::SimOutcome) -> bool {
+    o.record.engine == "dds-realtime"
+}
+
 fn main() -> ExitCode {
     let (cli, ros): (Cli, _) = parse_or_exit(std::env::args().collect());
     let duration_s = renamed("swarm_sim", "--duration-s", cli.duration_s, "--duration", cli.duration);
@@ -118,6 +123,20 @@ fn main() -> ExitCode {
         |ctx, (sel, opts)| async move {
             let r = run_swarm_sim(&ctx, opts, shutdown_signal()).await;
             if let Ok(o) = &r {
+                if opts_mode_realtime(o) {
+                    let mut all: Vec<f64> = o.latencies.iter().flatten().map(|d| d.as_secs_f64() * 1e3).collect();
+                    all.sort_by(f64::total_cmp);
+                    let q =
+                        |p: f64| all.get(((all.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
+                    log::info!(
+                        "pose → cmd_vel latency over {} commands: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; {} missed ticks",
+                        all.len(),
+                        q(0.5),
+                        q(0.99),
+                        q(1.0),
+                        o.missed_ticks
+                    );
+                }
                 let z = o.record.samples.zeta.last().copied().unwrap_or(f64::NAN);
                 log::info!(
                     "{} steps in {:.2} s wall ({:.1}× real time), final ζ = {z:.4}, min distance {:.4} m, \

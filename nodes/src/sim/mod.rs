@@ -170,7 +170,7 @@ pub fn sim_param_table(opts: &SimOptions) -> Result<ParamTable, NodeError> {
             "cmd_timeout_ms",
             ParameterValue::Integer(opts.cmd_timeout.as_millis().min(i64::MAX as u128) as i64),
             Rule::Integer { min: 1, max: 600_000 },
-            "a robot whose cmd_vel has not arrived for this long commands zero, ms",
+            "a robot whose cmd_vel has not arrived for this long: zero in real time; warned and re-requested in lockstep, ms",
         ),
         ParamSpec::live("progress", ParameterValue::Boolean(opts.progress), Rule::Any, "progress line on stderr"),
         ParamSpec::live(
