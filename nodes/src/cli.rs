@@ -287,7 +287,7 @@ mod tests {
     fn discovery_variables_give_the_static_peers_or_an_error_naming_the_variable() {
         let none = |_: &str| Vec::new();
         let ip = |s: &str| s.parse::<std::net::IpAddr>().unwrap();
-        assert_eq!(parse_discovery(None, None, none).unwrap(), vec![]);
+        assert!(parse_discovery(None, None, none).unwrap().is_empty());
         assert_eq!(
             parse_discovery(Some("LOCALHOST"), Some("10.0.0.2; 10.0.0.3;;10.0.0.2"), none).unwrap(),
             vec![ip("10.0.0.2"), ip("10.0.0.3")],
