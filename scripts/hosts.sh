@@ -16,8 +16,8 @@
 #                                multicast dropped on every host, ROS_STATIC_PEERS lists the other
 #                                hosts; none: multicast dropped and no peers (nothing is found)
 #     --startup-timeout-s S      swarm_sim's (60)
-#     --loss PCT                 drop PCT % of the UDP datagrams on every robot host's link, each
-#                                way (0)
+#     --loss PCT                 drop PCT % of the UDP frames on every robot host's link, each way,
+#                                in the bridge (per Ethernet frame, as a radio link loses them) (0)
 #     --cut R@T+S                cut robot R's host off the network T s after swarm_sim starts, for S s
 #     --kill R@T[+S]             kill robot R's controller (SIGKILL) T s after the start; restart it S s later
 #     --stop-density J@T         SIGSTOP region J's density server T s after the start
@@ -47,7 +47,7 @@ while [ $# -gt 0 ]; do
     --cut) cut=$2 ;; --kill) kill=$2 ;; --stop-density) stopd=$2 ;; --stale-after-ms) stale=$2 ;;
     --cmd-timeout-ms) cmdto=$2 ;; --startup-timeout-s) startup=$2 ;; --lockstep-timeout-s) lstimeout=$2 ;; --sync) sync=$2 ;;
     --robots) robots=$2 ;; --bin) bin=$2 ;; --out) out=$2 ;; --prefix) prefix=$2 ;; --domain) domain=$2 ;;
-    -h|--help) sed -n '2,30p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
     *) echo "hosts.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift 2 || { echo "hosts.sh: $1 needs a value" >&2; exit 2; }

@@ -216,8 +216,12 @@ fn real_time_a_cut_robot_stops_the_others_go_on_and_it_resumes_as_does_a_restart
 
     // The cut: robot 1 at zero within the staleness limit (+ one period and the log's ms).
     let (cut, back) = (run.event("cut robot 1"), run.event("restore robot 1"));
-    let zero = first(&sim, "robot 1: latest cmd_vel older than");
-    assert!(zero >= cut && zero - cut <= stale + dt + 0.03, "robot 1 stopped {:.3} s after the cut", zero - cut);
+    let timeout_after = |robot: usize, t0: f64| {
+        let what = format!("robot {robot}: latest cmd_vel older than");
+        sim.lines().filter(|l| l.contains(&what)).filter_map(log_time).find(|&t| t >= t0)
+    };
+    let zero = timeout_after(1, cut).expect("robot 1's command timed out after the cut");
+    assert!(zero - cut <= stale + dt + 0.03, "robot 1 stopped {:.3} s after the cut", zero - cut);
     // The window ends half a second before the restore: sim steps may lag wall time.
     let (z, b) = (step_at(zero) + 2, step_at(back).saturating_sub(25));
     assert!(b > z + 50, "cut window {z}..{b}");
@@ -232,12 +236,7 @@ fn real_time_a_cut_robot_stops_the_others_go_on_and_it_resumes_as_does_a_restart
 
     // The killed controller: robot 2 stops, and moves again after the restart.
     let (kill, again) = (run.event("kill robot 2"), run.event("restart robot 2"));
-    let zero2 = sim
-        .lines()
-        .filter(|l| l.contains("robot 2: latest cmd_vel older than"))
-        .filter_map(log_time)
-        .find(|&t| t >= kill)
-        .expect("robot 2's command timed out after the kill");
+    let zero2 = timeout_after(2, kill).expect("robot 2's command timed out after the kill");
     assert!(zero2 - kill <= stale + dt + 0.03, "robot 2 stopped {:.3} s after the kill", zero2 - kill);
     let a = step_at(again + 3.0);
     assert!(a + 25 < steps, "the run goes on after the restart");
