@@ -217,14 +217,11 @@ pub fn parse_discovery(
     Ok(out)
 }
 
-/// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`; two known-benign
-/// lines silenced: the ROS_DISTRO notice and RustDDS's "Inconsistent topic update" for `/clock`,
-/// which ros2-client's spinner always subscribes as `builtin_interfaces/Time` while we publish
-/// `rosgraph_msgs/Clock`).
+/// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`; ros2-client's
+/// ROS_DISTRO notice silenced).
 pub fn init_logging() {
-    let env = env_logger::Env::default().default_filter_or(
-        "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error,rustdds::discovery::discovery_db=off",
-    );
+    let env = env_logger::Env::default()
+        .default_filter_or("info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error");
     let inner = env_logger::Builder::from_env(env).format_timestamp_millis().build();
     let level = inner.filter();
     if log::set_boxed_logger(Box::new(inner)).is_ok() {
