@@ -1,8 +1,9 @@
 //! What the five binaries share: parse → load → log → Context → run under signals → ordered
 //! shutdown → exit code (0 done, 1 runtime error, 2 bad arguments/config/environment).
 
-use crate::cli::{domain_id_from_env, init_logging};
+use crate::cli::{domain_id_from_env, init_logging, parse_ros_args, split_ros_args};
 use crate::error::NodeError;
+use crate::security::{decide, Decision, SecurityEnv, BUILT_WITH_SECURITY};
 use ros2_client::Context;
 use std::future::Future;
 use std::process::ExitCode;
@@ -46,6 +47,13 @@ where
         Ok(d) => d,
         Err(e) => return fail(e),
     };
+    // `--ros-args --enclave` (the binaries' own parse already accepted the arguments).
+    let (_, ros) = split_ros_args(std::env::args().collect());
+    let enclave = parse_ros_args(&ros).ok().and_then(|r| r.enclave);
+    let security = match decide(&SecurityEnv::from_env(), enclave.as_deref(), BUILT_WITH_SECURITY, |p| p.exists()) {
+        Ok(d) => d,
+        Err(e) => return fail(e),
+    };
     let prepared = match setup() {
         Ok(p) => p,
         Err(e) => return fail(e),
@@ -58,8 +66,13 @@ where
         Err(e) => return fail(NodeError::Run(format!("tokio runtime: {e}"))),
     };
     let res = rt.block_on(async move {
-        let ctx = crate::ros::context(domain)?;
-        log::info!("{name}: ROS_DOMAIN_ID {domain}");
+        let ctx = crate::ros::context_for(domain, &security)?;
+        match &security {
+            Decision::Secured { enclave, .. } => {
+                log::info!("{name}: ROS_DOMAIN_ID {domain}, DDS Security, enclave {enclave}")
+            }
+            Decision::Plain(_) => log::info!("{name}: ROS_DOMAIN_ID {domain}"),
+        }
         let (ctx, r) = run(ctx, prepared).await;
         drop(ctx);
         r

@@ -33,6 +33,8 @@ pub struct RosArgs {
     /// Every other `-p name:=value`, in order; the node's [`crate::params::ParamTable`] checks
     /// the names and parses the values.
     pub params: Vec<(String, String)>,
+    /// `-e/--enclave /path`: the DDS Security enclave (see [`crate::security`]).
+    pub enclave: Option<String>,
 }
 
 impl RosArgs {
@@ -67,7 +69,7 @@ pub fn split_ros_args(argv: Vec<String>) -> (Vec<String>, Vec<String>) {
 
 /// Parses the arguments after `--ros-args`: `-p/--param name:=value` (`use_sim_time` here, the
 /// rest into [`RosArgs::params`] for the node's parameter table),
-/// `-r/--remap __ns:=/x | __node:=y | __name:=y`, and the logging flags `--log-level L`,
+/// `-r/--remap __ns:=/x | __node:=y | __name:=y`, `-e/--enclave /name`, and the logging flags `--log-level L`,
 /// `--enable-rosout-logs`, `--disable-rosout-logs`, `--disable-stdout-logs` (accepted; logging
 /// is `RUST_LOG`). Everything else is an error.
 pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, NodeError> {
@@ -123,6 +125,13 @@ pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, NodeError> {
                     }
                 }
             }
+            "-e" | "--enclave" => {
+                let Some(e) = it.next() else { return usage(format!("{a} needs an enclave name")) };
+                if let Err(m) = crate::keystore::check_enclave_name(e) {
+                    return usage(m);
+                }
+                out.enclave = Some(e.clone());
+            }
             "--log-level" => {
                 if it.next().is_none() {
                     return usage("--log-level needs a level".into());
@@ -156,34 +165,83 @@ pub fn parse_domain_id(v: Option<&str>) -> Result<u16, NodeError> {
 /// lines silenced: the ROS_DISTRO notice and RustDDS's "Inconsistent topic update" for `/clock`,
 /// which ros2-client's spinner always subscribes as `builtin_interfaces/Time` while we publish
 /// `rosgraph_msgs/Clock`). Always dropped: RustDDS's error line for a reader creation that found
-/// its event-loop queue full, which [`crate::ros::RosNode::subscription`] retries.
+/// its event-loop queue full, which [`crate::ros::RosNode::subscription`] retries. Rate-limited
+/// (one line per [`SECURITY_NOISE_EVERY`], with the count of the others): RustDDS's security lines
+/// about a participant's own endpoints ("incompatible security" for its own builtin endpoints, no
+/// crypto handle for its own writer/reader pairs) and about samples sent before the key exchange
+/// with a new peer finished; hundreds of them at every secured start-up.
 pub fn init_logging() {
     let env = env_logger::Env::default().default_filter_or(
         "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error,rustdds::discovery::discovery_db=off",
     );
     let inner = env_logger::Builder::from_env(env).format_timestamp_millis().build();
     let level = inner.filter();
-    if log::set_boxed_logger(Box::new(DropRetried(inner))).is_ok() {
+    if log::set_boxed_logger(Box::new(DropRetried::new(inner))).is_ok() {
         log::set_max_level(level);
     }
 }
 
-/// Drops the RustDDS error line of a reader creation that is retried (see [`init_logging`]).
-struct DropRetried(env_logger::Logger);
+/// At most one RustDDS security start-up line this often (see [`init_logging`]).
+pub const SECURITY_NOISE_EVERY: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Whether a RustDDS line is one of the security start-up lines [`init_logging`] rate-limits.
+fn is_security_noise(target: &str, msg: &str) -> bool {
+    target.starts_with("rustdds")
+        && (msg.contains("have incompatible security, ignoring the remote")
+            || msg.contains("Could not find a remote EndpointCryptoHandle")
+            || msg.contains("Could not find EndpointSecurityAttributes for remote")
+            || msg.contains("Received handshake message that is not related to the message that we have sent"))
+}
+
+/// Drops the RustDDS error line of a reader creation that is retried and rate-limits RustDDS's
+/// security start-up lines (see [`init_logging`]).
+struct DropRetried {
+    inner: env_logger::Logger,
+    /// When the last security line went out, and how many were dropped since.
+    noise: std::sync::Mutex<(Option<std::time::Instant>, u64)>,
+}
+
+impl DropRetried {
+    fn new(inner: env_logger::Logger) -> DropRetried {
+        DropRetried { inner, noise: std::sync::Mutex::new((None, 0)) }
+    }
+}
 
 impl log::Log for DropRetried {
     fn enabled(&self, m: &log::Metadata<'_>) -> bool {
-        self.0.enabled(m)
+        self.inner.enabled(m)
     }
     fn log(&self, r: &log::Record<'_>) {
-        let retried = r.target() == "rustdds::dds::pubsub"
-            && r.args().to_string().starts_with("Cannot add DataReader. Error: sending on a full channel");
-        if !retried {
-            self.0.log(r)
+        if !self.inner.enabled(r.metadata()) {
+            return;
         }
+        let msg = r.args().to_string();
+        let retried = r.target() == "rustdds::dds::pubsub"
+            && msg.starts_with("Cannot add DataReader. Error: sending on a full channel");
+        if retried {
+            return;
+        }
+        if is_security_noise(r.target(), &msg) {
+            let mut n = self.noise.lock().unwrap_or_else(|e| e.into_inner());
+            let now = std::time::Instant::now();
+            if n.0.is_some_and(|t| now.duration_since(t) < SECURITY_NOISE_EVERY) {
+                n.1 += 1;
+                return;
+            }
+            let dropped = std::mem::replace(&mut *n, (Some(now), 0)).1;
+            drop(n);
+            let line = format!(
+                "{msg} [DDS Security start-up line, at most one per {} s; {dropped} similar dropped]",
+                SECURITY_NOISE_EVERY.as_secs()
+            );
+            return self
+                .inner
+                .log(&log::Record::builder().level(r.level()).target(r.target()).args(format_args!("{line}")).build());
+        }
+        self.inner.log(r)
     }
     fn flush(&self) {
-        self.0.flush()
+        self.inner.flush()
     }
 }
 
@@ -305,7 +363,7 @@ mod tests {
             .filter_level(log::LevelFilter::Info)
             .target(env_logger::Target::Pipe(Box::new(buf.clone())))
             .build();
-        let logger = DropRetried(inner);
+        let logger = DropRetried::new(inner);
         let emit = |target: &str, msg: &str| {
             logger.log(
                 &log::Record::builder().level(log::Level::Error).target(target).args(format_args!("{msg}")).build(),
@@ -317,6 +375,22 @@ mod tests {
         let out = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
         assert_eq!(out.lines().count(), 2, "{out}");
         assert!(out.contains("Cannot remove Reader"), "{out}");
+        // The security start-up lines: the first goes out, the next ones within the period do not.
+        for _ in 0..50 {
+            emit(
+                "rustdds::rtps::dp_event_loop",
+                "Local reader GUID {x} and remote writer GUID {x} have incompatible security, ignoring the remote.",
+            );
+            emit("rustdds::security::security_plugins", "Could not find a remote EndpointCryptoHandle for the pair");
+        }
+        emit("rustdds::rtps::writer", "Failed to send message to readers. Encoding failed: something else");
+        let out = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        assert_eq!(out.lines().count(), 4, "{out}");
+        assert!(
+            out.contains("incompatible security") && out.contains("at most one per 10 s; 0 similar dropped"),
+            "{out}"
+        );
+        assert!(out.contains("something else"), "{out}");
     }
 
     #[test]

@@ -30,10 +30,12 @@ pub mod density_server;
 pub mod diagnostics;
 pub mod error;
 pub mod inbox;
+pub mod keystore;
 pub mod params;
 pub mod plan;
 pub mod qos;
 pub mod ros;
+pub mod security;
 pub mod sim;
 #[cfg(test)]
 mod test_support;

@@ -18,6 +18,40 @@ pub fn context(domain: u16) -> Result<Context, NodeError> {
     Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros)
 }
 
+/// A Context on DDS domain `domain`, secured as `decision` says ([`crate::security::decide`]).
+/// Invalid credentials (expired, wrongly signed, not granting what ros2-client creates) fail
+/// with RustDDS's reason and the enclave's directory.
+pub fn context_for(domain: u16, decision: &crate::security::Decision) -> Result<Context, NodeError> {
+    use crate::security::Decision;
+    match decision {
+        Decision::Plain(warning) => {
+            if let Some(w) = warning {
+                log::warn!("{w}");
+            }
+            context(domain)
+        }
+        Decision::Secured { enclave, dir } => secure_context(domain, enclave, dir),
+    }
+}
+
+/// A Context secured with the enclave files in `dir` (ros2's default names; the private key is
+/// not password-protected).
+#[cfg(feature = "security")]
+pub fn secure_context(domain: u16, enclave: &str, dir: &std::path::Path) -> Result<Context, NodeError> {
+    let opts = ContextOptions::new().domain_id(domain).enable_security(dir, String::new());
+    Context::with_options(opts).map_err(|e| {
+        NodeError::Ros(format!("DDS Security: enclave {enclave} ({}): credentials refused: {e}", dir.display()))
+    })
+}
+
+/// Without the `security` feature a secured Context cannot be made.
+#[cfg(not(feature = "security"))]
+pub fn secure_context(_domain: u16, enclave: &str, _dir: &std::path::Path) -> Result<Context, NodeError> {
+    Err(NodeError::Usage(format!(
+        "DDS Security: enclave {enclave}: this binary was built without DDS Security (build with `--features security`)"
+    )))
+}
+
 /// A node with its spinner running on the current tokio runtime. Shutdown order: drop the
 /// publishers and subscriptions → [`RosNode::shutdown`] (drop the node, await the spinner); the
 /// Context is dropped last by its owner.
