@@ -15,6 +15,16 @@ launch:
   - arg: { name: "viz", default: "false", description: "start swarm_viz (/swarm/markers for RViz; costs lockstep speed)" }
   - arg: { name: "stale_after_ms", default: "2000" }
   - arg: { name: "clock_every", default: "5", description: "steps per /clock sample: 5 = 10 Hz of sim time (each sample reaches every node; 1 = every step)" }
+  - arg: { name: "security", default: "false", description: "DDS Security: every node with its enclave of the keystore (ROS_SECURITY_*; needs a build with --features security)" }
+  - arg: { name: "keystore", default: "$(dirname)/../out/keystore", description: "the keystore (swarm_keystore create-swarm)" }
+  - arg: { name: "security_strategy", default: "Enforce", description: "Enforce: refuse to start without valid credentials; Permissive: start unsecured with a warning" }
+  - group:
+      if: "$(var security)"
+      scoped: false
+      children:
+        - set_env: { name: "ROS_SECURITY_ENABLE", value: "true" }
+        - set_env: { name: "ROS_SECURITY_KEYSTORE", value: "$(var keystore)" }
+        - set_env: { name: "ROS_SECURITY_STRATEGY", value: "$(var security_strategy)" }
   - let: { name: "robots", value: "$(scenario_robots $(var config) $(var scenario))" }
   - node:
       pkg: "coverage_swarm"
@@ -22,6 +32,7 @@ launch:
       name: "task_allocator"
       namespace: "/"
       args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start)"
+      ros_args: "--enclave /task_allocator"
   - for_each:
       var: "region"
       range: "1..$(var regions)"
@@ -32,6 +43,7 @@ launch:
             name: "density_server"
             namespace: "/region_$(var region)"
             args: "--region $(var region)"
+            ros_args: "--enclave /region_$(var region)/density_server"
   - for_each:
       var: "robot"
       range: "1..$(var robots)"
@@ -42,6 +54,7 @@ launch:
             name: "coverage_controller"
             namespace: "/robot_$(var robot)"
             args: "--robot $(var robot) --stale-after-ms $(var stale_after_ms)"
+            ros_args: "--enclave /robot_$(var robot)/coverage_controller"
             param:
               - { name: "use_sim_time", value: false }
   - node:
@@ -51,10 +64,12 @@ launch:
       namespace: "/"
       if: "$(var viz)"
       args: ""
+      ros_args: "--enclave /swarm_viz"
   - node:
       pkg: "coverage_swarm"
       exec: "swarm_sim"
       name: "swarm_sim"
       namespace: "/"
       args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --mode lockstep --duration-s $(var duration) --record $(var record) --clock-every $(var clock_every)"
+      ros_args: "--enclave /swarm_sim"
       exit_on_done: true
