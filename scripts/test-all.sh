@@ -17,3 +17,6 @@ cargo test --workspace --doc
 echo "== interop (rclpy on Fast DDS; installs .venv from PyPI on first use)"
 # The node binaries `cargo test` just built (debug); saves a release build of the workspace.
 INTEROP_PROFILE=debug bash tests/interop/run.sh
+echo "== DDS Security (coverage-nodes with --features security: RustDDS security, OpenSSL; after the interop step, which made .venv)"
+cargo clippy -p coverage-nodes --features security --all-targets -- -D warnings
+cargo test -p coverage-nodes --features security --lib --test security
