@@ -13,6 +13,9 @@
 //!    one per robot process), n robots at 50 Hz: the largest
 //!    n whose p99 latency stays below one period (20 ms) with ≤ 1 % missed ticks.
 //!
+//! 4. Security (only in `BENCH_PARTS=security`, and with `--features security`): plain and
+//!    secured interleaved: the lockstep real-time factor and the real-time p99 of 1 and 2.
+//!
 //! Environment: `BENCH_PARTS` (default `lockstep,realtime,scale`), `BENCH_REPEATS` (3; the median
 //! is printed with every run), `BENCH_LOCKSTEP_S` (120), `BENCH_REALTIME_S` (10), `BENCH_REALTIME_CLOCK_EVERY` (1),
 //! `BENCH_REALTIME_SYNC` (`step,latest`: the controllers' `--sync`, one set of runs each),
@@ -46,25 +49,59 @@ fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
 }
 
 fn spawn(exe: &str, args: &[String], domain: u16) -> Child {
-    Command::new(exe)
-        .args(args)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("spawn node")
+    spawn_secured(exe, args, domain, None)
 }
 
-/// Allocator, density servers, controllers (each with `sync`): (kind, child).
-fn others(domain: u16, l: usize, n: usize, sync: SyncPolicy) -> Vec<(&'static str, Child)> {
-    let mut c = vec![("allocator", spawn(env!("CARGO_BIN_EXE_task_allocator"), &scenario_args(l, &[]), domain))];
+/// DDS Security for a spawned node: the keystore and the node's enclave (the part "security").
+type Secured<'a> = Option<(&'a std::path::Path, String)>;
+
+/// [`spawn`], with `ROS_SECURITY_*` and `--ros-args --enclave` when `sec` is given.
+fn spawn_secured(exe: &str, args: &[String], domain: u16, sec: Secured) -> Child {
+    let mut cmd = Command::new(exe);
+    cmd.args(args).env("ROS_DOMAIN_ID", domain.to_string()).env("RUST_LOG", "warn").stdout(Stdio::null());
+    if let Some((ks, enclave)) = sec {
+        cmd.env("ROS_SECURITY_ENABLE", "true")
+            .env("ROS_SECURITY_KEYSTORE", ks)
+            .env("ROS_SECURITY_STRATEGY", "Enforce")
+            .args(["--ros-args", "--enclave", &enclave]);
+    }
+    cmd.spawn().expect("spawn node")
+}
+
+/// Allocator, density servers, controllers (each with `sync`): (kind, child); each node with its
+/// enclave of keystore `ks` when given (density servers then take the launch specs' names,
+/// `/region_J/density_server`, which their permissions name).
+fn others_secured(
+    domain: u16,
+    l: usize,
+    n: usize,
+    sync: SyncPolicy,
+    ks: Option<&std::path::Path>,
+) -> Vec<(&'static str, Child)> {
+    let sec = |e: String| ks.map(|k| (k, e));
+    let mut c = vec![(
+        "allocator",
+        spawn_secured(
+            env!("CARGO_BIN_EXE_task_allocator"),
+            &scenario_args(l, &[]),
+            domain,
+            sec("/task_allocator".into()),
+        ),
+    )];
     for j in 1..=l {
-        let args: Vec<String> = vec!["--region".into(), j.to_string()];
-        c.push(("density", spawn(env!("CARGO_BIN_EXE_density_server"), &args, domain)));
+        let mut args: Vec<String> = vec!["--region".into(), j.to_string()];
+        if ks.is_some() {
+            args.extend(
+                ["--ros-args", "-r", &format!("__ns:=/region_{j}"), "-r", "__node:=density_server"].map(String::from),
+            );
+        }
+        let s = sec(format!("/region_{j}/density_server"));
+        c.push(("density", spawn_secured(env!("CARGO_BIN_EXE_density_server"), &args, domain, s)));
     }
     for i in 1..=n {
         let args: Vec<String> = vec!["--robot".into(), i.to_string(), "--sync".into(), sync_name(sync)];
-        c.push(("controller", spawn(env!("CARGO_BIN_EXE_coverage_controller"), &args, domain)));
+        let s = sec(format!("/robot_{i}/coverage_controller"));
+        c.push(("controller", spawn_secured(env!("CARGO_BIN_EXE_coverage_controller"), &args, domain, s)));
     }
     c
 }
@@ -96,19 +133,28 @@ struct LockstepRun {
 }
 
 fn lockstep_once(domain: u16, duration: f64, extra: &[&str]) -> Option<LockstepRun> {
-    let mut kids = others(domain, 3, 6, SyncPolicy::Step);
+    lockstep_once_secured(domain, duration, extra, None)
+}
+
+fn lockstep_once_secured(
+    domain: u16,
+    duration: f64,
+    extra: &[&str],
+    ks: Option<&std::path::Path>,
+) -> Option<LockstepRun> {
+    let mut kids = others_secured(domain, 3, 6, SyncPolicy::Step, ks);
     // Let the other nodes finish their start-up (plan, participant) before the sim starts.
     std::thread::sleep(Duration::from_secs(2));
     let before: Vec<Option<f64>> = kids.iter().map(|(_, c)| cpu_s(c.id())).collect();
     let mut args = scenario_args(3, &["--duration-s", &duration.to_string(), "--progress", "false"]);
     args.extend(extra.iter().map(|s| s.to_string()));
-    let mut sim = Command::new(env!("CARGO_BIN_EXE_swarm_sim"))
-        .args(&args)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RUST_LOG", "swarm_sim=info,warn")
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("swarm_sim");
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_swarm_sim"));
+    sim.env("ROS_DOMAIN_ID", domain.to_string()).env("RUST_LOG", "swarm_sim=info,warn").stderr(Stdio::piped());
+    if let Some(ks) = ks {
+        args.extend(["--ros-args", "--enclave", "/swarm_sim"].map(String::from));
+        sim.env("ROS_SECURITY_ENABLE", "true").env("ROS_SECURITY_KEYSTORE", ks).env("ROS_SECURITY_STRATEGY", "Enforce");
+    }
+    let mut sim = sim.args(&args).spawn().expect("swarm_sim");
     let sim_pid = sim.id();
     let mut sim_cpu = None;
     while sim.try_wait().ok().flatten().is_none() {
@@ -188,8 +234,26 @@ async fn realtime_in_process_sim(
     clock_every: u64,
     sync: SyncPolicy,
 ) -> (Vec<Vec<Duration>>, u64, u64) {
-    let kids = others(domain, 3, 6, sync);
-    let ctx = coverage_nodes::ros::context(domain).unwrap();
+    realtime_in_process_sim_secured(domain, duration, clock_every, sync, None).await
+}
+
+async fn realtime_in_process_sim_secured(
+    domain: u16,
+    duration: f64,
+    clock_every: u64,
+    sync: SyncPolicy,
+    ks: Option<&std::path::Path>,
+) -> (Vec<Vec<Duration>>, u64, u64) {
+    let kids = others_secured(domain, 3, 6, sync, ks);
+    let ctx = match ks {
+        None => coverage_nodes::ros::context(domain).unwrap(),
+        Some(ks) => coverage_nodes::ros::secure_context(
+            domain,
+            "/swarm_sim",
+            &coverage_nodes::keystore::enclave_dir(ks, "/swarm_sim"),
+        )
+        .unwrap(),
+    };
     let opts = SimOptions { mode: Mode::Realtime, duration_s: duration, clock_every, ..SimOptions::default() };
     let out = run_swarm_sim(&ctx, opts, std::future::pending()).await.unwrap();
     stop(kids);
@@ -240,6 +304,74 @@ fn realtime(rt: &tokio::runtime::Runtime, duration: f64, repeats: usize, clock_e
         p99s.push(p99);
     }
     println!("    median of {}: p50 {:.2} ms, p99 {:.2} ms", p99s.len(), median(p50s), median(p99s));
+}
+
+/// Part "security": plain and secured (every node with its enclave; the governance encrypts
+/// every topic's submessages and data) interleaved in one run, `repeats` pairs each: lockstep
+/// real-time factor (11 processes, `--clock-every 5` as the paper specs) and real-time 50 Hz
+/// pose → cmd_vel p99 (controllers `--sync step`). DDS domains 54–57.
+fn security(rt: &tokio::runtime::Runtime, lockstep_s: f64, realtime_s: f64, repeats: usize) {
+    if !coverage_nodes::security::BUILT_WITH_SECURITY {
+        println!("[security] this bench was built without `--features security`: skipped");
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("coverage-swarm-bench-keystore-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    if let Err(e) = coverage_nodes::keystore::Keystore::new(&dir).create_swarm(6, 3, Default::default()) {
+        println!("[security] keystore: {e}");
+        return;
+    }
+    println!(
+        "[security, lockstep, 11 processes, {lockstep_s} s of sim, --clock-every 5; plain and secured interleaved]"
+    );
+    let (mut plain, mut secured) = (Vec::new(), Vec::new());
+    for r in 0..repeats {
+        for (label, ks, v) in [("plain  ", None, &mut plain), ("secured", Some(dir.as_path()), &mut secured)] {
+            let domain = 54 + (r % 2) as u16 * 2 + ks.is_some() as u16;
+            match lockstep_once_secured(domain, lockstep_s, &["--clock-every", "5"], ks) {
+                Some(run) => {
+                    println!(
+                        "    run {} {label}: {:5.2}× real time, {:.2} ms CPU per step",
+                        r + 1,
+                        run.factor,
+                        run.cpu[4]
+                    );
+                    v.push(run.factor);
+                }
+                None => println!("    run {} {label}: failed", r + 1),
+            }
+        }
+    }
+    println!(
+        "    median of {}/{}: plain {:.2}× real time, secured {:.2}× real time",
+        plain.len(),
+        secured.len(),
+        median(plain),
+        median(secured)
+    );
+    println!(
+        "[security, real-time 50 Hz, {realtime_s} s, nodes as processes, sim in-process, --sync step; interleaved]"
+    );
+    let (mut plain, mut secured) = (Vec::new(), Vec::new());
+    for r in 0..repeats {
+        for (label, ks, v) in [("plain  ", None, &mut plain), ("secured", Some(dir.as_path()), &mut secured)] {
+            let domain = 54 + (r % 2) as u16 * 2 + ks.is_some() as u16;
+            let (lat, missed, steps) =
+                rt.block_on(realtime_in_process_sim_secured(domain, realtime_s, 1, SyncPolicy::Step, ks));
+            let mut all: Vec<Duration> = lat.iter().flatten().copied().collect();
+            let (p50, p99) = (pct(&mut all, 0.5).as_secs_f64() * 1e3, pct(&mut all, 0.99).as_secs_f64() * 1e3);
+            println!("    run {} {label}: {steps} steps, missed ticks {missed}; pose→cmd_vel p50 {p50:.2} ms, p99 {p99:.2} ms", r + 1);
+            v.push(p99);
+        }
+    }
+    println!(
+        "    median p99 of {}/{}: plain {:.2} ms, secured {:.2} ms",
+        plain.len(),
+        secured.len(),
+        median(plain),
+        median(secured)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `participants` Contexts (DDS participants, each with its own event-loop thread) in this
@@ -413,6 +545,10 @@ fn main() {
             let clock_every = env_or("BENCH_REALTIME_CLOCK_EVERY", 1u64).max(1);
             realtime(&rt, env_or("BENCH_REALTIME_S", 10.0), repeats, clock_every, sync);
         }
+    }
+    if parts.contains("security") {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        security(&rt, env_or("BENCH_LOCKSTEP_S", 120.0), env_or("BENCH_REALTIME_S", 10.0), repeats);
     }
     if parts.contains("scale") {
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
