@@ -164,19 +164,18 @@ pub fn parse_domain_id(v: Option<&str>) -> Result<u16, NodeError> {
 /// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`; two known-benign
 /// lines silenced: the ROS_DISTRO notice and RustDDS's "Inconsistent topic update" for `/clock`,
 /// which ros2-client's spinner always subscribes as `builtin_interfaces/Time` while we publish
-/// `rosgraph_msgs/Clock`). Always dropped: RustDDS's error line for a reader creation that found
-/// its event-loop queue full, which [`crate::ros::RosNode::subscription`] retries. Rate-limited
-/// (one line per [`SECURITY_NOISE_EVERY`], with the count of the others): RustDDS's security lines
-/// about a participant's own endpoints ("incompatible security" for its own builtin endpoints, no
-/// crypto handle for its own writer/reader pairs) and about samples sent before the key exchange
-/// with a new peer finished; hundreds of them at every secured start-up.
+/// `rosgraph_msgs/Clock`). Rate-limited (one line per [`SECURITY_NOISE_EVERY`], with the count of
+/// the others): RustDDS's security lines about a participant's own endpoints ("incompatible
+/// security" for its own builtin endpoints, no crypto handle for its own writer/reader pairs) and
+/// about samples sent before the key exchange with a new peer finished; hundreds of them at every
+/// secured start-up.
 pub fn init_logging() {
     let env = env_logger::Env::default().default_filter_or(
         "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error,rustdds::discovery::discovery_db=off",
     );
     let inner = env_logger::Builder::from_env(env).format_timestamp_millis().build();
     let level = inner.filter();
-    if log::set_boxed_logger(Box::new(DropRetried::new(inner))).is_ok() {
+    if log::set_boxed_logger(Box::new(SecurityNoise::new(inner))).is_ok() {
         log::set_max_level(level);
     }
 }
@@ -193,21 +192,20 @@ fn is_security_noise(target: &str, msg: &str) -> bool {
             || msg.contains("Received handshake message that is not related to the message that we have sent"))
 }
 
-/// Drops the RustDDS error line of a reader creation that is retried and rate-limits RustDDS's
-/// security start-up lines (see [`init_logging`]).
-struct DropRetried {
+/// Rate-limits RustDDS's security start-up lines (see [`init_logging`]).
+struct SecurityNoise {
     inner: env_logger::Logger,
     /// When the last security line went out, and how many were dropped since.
     noise: std::sync::Mutex<(Option<std::time::Instant>, u64)>,
 }
 
-impl DropRetried {
-    fn new(inner: env_logger::Logger) -> DropRetried {
-        DropRetried { inner, noise: std::sync::Mutex::new((None, 0)) }
+impl SecurityNoise {
+    fn new(inner: env_logger::Logger) -> SecurityNoise {
+        SecurityNoise { inner, noise: std::sync::Mutex::new((None, 0)) }
     }
 }
 
-impl log::Log for DropRetried {
+impl log::Log for SecurityNoise {
     fn enabled(&self, m: &log::Metadata<'_>) -> bool {
         self.inner.enabled(m)
     }
@@ -216,11 +214,6 @@ impl log::Log for DropRetried {
             return;
         }
         let msg = r.args().to_string();
-        let retried = r.target() == "rustdds::dds::pubsub"
-            && msg.starts_with("Cannot add DataReader. Error: sending on a full channel");
-        if retried {
-            return;
-        }
         if is_security_noise(r.target(), &msg) {
             let mut n = self.noise.lock().unwrap_or_else(|e| e.into_inner());
             let now = std::time::Instant::now();
@@ -345,7 +338,7 @@ mod tests {
     }
 
     #[test]
-    fn the_retried_reader_creation_error_is_dropped_and_nothing_else() {
+    fn rustdds_security_start_up_lines_are_rate_limited_and_nothing_else() {
         use log::Log;
         #[derive(Clone, Default)]
         struct Buf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
@@ -363,7 +356,7 @@ mod tests {
             .filter_level(log::LevelFilter::Info)
             .target(env_logger::Target::Pipe(Box::new(buf.clone())))
             .build();
-        let logger = DropRetried::new(inner);
+        let logger = SecurityNoise::new(inner);
         let emit = |target: &str, msg: &str| {
             logger.log(
                 &log::Record::builder().level(log::Level::Error).target(target).args(format_args!("{msg}")).build(),
@@ -371,10 +364,8 @@ mod tests {
         };
         emit("rustdds::dds::pubsub", "Cannot add DataReader. Error: sending on a full channel");
         emit("rustdds::dds::pubsub", "Cannot remove Reader GUID 1");
-        emit("other", "Cannot add DataReader. Error: sending on a full channel");
         let out = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
         assert_eq!(out.lines().count(), 2, "{out}");
-        assert!(out.contains("Cannot remove Reader"), "{out}");
         // The security start-up lines: the first goes out, the next ones within the period do not.
         for _ in 0..50 {
             emit(

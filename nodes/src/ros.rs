@@ -13,8 +13,15 @@ use serde::Serialize;
 use std::future::Future;
 use tokio::task::JoinHandle;
 
-/// A Context on DDS domain `domain` (`Context::new()` would always use 0).
+/// The largest sample a node receives: larger ones are dropped by the DDS layer at their first
+/// fragments, before anything is allocated or decoded (docs/limits.md). Twice the largest
+/// legitimate one: a region's density grid or assignment at the config's raster and grid limits.
+pub const MAX_SAMPLE_BYTES: usize = 8 << 20;
+
+/// A Context on DDS domain `domain` (`Context::new()` would always use 0); sets the process's
+/// sample size limit ([`MAX_SAMPLE_BYTES`]).
 pub fn context(domain: u16) -> Result<Context, NodeError> {
+    ros2_client::dds::rustdds::set_max_sample_size(MAX_SAMPLE_BYTES);
     Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros)
 }
 
@@ -114,6 +121,23 @@ impl RosNode {
     ) -> Result<Subscription<M>, NodeError> {
         let t = self.topic::<M>(topic, qos)?;
         self.node.create_subscription::<M>(&t, Some(qos.clone())).map_err(NodeError::ros)
+    }
+
+    /// A reader of `ros_discovery_info` (every participant's nodes and their writers), reliable
+    /// and transient-local so the announcements made before this node started arrive too.
+    pub fn discovery_info_subscription(
+        &mut self,
+        ctx: &Context,
+    ) -> Result<Subscription<crate::sim::gate::ParticipantInfo>, NodeError> {
+        let qos = crate::qos::latched(64);
+        let t = ctx
+            .create_topic(
+                crate::topics::ROS_DISCOVERY_INFO.to_owned(),
+                MessageTypeName::new("rmw_dds_common", "ParticipantEntitiesInfo"),
+                &qos,
+            )
+            .map_err(NodeError::ros)?;
+        self.node.create_subscription(&t, Some(qos)).map_err(NodeError::ros)
     }
 
     fn topic<M: RosMessage>(

@@ -1,10 +1,14 @@
 #!/usr/bin/env python3
-"""(c) An rclpy publisher of /robot_N/cmd_vel moves a robot in swarm_sim.
+"""(c) An rclpy publisher of /robot_N/cmd_vel moves a robot in swarm_sim; another node's does not.
 
-swarm_sim runs alone (real time, 50 Hz, no controllers): rclpy answers every /robot_i/pose with a
-TwistStamped stamped with that pose's stamp — a constant U for robot 1, zero for the others (the sim
-starts stepping once every robot has answered step 0). Robot 1 must move by U·dt a step; the others
-must not move.
+swarm_sim runs alone (real time, 50 Hz, no controllers): rclpy nodes named
+/robot_i/coverage_controller answer every /robot_i/pose with a TwistStamped stamped with that pose's
+stamp — a constant U for robot 1, zero for the others (the sim starts stepping once every robot has
+answered step 0). Robot 1 must move by U·dt a step, although the test's own node (not robot 1's
+controller) sends robot 1 −U for each step just before its controller does (the sim takes the
+first command of a step): swarm_sim takes a robot's commands only from the writer its participant
+announced (ros_discovery_info, as rmw_fastrtps publishes it) as that robot's controller. The
+others must not move.
 """
 import math
 import sys
@@ -12,6 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import DT, DT_NS, N_ROBOTS, STREAM_QOS, check, run_test, spin_until, stamp_ns  # noqa: E402
+import rclpy  # noqa: E402
 from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
 
 U = (0.5, 0.25)  # m/s, inside the ±1 m/s box
@@ -19,7 +24,9 @@ STEPS = 100  # 2 s of sim time
 
 
 def body(node, procs):
-    pubs = {i: node.create_publisher(TwistStamped, f"/robot_{i}/cmd_vel", STREAM_QOS) for i in range(1, N_ROBOTS + 1)}
+    ctls = {i: rclpy.create_node("coverage_controller", namespace=f"/robot_{i}") for i in range(1, N_ROBOTS + 1)}
+    pubs = {i: ctls[i].create_publisher(TwistStamped, f"/robot_{i}/cmd_vel", STREAM_QOS) for i in range(1, N_ROBOTS + 1)}
+    rogue = node.create_publisher(TwistStamped, "/robot_1/cmd_vel", STREAM_QOS)
     poses = {i: {} for i in range(1, N_ROBOTS + 1)}  # robot -> step -> (x, y)
 
     def on_pose(i, m):
@@ -28,6 +35,9 @@ def body(node, procs):
         c = TwistStamped()
         c.header.stamp = m.header.stamp
         c.header.frame_id = "world"
+        if i == 1:
+            c.twist.linear.x, c.twist.linear.y = -U[0], -U[1]
+            rogue.publish(c)
         c.twist.linear.x, c.twist.linear.y = U if i == 1 else (0.0, 0.0)
         pubs[i].publish(c)
 
