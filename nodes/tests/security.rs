@@ -28,19 +28,37 @@ use std::time::Duration;
 const ROBOTS: usize = 6;
 const REGIONS: usize = 3;
 
-/// A fresh temporary directory for this test.
-fn temp_dir(name: &str) -> PathBuf {
+/// A fresh temporary directory for this test, removed when the returned guard drops (also when
+/// the test fails).
+fn temp_dir(name: &str) -> TempDir {
     let d = std::env::temp_dir().join(format!("coverage-swarm-security-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    TempDir(d)
 }
 
-/// A keystore with every enclave of the paper scenario's swarm (6 robots, ℓ = 3).
-fn swarm_keystore(name: &str) -> PathBuf {
-    let root = temp_dir(name).join("keystore");
+struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A keystore with every enclave of the paper scenario's swarm (6 robots, ℓ = 3), in
+/// `<dir>/keystore`.
+fn swarm_keystore(name: &str) -> (TempDir, PathBuf) {
+    let dir = temp_dir(name);
+    let root = dir.join("keystore");
     Keystore::new(&root).create_swarm(ROBOTS, REGIONS, Period::default()).expect("keystore");
-    root
+    (dir, root)
 }
 
 fn sctx(domain: u16, ks: &Path, role: &Role) -> Result<Context, NodeError> {
@@ -92,7 +110,12 @@ where
     let done = Arc::new(tokio::sync::Notify::new());
     let intruder = tokio::spawn(during(done.clone()));
     let c_sim = sctx(domain, ks, &Role::Sim).unwrap();
-    let sim = run_sim(&c_sim, &plan, SimOptions::default(), Stop::new().signal()).await.expect("sim");
+    // swarm_sim's own writer gate off: under DDS Security the permissions decide who may write a
+    // robot's cmd_vel (and `ros_discovery_info`, which the gate reads, does not reliably reach
+    // the sim between secured RustDDS participants); this run shows access control alone keeps
+    // the intruders out.
+    let opts = SimOptions { cmd_from_controller_only: false, ..SimOptions::default() };
+    let sim = run_sim(&c_sim, &plan, opts, Stop::new().signal()).await.expect("sim");
     done.notify_one();
     let t = intruder.await.unwrap();
     stop.fire();
@@ -125,7 +148,7 @@ fn assert_equals_headless(r: &SimRunParts, duration: f64) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn secured_lockstep_run_equals_the_headless_run_and_a_plain_participant_gets_nothing_in() {
-    let ks = swarm_keystore("lockstep");
+    let (_dir, ks) = swarm_keystore("lockstep");
     let duration = 2.0;
     let dt = config(duration).simulation.dt_s;
     let steps = (duration / dt).round() as i64;
@@ -201,7 +224,7 @@ async fn secured_lockstep_run_equals_the_headless_run_and_a_plain_participant_ge
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn another_enclave_may_not_command_another_robot_nor_send_parameter_requests() {
-    let ks = swarm_keystore("enclave");
+    let (_dir, ks) = swarm_keystore("enclave");
     let ctx = sctx(151, &ks, &Role::Controller(2)).unwrap();
     let mut node = RosNode::new(&ctx, "/robot_2", "coverage_controller").unwrap();
     // Its own command: allowed (so the refusals below are about the topic, not the node).
@@ -312,7 +335,7 @@ fn venv_python() -> PathBuf {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_unauthenticated_rclpy_participant_sees_nothing_moves_no_robot_sets_no_parameter() {
-    let ks = swarm_keystore("rclpy");
+    let (_dir, ks) = swarm_keystore("rclpy");
     let duration = 2.0;
     let dt = config(duration).simulation.dt_s;
     let steps = (duration / dt).round() as i64;
