@@ -14,6 +14,7 @@ launch:
   - arg: { name: "viz", default: "true", description: "start swarm_viz (/swarm/markers for RViz)" }
   - arg: { name: "stale_after_ms", default: "500" }
   - arg: { name: "sync", default: "step", description: "controllers' --sync: step (wait for the step's patch) or latest (answer each pose with the newest patch)" }
+  - let: { name: "robots", value: "$(scenario_robots $(var config) $(var scenario))" }
   - arg: { name: "security", default: "false", description: "DDS Security: every node with its enclave of the keystore (ROS_SECURITY_*; needs a build with --features security)" }
   - arg: { name: "keystore", default: "$(dirname)/../out/keystore", description: "the keystore (swarm_keystore create-swarm)" }
   - arg: { name: "security_strategy", default: "Enforce", description: "Enforce: refuse to start without valid credentials; Permissive: start unsecured with a warning" }
@@ -28,7 +29,6 @@ launch:
         - set_env: { name: "ROS_SECURITY_ENABLE", value: "true" }
         - set_env: { name: "ROS_SECURITY_KEYSTORE", value: "$(var keystore)" }
         - set_env: { name: "ROS_SECURITY_STRATEGY", value: "$(var security_strategy)" }
-  - let: { name: "robots", value: "$(scenario_robots $(var config) $(var scenario))" }
   - node:
       pkg: "coverage_swarm"
       exec: "task_allocator"
