@@ -33,6 +33,8 @@ pub struct RosArgs {
     /// Every other `-p name:=value`, in order; the node's [`crate::params::ParamTable`] checks
     /// the names and parses the values.
     pub params: Vec<(String, String)>,
+    /// `-e/--enclave /path`: the DDS Security enclave (see [`crate::security`]).
+    pub enclave: Option<String>,
 }
 
 impl RosArgs {
@@ -67,7 +69,7 @@ pub fn split_ros_args(argv: Vec<String>) -> (Vec<String>, Vec<String>) {
 
 /// Parses the arguments after `--ros-args`: `-p/--param name:=value` (`use_sim_time` here, the
 /// rest into [`RosArgs::params`] for the node's parameter table),
-/// `-r/--remap __ns:=/x | __node:=y | __name:=y`, and the logging flags `--log-level L`,
+/// `-r/--remap __ns:=/x | __node:=y | __name:=y`, `-e/--enclave /name`, and the logging flags `--log-level L`,
 /// `--enable-rosout-logs`, `--disable-rosout-logs`, `--disable-stdout-logs` (accepted; logging
 /// is `RUST_LOG`). Everything else is an error.
 pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, NodeError> {
@@ -122,6 +124,13 @@ pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, NodeError> {
                         ))
                     }
                 }
+            }
+            "-e" | "--enclave" => {
+                let Some(e) = it.next() else { return usage(format!("{a} needs an enclave name")) };
+                if let Err(m) = crate::keystore::check_enclave_name(e) {
+                    return usage(m);
+                }
+                out.enclave = Some(e.clone());
             }
             "--log-level" => {
                 if it.next().is_none() {
@@ -218,14 +227,76 @@ pub fn parse_discovery(
 }
 
 /// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`; ros2-client's
-/// ROS_DISTRO notice silenced).
+/// ROS_DISTRO notice silenced). Rate-limited (one line per [`SECURITY_NOISE_EVERY`], with the count
+/// of the others): RustDDS's security lines about a participant's own endpoints ("incompatible
+/// security" for its own builtin endpoints, no crypto handle for its own writer/reader pairs) and
+/// about samples sent before the key exchange with a new peer finished; hundreds of them at every
+/// secured start-up.
 pub fn init_logging() {
     let env = env_logger::Env::default()
         .default_filter_or("info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error");
     let inner = env_logger::Builder::from_env(env).format_timestamp_millis().build();
     let level = inner.filter();
-    if log::set_boxed_logger(Box::new(inner)).is_ok() {
+    if log::set_boxed_logger(Box::new(SecurityNoise::new(inner))).is_ok() {
         log::set_max_level(level);
+    }
+}
+
+/// At most one RustDDS security start-up line this often (see [`init_logging`]).
+pub const SECURITY_NOISE_EVERY: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Whether a RustDDS line is one of the security start-up lines [`init_logging`] rate-limits.
+fn is_security_noise(target: &str, msg: &str) -> bool {
+    target.starts_with("rustdds")
+        && (msg.contains("have incompatible security, ignoring the remote")
+            || msg.contains("Could not find a remote EndpointCryptoHandle")
+            || msg.contains("Could not find EndpointSecurityAttributes for remote")
+            || msg.contains("Received handshake message that is not related to the message that we have sent"))
+}
+
+/// Rate-limits RustDDS's security start-up lines (see [`init_logging`]).
+struct SecurityNoise {
+    inner: env_logger::Logger,
+    /// When the last security line went out, and how many were dropped since.
+    noise: std::sync::Mutex<(Option<std::time::Instant>, u64)>,
+}
+
+impl SecurityNoise {
+    fn new(inner: env_logger::Logger) -> SecurityNoise {
+        SecurityNoise { inner, noise: std::sync::Mutex::new((None, 0)) }
+    }
+}
+
+impl log::Log for SecurityNoise {
+    fn enabled(&self, m: &log::Metadata<'_>) -> bool {
+        self.inner.enabled(m)
+    }
+    fn log(&self, r: &log::Record<'_>) {
+        if !self.inner.enabled(r.metadata()) {
+            return;
+        }
+        let msg = r.args().to_string();
+        if is_security_noise(r.target(), &msg) {
+            let mut n = self.noise.lock().unwrap_or_else(|e| e.into_inner());
+            let now = std::time::Instant::now();
+            if n.0.is_some_and(|t| now.duration_since(t) < SECURITY_NOISE_EVERY) {
+                n.1 += 1;
+                return;
+            }
+            let dropped = std::mem::replace(&mut *n, (Some(now), 0)).1;
+            drop(n);
+            let line = format!(
+                "{msg} [DDS Security start-up line, at most one per {} s; {dropped} similar dropped]",
+                SECURITY_NOISE_EVERY.as_secs()
+            );
+            return self
+                .inner
+                .log(&log::Record::builder().level(r.level()).target(r.target()).args(format_args!("{line}")).build());
+        }
+        self.inner.log(r)
+    }
+    fn flush(&self) {
+        self.inner.flush()
     }
 }
 
@@ -350,6 +421,53 @@ mod tests {
         assert!(e.contains("not a valid node name"), "{e}");
         assert!(parse_ros_args(&s(&["-p"])).is_err());
         assert!(parse_ros_args(&s(&["--frobnicate"])).is_err());
+    }
+
+    #[test]
+    fn rustdds_security_start_up_lines_are_rate_limited_and_nothing_else() {
+        use log::Log;
+        #[derive(Clone, Default)]
+        struct Buf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+        impl std::io::Write for Buf {
+            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+                self.0.lock().unwrap().extend_from_slice(b);
+                Ok(b.len())
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let buf = Buf::default();
+        let inner = env_logger::Builder::new()
+            .filter_level(log::LevelFilter::Info)
+            .target(env_logger::Target::Pipe(Box::new(buf.clone())))
+            .build();
+        let logger = SecurityNoise::new(inner);
+        let emit = |target: &str, msg: &str| {
+            logger.log(
+                &log::Record::builder().level(log::Level::Error).target(target).args(format_args!("{msg}")).build(),
+            )
+        };
+        emit("rustdds::dds::pubsub", "Cannot add DataReader. Error: sending on a full channel");
+        emit("rustdds::dds::pubsub", "Cannot remove Reader GUID 1");
+        let out = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        assert_eq!(out.lines().count(), 2, "{out}");
+        // The security start-up lines: the first goes out, the next ones within the period do not.
+        for _ in 0..50 {
+            emit(
+                "rustdds::rtps::dp_event_loop",
+                "Local reader GUID {x} and remote writer GUID {x} have incompatible security, ignoring the remote.",
+            );
+            emit("rustdds::security::security_plugins", "Could not find a remote EndpointCryptoHandle for the pair");
+        }
+        emit("rustdds::rtps::writer", "Failed to send message to readers. Encoding failed: something else");
+        let out = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        assert_eq!(out.lines().count(), 4, "{out}");
+        assert!(
+            out.contains("incompatible security") && out.contains("at most one per 10 s; 0 similar dropped"),
+            "{out}"
+        );
+        assert!(out.contains("something else"), "{out}");
     }
 
     #[test]
