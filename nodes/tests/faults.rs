@@ -14,6 +14,22 @@ use coverage_nodes::topics;
 use futures::StreamExt;
 use std::time::Duration;
 
+/// Every robot at every step within 1e-9 m of the headless run of the same plan.
+fn assert_headless_trajectory(
+    cfg: &coverage_core::config::Config,
+    plan: &coverage_nodes::plan::Plan,
+    trajectory: &[Vec<coverage_core::geom::Vec2>],
+) {
+    let (bases, a) = plan.allocate();
+    let mut w = build_world(cfg, &plan.prepared, plan.l(), &bases, &a);
+    for (k, dds) in trajectory.iter().enumerate() {
+        for (i, (p, q)) in dds.iter().zip(w.positions()).enumerate() {
+            assert!((p - q).norm() <= 1e-9, "robot {} at step {k}: {p:?} vs headless {q:?}", i + 1);
+        }
+        w.step();
+    }
+}
+
 /// Property: `/swarm/poses` samples stamped 5000 steps ahead and ~1e9 s ahead and a
 /// `/robot_1/cmd_vel` stamped a million steps ahead, sent in the middle of a lockstep run,
 /// change nothing — no command or status timeout, the trajectory is still the headless one — and
@@ -83,14 +99,7 @@ async fn samples_stamped_far_ahead_change_nothing() {
         assert!(d.out_of_window >= 1, "region {}: the far samples were dropped: {d:?}", j + 1);
         assert_eq!(d.caught_up, 0, "region {}: no catch-up work", j + 1);
     }
-    let (bases, a) = plan.allocate();
-    let mut w = build_world(&cfg, &plan.prepared, l, &bases, &a);
-    for (k, dds) in sim.trajectory.iter().enumerate() {
-        for (i, (p, q)) in dds.iter().zip(w.positions()).enumerate() {
-            assert!((p - q).norm() <= 1e-9, "robot {} at step {k}: {p:?} vs headless {q:?}", i + 1);
-        }
-        w.step();
-    }
+    assert_headless_trajectory(&cfg, &plan, &sim.trajectory);
     assert_eq!(sim.trajectory[0].len(), n);
 }
 
@@ -133,14 +142,7 @@ async fn a_restarted_sim_is_followed_by_the_running_nodes() {
     let mut a = first.record.clone();
     a.wall_time_s = second.record.wall_time_s;
     assert_eq!(a, second.record, "the second run equals the first");
-    let (bases, asg) = plan.allocate();
-    let mut w = build_world(&cfg, &plan.prepared, l, &bases, &asg);
-    for (k, dds) in second.trajectory.iter().enumerate() {
-        for (p, q) in dds.iter().zip(w.positions()) {
-            assert!((p - q).norm() <= 1e-9, "step {k}");
-        }
-        w.step();
-    }
+    assert_headless_trajectory(&cfg, &plan, &second.trajectory);
 }
 
 /// Property: a participant that is not robot 1's controller (node `/rogue_driver`) answering every
@@ -187,14 +189,7 @@ async fn commands_from_another_node_steer_nothing() {
     assert!(sim.completed);
     assert_eq!((sim.cmd_timeouts, sim.status_timeouts), (0, 0));
     assert!(sim.foreign_cmds >= 1, "the rogue's commands were seen and refused: {}", sim.foreign_cmds);
-    let (bases, a) = plan.allocate();
-    let mut w = build_world(&cfg, &plan.prepared, l, &bases, &a);
-    for (k, dds) in sim.trajectory.iter().enumerate() {
-        for (i, (p, q)) in dds.iter().zip(w.positions()).enumerate() {
-            assert!((p - q).norm() <= 1e-9, "robot {} at step {k}: {p:?} vs headless {q:?}", i + 1);
-        }
-        w.step();
-    }
+    assert_headless_trajectory(&cfg, &plan, &sim.trajectory);
 }
 
 /// Property (stale → stop, real time): when region 1's density server stops in the middle of a
@@ -318,12 +313,5 @@ async fn oversized_samples_are_dropped_before_decoding() {
     for (j, d) in run.densities.iter().enumerate() {
         assert_eq!(d.malformed, 0, "region {}: nothing oversized was decoded: {d:?}", j + 1);
     }
-    let (bases, a) = plan.allocate();
-    let mut w = build_world(&cfg, &plan.prepared, l, &bases, &a);
-    for (k, dds) in sim.trajectory.iter().enumerate() {
-        for (i, (p, q)) in dds.iter().zip(w.positions()).enumerate() {
-            assert!((p - q).norm() <= 1e-9, "robot {} at step {k}: {p:?} vs headless {q:?}", i + 1);
-        }
-        w.step();
-    }
+    assert_headless_trajectory(&cfg, &plan, &sim.trajectory);
 }
