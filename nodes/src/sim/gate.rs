@@ -159,12 +159,15 @@ impl CmdGate {
                 self.foreign += 1;
                 vec![Gated::Foreign { robot: i, writer: gid_hex(&w), node: node.to_owned() }]
             }
+            // A newer command from the same writer replaces its held one, as the simulator keeps
+            // only a robot's newest command (a controller answering a re-sent step before its
+            // announcement arrived); one from another unannounced writer displaces it.
             None => match self.held[i].replace((w, m)) {
-                Some((old, _)) => {
+                Some((old, _)) if old != w => {
                     self.displaced += 1;
                     vec![Gated::Displaced { robot: i, writer: gid_hex(&old) }]
                 }
-                None => Vec::new(),
+                _ => Vec::new(),
             },
         }
     }
@@ -244,8 +247,14 @@ mod tests {
         let mut g = gate();
         assert!(g.on_cmd(0, gid(1, 7), cmd(), &w).is_empty());
         assert_eq!(g.holding(), vec![1]);
-        // A second one displaces the first (bounded: one per robot).
-        assert!(matches!(&g.on_cmd(0, gid(1, 7), cmd(), &w)[..], [Gated::Displaced { robot: 0, .. }]));
+        // A newer one from the same writer replaces it; one from another writer displaces it
+        // (bounded: one per robot).
+        assert!(g.on_cmd(0, gid(1, 7), cmd(), &w).is_empty());
+        assert_eq!(g.displaced, 0);
+        assert!(matches!(&g.on_cmd(0, gid(3, 7), cmd(), &w)[..], [Gated::Displaced { robot: 0, .. }]));
+        assert_eq!(g.displaced, 1);
+        assert!(matches!(&g.on_cmd(0, gid(1, 7), cmd(), &w)[..], [Gated::Displaced { writer, .. }] if *writer == gid_hex(&gid(3, 7))));
+        assert_eq!(g.displaced, 2);
         w.update(&info(1, &[("/robot_1", "coverage_controller", &[7])])).unwrap();
         assert_eq!(g.release(&w), vec![Gated::Pass(0, cmd())]);
         assert!(g.holding().is_empty());
