@@ -18,14 +18,10 @@ launch:
   - arg: { name: "security", default: "false", description: "DDS Security: every node with its enclave of the keystore (ROS_SECURITY_*; needs a build with --features security)" }
   - arg: { name: "keystore", default: "$(dirname)/../out/keystore", description: "the keystore (swarm_keystore create-swarm)" }
   - arg: { name: "security_strategy", default: "Enforce", description: "Enforce: refuse to start without valid credentials; Permissive: start unsecured with a warning" }
-  # swarm_sim's writer gate (ros_discovery_info) is off when secured: the permissions decide who
-  # may write a robot's cmd_vel (docs/security.md).
-  - let: { name: "cmd_gate", value: "true" }
   - group:
       if: "$(var security)"
       scoped: false
       children:
-        - let: { name: "cmd_gate", value: "false" }
         - set_env: { name: "ROS_SECURITY_ENABLE", value: "true" }
         - set_env: { name: "ROS_SECURITY_KEYSTORE", value: "$(var keystore)" }
         - set_env: { name: "ROS_SECURITY_STRATEGY", value: "$(var security_strategy)" }
@@ -75,6 +71,4 @@ launch:
       namespace: "/"
       args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start) --mode realtime --duration-s $(var duration)"
       ros_args: "--enclave /swarm_sim"
-      param:
-        - { name: "cmd_from_controller_only", value: "$(var cmd_gate)" }
       exit_on_done: true

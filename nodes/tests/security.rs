@@ -110,12 +110,10 @@ where
     let done = Arc::new(tokio::sync::Notify::new());
     let intruder = tokio::spawn(during(done.clone()));
     let c_sim = sctx(domain, ks, &Role::Sim).unwrap();
-    // swarm_sim's own writer gate off: under DDS Security the permissions decide who may write a
-    // robot's cmd_vel (and `ros_discovery_info`, which the gate reads, does not reliably reach
-    // the sim between secured RustDDS participants); this run shows access control alone keeps
-    // the intruders out.
-    let opts = SimOptions { cmd_from_controller_only: false, ..SimOptions::default() };
-    let sim = run_sim(&c_sim, &plan, opts, Stop::new().signal()).await.expect("sim");
+    // swarm_sim's writer gate on (the default): it reads `ros_discovery_info` with a reader of
+    // its own beside ros2-client's, so the run fails unless both readers of one topic in one
+    // secured participant get their samples; the permissions keep the intruders out before it.
+    let sim = run_sim(&c_sim, &plan, SimOptions::default(), Stop::new().signal()).await.expect("sim");
     done.notify_one();
     let t = intruder.await.unwrap();
     stop.fire();
