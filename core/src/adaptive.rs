@@ -18,6 +18,12 @@
 //!   not yet restored), and φ̂ where no old region covered it. When the partition is unchanged,
 //!   the density states are kept as they are.
 //!
+//! - [`Reallocator::retarget`] replaces the targeted grids at run time (a new map): K-means on
+//!   the new grids with the same seed and ℓ' = min(ℓ, members, m'), M-ACO of the current
+//!   members from their current positions, the next version. [`carry_states_fresh`] carries φ
+//!   over, except on squares that were not targeted before, which start at φ̂ as a fresh
+//!   region's would.
+//!
 //! Robots that are not members have [`UNASSIGNED`] as their region in the plan.
 
 use crate::density::{DensityModel, DensityState};
@@ -29,7 +35,7 @@ use crate::region::Region;
 use crate::world::{allocation_problem, density_models, partition, World};
 use crate::ConfigError;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 /// The region of a robot that is not in the allocation (lost, or not yet rejoined).
@@ -251,6 +257,46 @@ impl Reallocator {
         Some(&self.plan)
     }
 
+    /// The targeted grids of the current plan, in map order (row by row from the field's
+    /// lower-left grid, as [`normalise_targets`] orders them).
+    pub fn targets(&self) -> &[GridCell] {
+        &self.inputs.targets
+    }
+
+    /// Replaces the targeted grids at time `t` with the robots at `positions`: re-clusters
+    /// (K-means, the config's seed, ℓ' = min(ℓ, members of the current plan, m')), allocates the
+    /// current plan's members by M-ACO from `positions`, and makes the next version. A bad set
+    /// (empty, outside the field, a grid twice) or a position count that is not n is an error
+    /// and changes nothing. Returns the new plan and the squares that were not targeted before
+    /// (they start at φ̂: pass them to [`carry_states_fresh`]).
+    pub fn retarget(
+        &mut self,
+        t: f64,
+        targets: &[GridCell],
+        positions: &[Vec2],
+    ) -> Result<(&Layer1Plan, BTreeSet<GridCell>), String> {
+        let targets = normalise_targets(&self.inputs.field, targets)?;
+        let members = self.planned_for.clone();
+        if positions.len() != members.len() {
+            return Err(format!("{} positions for {} robots", positions.len(), members.len()));
+        }
+        let n_live = members.iter().filter(|&&m| m).count();
+        if n_live == 0 {
+            return Err("no robot is in the allocation".into());
+        }
+        let old: BTreeSet<GridCell> = self.inputs.targets.iter().copied().collect();
+        let fresh: BTreeSet<GridCell> = targets.iter().filter(|g| !old.contains(g)).copied().collect();
+        let field = self.inputs.field;
+        self.plan.targets = targets.iter().map(|&g| field.cell_centre(g)).collect();
+        self.inputs.targets = targets;
+        self.partitions.clear();
+        let l = self.inputs.regions.min(n_live).min(self.inputs.targets.len()).max(1);
+        let pm = self.partition(l).clone();
+        self.plan = reallocate(&self.plan, &pm.regions, &members, positions, &self.inputs.maco);
+        self.last_change_s = t;
+        Ok((&self.plan, fresh))
+    }
+
     /// The partition with `l` regions (built once, then cached).
     pub fn partition(&mut self, l: usize) -> &PartitionModels {
         let inp = &self.inputs;
@@ -291,6 +337,24 @@ pub fn reallocate(
     }
 }
 
+/// A replacement set of targeted grids checked and put in map order (row by row from the
+/// field's lower-left grid): at least one grid, every grid inside the field, none twice.
+pub fn normalise_targets(field: &Field, targets: &[GridCell]) -> Result<Vec<GridCell>, String> {
+    if targets.is_empty() {
+        return Err("no targeted grid".into());
+    }
+    if let Some(g) = targets.iter().find(|g| !field.contains_cell(**g)) {
+        let (nx, ny) = field.grid_dims();
+        return Err(format!("grid ({}, {}) is outside the field's {nx} × {ny} grids", g.ix, g.iy));
+    }
+    let mut v = targets.to_vec();
+    v.sort_by_key(|g| (g.iy, g.ix));
+    if let Some(w) = v.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!("grid ({}, {}) is given twice", w[0].ix, w[0].iy));
+    }
+    Ok(v)
+}
+
 /// φ of every new region from the old states (see the module docs); `field_min` is the
 /// rasters' common lattice origin, `step` the current step.
 pub fn carry_states(
@@ -298,6 +362,38 @@ pub fn carry_states(
     new_models: &[Arc<DensityModel>],
     field_min: Vec2,
     step: u64,
+) -> Vec<DensityState> {
+    carry(old, new_models, field_min, step, |_, _| false)
+}
+
+/// [`carry_states`] after a change of the targeted grids: raster cells inside a square of
+/// `fresh` (targeted now, not before) start at φ̂ as in a fresh region; every other cell is
+/// carried over as by [`carry_states`].
+pub fn carry_states_fresh(
+    old: &[DensityState],
+    new_models: &[Arc<DensityModel>],
+    field: &Field,
+    step: u64,
+    fresh: &BTreeSet<GridCell>,
+) -> Vec<DensityState> {
+    if fresh.is_empty() {
+        return carry_states(old, new_models, field.min, step);
+    }
+    let Some(res) = new_models.first().map(|m| m.geom.res) else { return Vec::new() };
+    let per = (field.grid_size / res).round().max(1.0) as i64;
+    carry(old, new_models, field.min, step, |gx, gy| {
+        fresh.contains(&GridCell { ix: gx.div_euclid(per) as i32, iy: gy.div_euclid(per) as i32 })
+    })
+}
+
+/// The carry of [`carry_states`]; `is_fresh(gx, gy)` on the field lattice's cell indices says
+/// which cells start at φ̂ whatever the old states hold.
+fn carry(
+    old: &[DensityState],
+    new_models: &[Arc<DensityModel>],
+    field_min: Vec2,
+    step: u64,
+    is_fresh: impl Fn(i64, i64) -> bool,
 ) -> Vec<DensityState> {
     new_models
         .iter()
@@ -315,6 +411,9 @@ pub fn carry_states(
                         continue;
                     }
                     let (gx, gy) = (ox + i64::from(ix), oy + i64::from(iy));
+                    if is_fresh(gx, gy) {
+                        continue;
+                    }
                     for s in old {
                         let og = s.model().geom;
                         let (px, py) = lattice(og.origin);
@@ -370,6 +469,17 @@ pub struct AdaptiveRun {
     pub min_distance_m: f64,
 }
 
+/// At `t_s` the targeted grids become `targets` (a new map).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HolesChange {
+    pub t_s: f64,
+    pub targets: Vec<GridCell>,
+    /// The allocator takes the map ([`Reallocator::retarget`]); false: the robots keep the plan
+    /// made before deployment, and ζ from `t_s` on is that of the new grids, measured on the
+    /// partition the allocator would have made, with every flying robot's sensing set counted.
+    pub replace: bool,
+}
+
 /// A headless run of `duration_s` with `events`; with `reallocation` the allocator re-runs
 /// layer 1 as in the DDS system (every flying robot is heard every step), else the plan made
 /// before deployment stays (a returned robot resumes its first region from its base).
@@ -381,6 +491,22 @@ pub fn run_adaptive(
     duration_s: f64,
     events: &[RobotEvent],
     reallocation: bool,
+) -> AdaptiveRun {
+    run_adaptive_holes(config, sc, l, start, duration_s, events, reallocation, None)
+}
+
+/// [`run_adaptive`] with the targeted grids replaced once (`holes`). A replacement set that
+/// [`normalise_targets`] refuses changes nothing (check it first).
+#[allow(clippy::too_many_arguments)]
+pub fn run_adaptive_holes(
+    config: &crate::config::Config,
+    sc: &crate::experiment::PreparedScenario,
+    l: usize,
+    start: usize,
+    duration_s: f64,
+    events: &[RobotEvent],
+    reallocation: bool,
+    holes: Option<&HolesChange>,
 ) -> AdaptiveRun {
     use crate::experiment::{allocate_start, build_world, plan_of};
     let (bases, a) = allocate_start(config, sc, l, start);
@@ -412,13 +538,41 @@ pub fn run_adaptive(
         travel_m: Vec::new(),
         min_distance_m: f64::INFINITY,
     };
-    let sample = |w: &World, run: &mut AdaptiveRun| {
+    let field = config.field();
+    let radii = sc.radii.clone();
+    let mut holes_done = holes.is_none();
+    // Without the replacement: φ of the new grids, sensed by every flying robot.
+    let mut observer: Option<Vec<DensityState>> = None;
+    let sample = |w: &World, obs: &Option<Vec<DensityState>>, run: &mut AdaptiveRun| {
         run.t_s.push(w.time_s());
-        run.zeta.push(w.coverage_ratio().0);
+        run.zeta.push(match obs {
+            Some(o) => crate::world::zeta(&o.iter().map(|d| d.coverage_integrals()).collect::<Vec<_>>()).0,
+            None => w.coverage_ratio().0,
+        });
     };
-    sample(&w, &mut run);
+    sample(&w, &observer, &mut run);
     for k in 1..=steps {
         let t = (k - 1) as f64 * dt;
+        if let Some(h) = holes.filter(|h| !holes_done && h.t_s <= t + 1e-9) {
+            holes_done = true;
+            let pos = w.positions().to_vec();
+            let mut target = if h.replace { None } else { Some(re.clone()) };
+            let r = target.as_mut().unwrap_or(&mut re);
+            if let Ok((p, fresh)) = r.retarget(t, &h.targets, &pos) {
+                let p = p.clone();
+                let models = r.current_partition().models.clone();
+                let states = carry_states_fresh(w.densities(), &models, &field, w.step_index(), &fresh);
+                if h.replace {
+                    let tasks: Vec<Option<crate::coverage::RobotTask>> =
+                        (0..n).map(|i| (p.region_of_robot[i] != UNASSIGNED).then(|| p.robot_task(i))).collect();
+                    let members = tasks.iter().filter(|t| t.is_some()).count();
+                    run.plans.push((t, p.version, p.l(), members));
+                    w.reassign(tasks, states);
+                } else {
+                    observer = Some(states);
+                }
+            }
+        }
         for (e, d) in events.iter().zip(done.iter_mut()) {
             if !*d && e.t_s <= t + 1e-9 && e.robot < n {
                 *d = true;
@@ -459,9 +613,16 @@ pub fn run_adaptive(
                 w.reassign(tasks, states);
             }
         }
+        let before = observer.as_ref().map(|_| w.positions().to_vec());
         w.step();
+        if let (Some(obs), Some(pos)) = (observer.as_mut(), before) {
+            let team: Vec<(usize, f64)> = (0..n).filter(|&i| w.active()[i]).map(|i| (i, radii[i])).collect();
+            for d in obs.iter_mut() {
+                crate::world::step_region(d, &team, &pos, &[]);
+            }
+        }
         if k % every == 0 || k == steps {
-            sample(&w, &mut run);
+            sample(&w, &observer, &mut run);
         }
     }
     run.travel_m = w.travel().to_vec();
