@@ -257,8 +257,9 @@ impl Reallocator {
         Some(&self.plan)
     }
 
-    /// The targeted grids of the current plan, in map order (row by row from the field's
-    /// lower-left grid, as [`normalise_targets`] orders them).
+    /// The targeted grids of the current plan: the scenario's order until the first
+    /// [`Reallocator::retarget`], then map order (row by row from the field's lower-left grid,
+    /// as [`normalise_targets`] orders them).
     pub fn targets(&self) -> &[GridCell] {
         &self.inputs.targets
     }

@@ -45,6 +45,14 @@ impl Field {
         v2(self.min.x + (c.ix as f64 + 0.5) * self.grid_size, self.min.y + (c.iy as f64 + 0.5) * self.grid_size)
     }
 
+    /// The grid square holding `p` (its lower and left edges belong to it).
+    pub fn cell_of(&self, p: Vec2) -> GridCell {
+        GridCell {
+            ix: ((p.x - self.min.x) / self.grid_size).floor() as i32,
+            iy: ((p.y - self.min.y) / self.grid_size).floor() as i32,
+        }
+    }
+
     /// Whether a grid index lies inside the field.
     pub fn contains_cell(&self, c: GridCell) -> bool {
         let (nx, ny) = self.grid_dims();

@@ -2,10 +2,11 @@
 //! indices become 1-based wire ids), and the step ↔ stamp mapping.
 
 use coverage_core::density::{Patch, RasterGeom};
-use coverage_core::geom::{v2, Vec2};
+use coverage_core::geom::{v2, Field, GridCell, Vec2};
 use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::coverage_swarm_msgs::DensityPatch;
 use coverage_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Twist, TwistStamped};
+use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use coverage_msgs::std_msgs::Header;
 use std::time::Duration;
 
@@ -157,9 +158,132 @@ pub fn positions(a: &PoseArray) -> Vec<Vec2> {
     a.poses.iter().map(|p| v2(p.position.x, p.position.y)).collect()
 }
 
+/// The cell value of a targeted grid in a targets map (`/swarm/targets`).
+pub const TARGETED: i8 = 100;
+
+/// A targets map of `field`: one cell per grid square (row-major from the lower-left square),
+/// [`TARGETED`] on `targets`, 0 elsewhere.
+pub fn targets_map(field: &Field, targets: &[GridCell], stamp: Time) -> OccupancyGrid {
+    let (nx, ny) = field.grid_dims();
+    let mut data = vec![0i8; (nx.max(0) as usize) * (ny.max(0) as usize)];
+    for g in targets.iter().filter(|g| field.contains_cell(**g)) {
+        data[g.iy as usize * nx as usize + g.ix as usize] = TARGETED;
+    }
+    OccupancyGrid {
+        header: Header::new(stamp, FRAME),
+        info: MapMetaData {
+            map_load_time: stamp,
+            resolution: field.grid_size as f32,
+            width: nx.max(0) as u32,
+            height: ny.max(0) as u32,
+            origin: pose(field.min),
+        },
+        data,
+    }
+}
+
+/// The targeted grids of a targets map, checked against `field`: frame [`FRAME`], one cell per
+/// grid square (width × height = the field's grids, resolution = its grid size, origin = its
+/// lower-left corner, not rotated), every value in -1..=100, at least one [`TARGETED`] cell.
+/// The error names what is wrong.
+pub fn targets_of_map(m: &OccupancyGrid, field: &Field) -> Result<Vec<GridCell>, String> {
+    let (nx, ny) = field.grid_dims();
+    let i = &m.info;
+    if m.header.frame_id != FRAME {
+        return Err(format!("header.frame_id '{}' is not '{FRAME}'", m.header.frame_id));
+    }
+    if i64::from(i.width) != i64::from(nx) || i64::from(i.height) != i64::from(ny) {
+        return Err(format!(
+            "info.width × info.height = {} × {}, expected the field's {nx} × {ny} grids",
+            i.width, i.height
+        ));
+    }
+    let res = f64::from(i.resolution);
+    if !(res.is_finite() && (res - field.grid_size).abs() <= 1e-6 * field.grid_size) {
+        return Err(format!("info.resolution = {} m, expected the grid size {} m", i.resolution, field.grid_size));
+    }
+    let (o, q) = (&i.origin.position, &i.origin.orientation);
+    let tol = 1e-6 * field.grid_size;
+    if !((o.x - field.min.x).abs() <= tol && (o.y - field.min.y).abs() <= tol && o.z.abs() <= tol) {
+        return Err(format!(
+            "info.origin.position = ({}, {}, {}), expected the field's corner ({}, {}, 0)",
+            o.x, o.y, o.z, field.min.x, field.min.y
+        ));
+    }
+    if !(q.x.abs() <= 1e-9 && q.y.abs() <= 1e-9 && q.z.abs() <= 1e-9 && (q.w.abs() - 1.0).abs() <= 1e-9) {
+        return Err(format!(
+            "info.origin.orientation = ({}, {}, {}, {}) is not the identity (a rotated map)",
+            q.x, q.y, q.z, q.w
+        ));
+    }
+    let cells = nx.max(0) as usize * ny.max(0) as usize;
+    if m.data.len() != cells {
+        return Err(format!("data has {} cells, expected {nx} × {ny} = {cells}", m.data.len()));
+    }
+    if let Some(k) = m.data.iter().position(|&v| !(-1..=100).contains(&v)) {
+        return Err(format!("data[{k}] = {} is outside -1..=100", m.data[k]));
+    }
+    let targets: Vec<GridCell> = m
+        .data
+        .iter()
+        .enumerate()
+        .filter(|(_, &v)| v == TARGETED)
+        .map(|(k, _)| GridCell { ix: (k % nx as usize) as i32, iy: (k / nx as usize) as i32 })
+        .collect();
+    if targets.is_empty() {
+        return Err("no targeted cell (value 100)".into());
+    }
+    Ok(targets)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn field() -> Field {
+        Field { min: v2(-0.5, -0.5), max: v2(19.5, 9.5), grid_size: 1.0 }
+    }
+
+    #[test]
+    fn a_targets_map_round_trips_in_map_order() {
+        let f = field();
+        let g = |ix, iy| GridCell { ix, iy };
+        let m = targets_map(&f, &[g(3, 7), g(0, 0), g(19, 9)], Time::ZERO);
+        assert_eq!((m.info.width, m.info.height, m.data.len()), (20, 10, 200));
+        assert_eq!(m.data[7 * 20 + 3], 100);
+        assert_eq!(targets_of_map(&m, &f).unwrap(), vec![g(0, 0), g(3, 7), g(19, 9)]);
+        // -1 (unknown) and 0..=99 are not targeted.
+        let mut u = m.clone();
+        u.data[5] = -1;
+        u.data[6] = 99;
+        assert_eq!(targets_of_map(&u, &f).unwrap().len(), 3);
+    }
+
+    #[test]
+    fn a_bad_targets_map_is_refused_naming_what_is_wrong() {
+        let f = field();
+        let good = targets_map(&f, &[GridCell { ix: 2, iy: 2 }], Time::ZERO);
+        type Edit = fn(&mut OccupancyGrid);
+        let cases: [(Edit, &str); 10] = [
+            (|m| m.info.width = 19, "info.width × info.height = 19 × 10"),
+            (|m| m.info.height = 11, "info.width × info.height = 20 × 11"),
+            (|m| m.info.resolution = 0.5, "info.resolution = 0.5 m"),
+            (|m| m.info.resolution = f32::NAN, "info.resolution = NaN m"),
+            (|m| m.info.origin.position.x = 0.0, "info.origin.position = (0, -0.5, 0)"),
+            (|m| m.info.origin.orientation.z = 1.0, "info.origin.orientation"),
+            (|m| m.header.frame_id = "map".into(), "header.frame_id 'map' is not 'world'"),
+            (|m| m.data.truncate(199), "data has 199 cells, expected 20 × 10 = 200"),
+            (|m| m.data[4] = -2, "data[4] = -2 is outside -1..=100"),
+            (|m| m.data.iter_mut().for_each(|v| *v = 0), "no targeted cell"),
+        ];
+        for (edit, why) in cases {
+            let mut m = good.clone();
+            edit(&mut m);
+            let e = targets_of_map(&m, &f).unwrap_err();
+            assert!(e.contains(why), "{e} (expected: {why})");
+        }
+        assert!(targets_of_map(&good, &f).is_ok());
+    }
 
     #[test]
     fn step_stamps_are_exact_and_reversible() {

@@ -13,6 +13,10 @@
 //! - [`sampled`]: best-effort, volatile, keep-last `depth` — swarm_viz's reader of `/swarm/poses`,
 //!   drained a few times a second: the sim's writer needs no acknowledgements from it, and a lost
 //!   sample only coarsens a trajectory.
+//! - [`command`]: reliable, volatile, keep-last 1 — the task_allocator's reader of
+//!   `/swarm/targets`, whose writers are outside the project (`ros2 topic pub`, rclpy): it
+//!   matches their default writers (reliable, volatile) and latched ones, and keeps the newest
+//!   map only.
 //! - `latched(1)` — `/region_J/density_grid`: RViz's Map display (transient local by default) and
 //!   late subscribers get the latest grid at once.
 
@@ -36,6 +40,11 @@ pub fn latched(depth: usize) -> QosProfile {
         .reliability_reliable(WhenFull::DEFAULT)
         .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth: depth.max(1) })
+}
+
+/// Reliable, volatile, keep-last 1 (a reader of commands from outside).
+pub fn command() -> QosProfile {
+    display()
 }
 
 /// Reliable, volatile, keep-last 1.

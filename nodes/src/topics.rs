@@ -12,6 +12,8 @@ pub const CLOCK: &str = "/clock";
 pub const POSES: &str = "/swarm/poses";
 pub const ASSIGNMENTS: &str = "/swarm/region_assignments";
 pub const MARKERS: &str = "/swarm/markers";
+/// The targeted grids, replaced at run time (a `nav_msgs/msg/OccupancyGrid` on the field's grid).
+pub const TARGETS: &str = "/swarm/targets";
 pub const DIAGNOSTICS: &str = "/diagnostics";
 /// The DDS topic (no `rt/` prefix) where every ROS 2 participant announces its nodes and their
 /// readers and writers (`rmw_dds_common/msg/ParticipantEntitiesInfo`).
@@ -58,6 +60,8 @@ pub enum QosClass {
     LatchedLast,
     /// Reliable, volatile, keep-last 1: displays republished at a few Hz.
     Display,
+    /// Reliable, volatile, keep-last 1: the reader of commands from outside the project.
+    Command,
 }
 
 impl QosClass {
@@ -68,6 +72,7 @@ impl QosClass {
             QosClass::LatchedPerRegion => qos::latched(regions),
             QosClass::LatchedLast => qos::latched(1),
             QosClass::Display => qos::display(),
+            QosClass::Command => qos::command(),
         }
     }
 
@@ -78,6 +83,7 @@ impl QosClass {
             QosClass::LatchedPerRegion => "latched(ℓ)",
             QosClass::LatchedLast => "latched(1)",
             QosClass::Display => "display",
+            QosClass::Command => "command (reader)",
         }
     }
 }
@@ -173,6 +179,13 @@ pub const TOPICS: &[TopicSpec] = &[
         publisher: "swarm_viz",
         subscribers: "RViz",
     },
+    TopicSpec {
+        name: "/swarm/targets",
+        type_name: "nav_msgs/msg/OccupancyGrid",
+        qos: QosClass::Command,
+        publisher: "operator (ros2 topic pub, rclpy)",
+        subscribers: "task_allocator",
+    },
 ];
 
 /// The entry of a topic name (`/robot_3/pose` finds `/robot_N/pose`).
@@ -244,6 +257,7 @@ mod tests {
             (cmd_vel(1), TwistStamped::TYPE_NAME),
             (controller_status(40), ControllerStatus::TYPE_NAME),
             (MARKERS.to_owned(), MarkerArray::TYPE_NAME),
+            (TARGETS.to_owned(), OccupancyGrid::TYPE_NAME),
         ];
         assert_eq!(cases.len(), TOPICS.len(), "every entry is checked");
         for (name, ty) in cases {
@@ -263,6 +277,8 @@ mod tests {
         assert_eq!(qos_of(&density_grid(1), 4).history, History::KeepLast { depth: 1 });
         assert_eq!(qos_of(&cmd_vel(2), 4), qos::stream());
         assert_eq!(qos_of(MARKERS, 4), qos::display());
+        assert_eq!(qos_of(TARGETS, 4).durability, Durability::Volatile, "matches ros2 topic pub's default writer");
+        assert_eq!(qos_of(TARGETS, 4).history, History::KeepLast { depth: 1 });
     }
 
     #[test]

@@ -6,15 +6,20 @@
 //! the allocation). [`Reallocator`] applies the documented hysteresis and re-runs layer 1 on
 //! the robots heard, from their latest positions on `/swarm/poses` (their bases until the
 //! first poses arrive).
+//!
+//! A targets map on `/swarm/targets` ([`AllocatorCore::on_map`], with or without
+//! `adaptive.reallocation`) replaces the targeted grids: checked by [`targets_of_map`], then
+//! [`Reallocator::retarget`] (the function the headless runner calls) makes the next version.
 
-use crate::conv::{index_of, positions, FRAME};
+use crate::conv::{index_of, positions, targets_of_map, FRAME};
 use crate::inbox::DropKind;
 use crate::plan::Plan;
 use coverage_core::adaptive::{Layer1Inputs, Reallocator};
-use coverage_core::geom::Vec2;
+use coverage_core::geom::{Field, Vec2};
 use coverage_core::layer1::Layer1Plan;
 use coverage_msgs::coverage_swarm_msgs::ControllerStatus;
 use coverage_msgs::geometry_msgs::PoseArray;
+use coverage_msgs::nav_msgs::OccupancyGrid;
 use std::time::Instant;
 
 /// Counters of the allocator's online part.
@@ -22,12 +27,17 @@ use std::time::Instant;
 pub struct AllocatorCounters {
     pub statuses: u64,
     pub poses: u64,
-    /// Plan versions published after the first.
+    /// Plan versions published after the first (membership changes and new maps).
     pub reallocations: u64,
+    /// Targets maps taken (each made a new version).
+    pub maps: u64,
+    /// Targets maps equal to the current targets (nothing to do).
+    pub maps_unchanged: u64,
 }
 
 pub struct AllocatorCore {
     re: Reallocator,
+    field: Field,
     t0: Instant,
     positions: Vec<Vec2>,
     pub counters: AllocatorCounters,
@@ -49,7 +59,7 @@ impl AllocatorCore {
         let models = plan.prepared.partitions[&s.regions].models.clone();
         let positions = layer1.bases.clone();
         let re = Reallocator::new(inputs, layer1, models, &c.adaptive.reallocation, 0.0);
-        AllocatorCore { re, t0: now, positions, counters: AllocatorCounters::default() }
+        AllocatorCore { re, field: c.field(), t0: now, positions, counters: AllocatorCounters::default() }
     }
 
     fn secs(&self, now: Instant) -> f64 {
@@ -90,6 +100,32 @@ impl AllocatorCore {
         self.positions = positions(p);
         self.counters.poses += 1;
         Ok(())
+    }
+
+    /// A targets map: the next plan version for its targeted grids, or None when they are the
+    /// current ones (a map repeated by `ros2 topic pub` changes nothing). A bad map is an error
+    /// naming what is wrong, and changes nothing.
+    pub fn on_map(&mut self, m: &OccupancyGrid, now: Instant) -> Result<Option<Layer1Plan>, (DropKind, String)> {
+        let bad = |why: String| (DropKind::Invalid, why);
+        let targets = targets_of_map(m, &self.field).map_err(bad)?;
+        let sorted = coverage_core::adaptive::normalise_targets(&self.field, &targets).map_err(bad)?;
+        let mut current = self.re.targets().to_vec();
+        current.sort_by_key(|g| (g.iy, g.ix));
+        if sorted == current {
+            self.counters.maps_unchanged += 1;
+            return Ok(None);
+        }
+        let t = self.secs(now);
+        let (p, _) = self.re.retarget(t, &targets, &self.positions).map_err(bad)?;
+        let p = p.clone();
+        self.counters.maps += 1;
+        self.counters.reallocations += 1;
+        Ok(Some(p))
+    }
+
+    /// The current targeted grids (the scenario's order until the first map, then map order).
+    pub fn targets(&self) -> &[coverage_core::geom::GridCell] {
+        self.re.targets()
     }
 
     /// The periodic check: a new plan version to publish, if membership changed.
@@ -160,5 +196,48 @@ mod tests {
         assert_eq!(c.counters.reallocations, 2);
         // Bad samples are refused by name.
         assert!(c.on_status(&status(7), at(t)).unwrap_err().1.contains("robot_id 7"));
+    }
+
+    #[test]
+    fn a_targets_map_makes_the_next_version_as_the_headless_retarget_does_and_a_bad_one_changes_nothing() {
+        use crate::conv::targets_map;
+        use coverage_msgs::builtin_interfaces::Time;
+        let mut p = plan();
+        p.selection.config.adaptive.reallocation.enabled = false;
+        let c0 = &p.selection.config;
+        let t0 = Instant::now();
+        let mut c = AllocatorCore::new(&p, t0);
+        let new = c0.targets("uniform").unwrap();
+        let f = c0.field();
+        // A bad map: refused by reason, nothing changes.
+        let mut bad = targets_map(&f, &new, Time::ZERO);
+        bad.info.resolution = 0.25;
+        let e = c.on_map(&bad, t0).unwrap_err();
+        assert_eq!(e.0, DropKind::Invalid);
+        assert!(e.1.contains("info.resolution = 0.25"), "{}", e.1);
+        assert_eq!((c.plan().version, c.targets()), (1, &p.prepared.targets[..]));
+        // The current targets again: nothing to do.
+        assert_eq!(c.on_map(&targets_map(&f, &p.prepared.targets, Time::ZERO), t0).unwrap(), None);
+        assert_eq!(c.counters.maps_unchanged, 1);
+        // Poses move the robots; the new map re-allocates them from there.
+        let pos: Vec<Vec2> = c.plan().bases.iter().map(|b| b * 0.5).collect();
+        c.on_poses(&crate::conv::pose_array(&pos, Time::ZERO)).unwrap();
+        let got = c.on_map(&targets_map(&f, &new, Time::ZERO), t0).unwrap().expect("version 2");
+        // The same as the headless runner's call on the same inputs.
+        let layer1 = p.layer1();
+        let inputs = Layer1Inputs {
+            field: f,
+            targets: p.prepared.targets.clone(),
+            kmeans_seed: c0.allocation.kmeans_seed,
+            maco: c0.allocation.maco.clone(),
+            regions: 3,
+        };
+        let models = p.prepared.partitions[&3].models.clone();
+        let mut re = Reallocator::new(inputs, layer1, models, &c0.adaptive.reallocation, 0.0);
+        let (want, _) = re.retarget(0.0, &new, &pos).unwrap();
+        assert_eq!(&got, want);
+        assert_eq!((got.version, c.counters.maps, c.counters.reallocations), (2, 1, 1));
+        // With re-allocation off the ticks change nothing.
+        assert!(c.on_tick(t0 + Duration::from_secs(30)).is_none());
     }
 }

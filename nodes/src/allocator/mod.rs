@@ -4,7 +4,10 @@
 //!
 //! With `adaptive.reallocation.enabled` in its config it also listens to every robot's
 //! `/robot_N/controller_status` and to `/swarm/poses`, and publishes a new plan version when a
-//! robot is lost or comes back ([`core::AllocatorCore`]).
+//! robot is lost or comes back ([`core::AllocatorCore`]). With or without it, a targets map on
+//! `/swarm/targets` (`nav_msgs/msg/OccupancyGrid` on the field's grid, 100 = targeted) replaces
+//! the targeted grids and publishes the next version; a bad map is dropped with a rate-limited
+//! warning naming what is wrong.
 
 pub mod core;
 
@@ -99,10 +102,8 @@ pub async fn run_task_allocator(
         publisher.publish(m.clone()).map_err(|e| NodeError::Run(format!("publishing the assignment: {e:?}")))?;
     }
     let mut msgs = msgs;
-    if !stopped && plan.selection.config.adaptive.reallocation.enabled {
+    if !stopped {
         msgs = adapt(&mut node, plan, &publisher, &clock, msgs, &mut shutdown).await?;
-    } else if !stopped {
-        shutdown.await;
     }
     drop(clock_sub);
     drop(publisher);
@@ -110,7 +111,8 @@ pub async fn run_task_allocator(
     Ok(AllocatorOutcome { assignments: msgs })
 }
 
-/// The online part: statuses and poses in, a new plan version out when membership changes.
+/// The online part: statuses (with `adaptive.reallocation`), poses and targets maps in, a new
+/// plan version out when membership or the targets change.
 async fn adapt(
     node: &mut RosNode,
     plan: &Plan,
@@ -121,24 +123,43 @@ async fn adapt(
 ) -> Result<Vec<RegionAssignment>, NodeError> {
     use coverage_msgs::coverage_swarm_msgs::ControllerStatus;
     use coverage_msgs::geometry_msgs::PoseArray;
+    use coverage_msgs::nav_msgs::OccupancyGrid;
     use futures::stream::select_all;
-    enum Ev<S, P> {
+    enum Ev<S, P, M> {
         Status(S),
         Poses(P),
+        Map(M),
     }
     let n = plan.selection.robots;
+    let cfg = &plan.selection.config.adaptive.reallocation;
     let q = topics::qos_of(topics::POSES, 1);
-    let names: Vec<String> = (1..=n).map(topics::controller_status).collect();
+    let names: Vec<String> = if cfg.enabled { (1..=n).map(topics::controller_status).collect() } else { Vec::new() };
     let subs = names.iter().map(|t| node.subscription::<ControllerStatus>(t, &q)).collect::<Result<Vec<_>, _>>()?;
     let poses_sub = node.subscription::<PoseArray>(topics::POSES, &q)?;
+    let map_sub = node.subscription::<OccupancyGrid>(topics::TARGETS, &topics::qos_of(topics::TARGETS, 1))?;
     let mut core = core::AllocatorCore::new(plan, std::time::Instant::now());
-    let cfg = &plan.selection.config.adaptive.reallocation;
-    log::info!(
-        "adaptive re-allocation on: a robot silent for {} s is lost, one heard for {} s is back, at most one change per {} s",
-        cfg.lost_after_s,
-        cfg.rejoin_after_s,
-        cfg.min_interval_s
-    );
+    if cfg.enabled {
+        log::info!(
+            "adaptive re-allocation on: a robot silent for {} s is lost, one heard for {} s is back, at most one change per {} s",
+            cfg.lost_after_s,
+            cfg.rejoin_after_s,
+            cfg.min_interval_s
+        );
+    }
+    log::info!("a targets map on {} replaces the targeted grids", topics::TARGETS);
+    let publish = |p: &coverage_core::layer1::Layer1Plan, why: &str| -> Result<Vec<RegionAssignment>, NodeError> {
+        let members: Vec<u32> = (0..p.robots())
+            .filter(|&i| p.region_of_robot[i] != coverage_core::adaptive::UNASSIGNED)
+            .map(|i| i as u32 + 1)
+            .collect();
+        log::warn!("{why}: plan version {} with ℓ = {} for robots {members:?}", p.version, p.l());
+        let msgs = crate::assignment::assignment_messages(p, clock.now());
+        for m in &msgs {
+            log::info!("  region {}/{}: robots {:?}", m.region_index, m.region_count, m.robot_ids);
+            publisher.publish(m.clone()).map_err(|e| NodeError::Run(format!("publishing the assignment: {e:?}")))?;
+        }
+        Ok(msgs)
+    };
     let mut inbox = crate::inbox::Inbox::default();
     {
         let mut v: Vec<futures::stream::BoxStream<'_, _>> = Vec::new();
@@ -146,6 +167,7 @@ async fn adapt(
             v.push(s.async_stream().map(Ev::Status).boxed());
         }
         v.push(poses_sub.async_stream().map(Ev::Poses).boxed());
+        v.push(map_sub.async_stream().map(Ev::Map).boxed());
         let mut events = select_all(v);
         let mut tick = tokio::time::interval(std::time::Duration::from_millis(100));
         loop {
@@ -162,19 +184,21 @@ async fn adapt(
                             inbox.drop(topics::POSES, k, &why);
                         }
                     },
+                    Ev::Map(r) => if let Some((m, _)) = inbox.decoded(topics::TARGETS, r) {
+                        match core.on_map(&m, std::time::Instant::now()) {
+                            Ok(Some(p)) => msgs = publish(&p, &format!("new targets map ({} grids)", core.targets().len()))?,
+                            Ok(None) => log::debug!("{}: the current targets again; nothing changes", topics::TARGETS),
+                            Err((k, why)) => inbox.drop(topics::TARGETS, k, &format!("{why}; the targets are unchanged")),
+                        }
+                    },
                 },
                 _ = tick.tick() => if let Some(p) = core.on_tick(std::time::Instant::now()) {
-                    let members: Vec<u32> = (0..p.robots()).filter(|&i| p.region_of_robot[i] != coverage_core::adaptive::UNASSIGNED).map(|i| i as u32 + 1).collect();
-                    log::warn!("re-allocation: plan version {} with ℓ = {} for robots {members:?}", p.version, p.l());
-                    msgs = crate::assignment::assignment_messages(&p, clock.now());
-                    for m in &msgs {
-                        log::info!("  region {}/{}: robots {:?}", m.region_index, m.region_count, m.robot_ids);
-                        publisher.publish(m.clone()).map_err(|e| NodeError::Run(format!("publishing the assignment: {e:?}")))?;
-                    }
+                    msgs = publish(&p, "re-allocation")?;
                 },
             }
         }
     }
+    drop(map_sub);
     drop(poses_sub);
     drop(subs);
     Ok(msgs)

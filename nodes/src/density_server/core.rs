@@ -13,16 +13,18 @@
 //! φ starts again from φ̂).
 
 use crate::assignment::{clock_of, density_model_of, field_of};
-use crate::conv::{id_of, index_of, patch_msg, positions, StepClock, FRAME};
+use crate::conv::{id_of, index_of, patch_msg, positions, vec2, StepClock, FRAME};
 use crate::inbox::DropKind;
 use crate::window::{StepWindow, Verdict};
-use coverage_core::adaptive::carry_states;
+use coverage_core::adaptive::carry_states_fresh;
 use coverage_core::density::{DensityState, Patch, RasterGeom};
+use coverage_core::geom::GridCell;
 use coverage_core::geom::Vec2;
 use coverage_core::world::{step_region, zeta};
 use coverage_msgs::coverage_swarm_msgs::{DensityPatch, RegionAssignment, RegionStatus};
 use coverage_msgs::geometry_msgs::PoseArray;
 use coverage_msgs::std_msgs::Header;
+use std::collections::BTreeSet;
 use std::sync::Arc;
 
 /// Largest patch sample the server sends without warning (Fast DDS loses ~1 MB samples).
@@ -88,15 +90,14 @@ pub struct DensityCore {
     pub counters: DensityOutcome,
 }
 
-/// Whether `b` is a later version of `a`'s run: the same scenario, start, team, targets, field,
-/// step and model (only the partition and the allocation may change).
+/// Whether `b` is a later version of `a`'s run: the same scenario, start, team, field, step and
+/// model (the partition, the allocation and the targeted grids — a new map — may change).
 fn same_run(a: &RegionAssignment, b: &RegionAssignment) -> Result<(), String> {
     let key = |x: &RegionAssignment| {
         (
             x.scenario.clone(),
             x.start,
             x.robot_count,
-            x.target_count,
             [x.field_min.x, x.field_min.y, x.field_max.x, x.field_max.y, x.grid_size_m, x.dt_s].map(f64::to_bits),
             [
                 x.density_floor,
@@ -205,11 +206,18 @@ impl DensityCore {
         let state = match self.served.take() {
             // Same region geometry: φ is kept as it is.
             Some(old) if old.assignment.grid_indices == a.grid_indices && old.assignment.hull == a.hull => old.state,
-            // A new partition: φ carried over where this server's old region covered it.
+            // A new partition: φ carried over where this server's old region covered it, except
+            // on squares its old region did not target (a new map's new squares start at φ̂).
             Some(old) => {
                 let model = Arc::new(density_model_of(a));
                 let step = old.state.step_index();
-                carry_states(std::slice::from_ref(&old.state), &[model], field_of(a).min, step).remove(0)
+                let f = field_of(a);
+                let squares = |x: &RegionAssignment| -> BTreeSet<GridCell> {
+                    x.grid_centres.iter().map(|c| f.cell_of(vec2(c))).collect()
+                };
+                let before = squares(&old.assignment);
+                let fresh: BTreeSet<GridCell> = squares(a).into_iter().filter(|g| !before.contains(g)).collect();
+                carry_states_fresh(std::slice::from_ref(&old.state), &[model], &f, step, &fresh).remove(0)
             }
             None => DensityState::new(Arc::new(density_model_of(a))),
         };
@@ -532,5 +540,75 @@ mod tests {
         }
         assert_eq!(cores[2].on_poses(pose_array(&plan.bases, clock.stamp(50))).unwrap(), None);
         assert!(cores[0].on_poses(pose_array(&plan.bases, clock.stamp(50))).unwrap().is_some());
+    }
+
+    #[test]
+    fn a_version_with_new_targets_is_taken_with_phi_carried_on_kept_squares_and_new_ones_fresh() {
+        let (config, sc, plan) = setup();
+        let clock = StepClock::new(plan.dt_s).unwrap();
+        let mut cores: Vec<DensityCore> = (1..=3).map(|j| serving(&plan, j)).collect();
+        for k in 0..50 {
+            for c in &mut cores {
+                c.on_poses(pose_array(&plan.bases, clock.stamp(k))).unwrap();
+            }
+        }
+        let squares = |a: &RegionAssignment| -> BTreeSet<GridCell> {
+            a.grid_centres.iter().map(|p| plan.field.cell_of(vec2(p))).collect()
+        };
+        let before: Vec<(DensityState, BTreeSet<GridCell>)> =
+            cores.iter().map(|c| (c.state().unwrap().clone(), squares(c.assignment().unwrap()))).collect();
+        // A new map of another count than the 80 served: 30 of the old grids, 40 of the uniform set.
+        let mut new: Vec<GridCell> = sc.targets.iter().step_by(3).take(30).copied().collect();
+        new.extend(config.targets("uniform").unwrap().into_iter().filter(|g| !sc.targets.contains(g)).take(40));
+        let mut re = coverage_core::adaptive::Reallocator::new(
+            coverage_core::adaptive::Layer1Inputs {
+                field: config.field(),
+                targets: sc.targets.clone(),
+                kmeans_seed: config.allocation.kmeans_seed,
+                maco: config.allocation.maco.clone(),
+                regions: 3,
+            },
+            plan.clone(),
+            sc.partitions[&3].models.clone(),
+            &config.adaptive.reallocation,
+            0.0,
+        );
+        let (v2, _) = re.retarget(1.0, &new, &plan.bases).unwrap();
+        let msgs = assignment_messages(v2, Time::ZERO);
+        assert_eq!(msgs[0].target_count as usize, new.len());
+        assert_ne!(new.len(), sc.targets.len());
+        let (mut kept, mut fresh) = (0, 0);
+        for (c, (old, old_squares)) in cores.iter_mut().zip(&before) {
+            for m in &msgs {
+                c.on_assignment(m).unwrap();
+            }
+            let a = c.assignment().unwrap();
+            assert_eq!(a.plan_version, 2, "a version with another target set is taken");
+            let st = c.state().unwrap();
+            assert_eq!(st.step_index(), 50);
+            let m = st.model();
+            let new_squares = squares(a);
+            for &cell in &m.target_cells {
+                let i = cell as usize;
+                let (ix, iy) = (i % m.geom.nx as usize, i / m.geom.nx as usize);
+                let q = Vec2::new(m.geom.cx(ix as i32), m.geom.cy(iy as i32));
+                let g = plan.field.cell_of(q);
+                assert!(new_squares.contains(&g));
+                if old_squares.contains(&g) {
+                    // The same lattice cell of the old raster: the ratio φ/φ̂ is kept.
+                    let og = old.model().geom;
+                    let ox = ((q.x - og.origin[0]) / og.res).floor() as i32;
+                    let oy = ((q.y - og.origin[1]) / og.res).floor() as i32;
+                    let oc = og.index(ox, oy);
+                    let want = m.phi_hat[i] * old.value(oc) / old.model().phi_hat[oc];
+                    assert!((st.value(i) - want).abs() <= 1e-12, "kept square {g:?}");
+                    kept += 1;
+                } else {
+                    assert_eq!(st.value(i), m.phi_hat[i], "new square {g:?} starts at φ̂");
+                    fresh += 1;
+                }
+            }
+        }
+        assert!(kept > 0 && fresh > 0, "kept cells {kept}, fresh cells {fresh}");
     }
 }
