@@ -175,3 +175,75 @@ async fn a_killed_controller_is_reallocated_and_taken_back_when_restarted() {
     probe.shutdown().await;
     drop(ctx);
 }
+
+/// A targets map from a RustDDS publisher replaces the targeted grids of a running allocator
+/// (re-allocation off: a new map is always taken); a bad map changes nothing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_targets_map_makes_a_new_version_over_the_new_grids_and_a_bad_map_changes_nothing() {
+    use coverage_core::geom::GridCell;
+    use coverage_msgs::builtin_interfaces::Time;
+    use coverage_msgs::nav_msgs::OccupancyGrid;
+    use coverage_nodes::allocator::{run_task_allocator, AllocatorOptions};
+    use coverage_nodes::conv::{targets_map, vec2};
+    let (domain, l) = (160, 3);
+    let cfg = config(600.0);
+    assert!(!cfg.adaptive.reallocation.enabled);
+    let field = cfg.field();
+    let plan = plan(cfg.clone(), l, 0);
+    let ctx = context(domain).unwrap();
+    let stop = Stop::new();
+    let mut probe = RosNode::new(&ctx, "/", "test_targets_probe").unwrap();
+    let sub = probe.subscription::<RegionAssignment>(topics::ASSIGNMENTS, &qos::latched(64)).unwrap();
+    let mut st = Box::pin(sub.async_stream());
+    let alloc = {
+        let (ctx, plan, sig) = (ctx.clone(), plan.clone(), stop.signal());
+        tokio::spawn(async move { run_task_allocator(&ctx, &plan, AllocatorOptions::default(), sig).await.unwrap() })
+    };
+    let dens: Vec<_> = (1..=l).map(|j| spawn_density(&ctx, j, &stop)).collect();
+    let v1 = next_version(&mut st, 0, Duration::from_secs(30)).await;
+    assert_eq!((v1[0].plan_version, v1[0].target_count), (1, 80));
+    // The map's writer on its own participant (wait_for_subscription sees only readers its
+    // own spinner discovered).
+    let map_ctx = context(domain).unwrap();
+    let mut node = RosNode::new(&map_ctx, "/", "test_targets_map").unwrap();
+    let map_pub = node.publisher::<OccupancyGrid>(topics::TARGETS, &topics::qos_of(topics::TARGETS, 1)).unwrap();
+    tokio::time::timeout(Duration::from_secs(60), map_pub.wait_for_subscription(&node.node))
+        .await
+        .expect("the allocator reads /swarm/targets");
+    let uniform = cfg.targets("uniform").unwrap();
+    // A bad map (wrong frame): no new version.
+    let mut bad = targets_map(&field, &uniform, Time::ZERO);
+    bad.header.frame_id = "map".into();
+    map_pub.publish(bad).unwrap();
+    let none = tokio::time::timeout(Duration::from_secs(3), next_version(&mut st, 1, Duration::from_secs(600))).await;
+    assert!(none.is_err(), "a bad map made a new version");
+    // A good map: the next version's regions hold exactly its grids.
+    let good: Vec<GridCell> = uniform[10..].to_vec();
+    map_pub.publish(targets_map(&field, &good, Time::ZERO)).unwrap();
+    let v2 = next_version(&mut st, 1, Duration::from_secs(30)).await;
+    assert_eq!((v2[0].plan_version, v2.len()), (2, l));
+    assert_eq!(v2[0].target_count as usize, good.len());
+    let mut got: Vec<GridCell> =
+        v2.iter().flat_map(|a| a.grid_centres.iter().map(|p| field.cell_of(vec2(p)))).collect();
+    got.sort_by_key(|g| (g.iy, g.ix));
+    let mut want = good.clone();
+    want.sort_by_key(|g| (g.iy, g.ix));
+    assert_eq!(got, want, "the regions cover the new grids, each once");
+    let n = plan.selection.robots as u32;
+    for i in 1..=n {
+        assert_eq!(v2.iter().filter(|a| a.robot_ids.contains(&i)).count(), 1, "robot {i} in one region");
+    }
+    stop.fire();
+    let out = alloc.await.unwrap();
+    assert_eq!((out.counters.maps, out.maps_dropped), (1, 1), "{:?}", out.counters);
+    assert_eq!(out.assignments[0].plan_version, 2);
+    for d in futures::future::join_all(dens).await {
+        assert_eq!(d.unwrap().malformed, 0, "every density server took version 2");
+    }
+    drop(map_pub);
+    node.shutdown().await;
+    drop(st);
+    drop(sub);
+    probe.shutdown().await;
+    drop(ctx);
+}

@@ -31,7 +31,12 @@ pub struct AllocatorOptions {
 /// What the allocator published.
 #[derive(Clone, Debug)]
 pub struct AllocatorOutcome {
+    /// The samples of the newest version.
     pub assignments: Vec<RegionAssignment>,
+    /// The online part's counters.
+    pub counters: core::AllocatorCounters,
+    /// Targets maps dropped (undecodable or refused; each warned about, rate-limited).
+    pub maps_dropped: u64,
 }
 
 /// The allocator's ROS parameters (all read-only: layer 1 is planned once, before deployment).
@@ -101,14 +106,14 @@ pub async fn run_task_allocator(
         );
         publisher.publish(m.clone()).map_err(|e| NodeError::Run(format!("publishing the assignment: {e:?}")))?;
     }
-    let mut msgs = msgs;
+    let mut out = AllocatorOutcome { assignments: msgs, counters: Default::default(), maps_dropped: 0 };
     if !stopped {
-        msgs = adapt(&mut node, plan, &publisher, &clock, msgs, &mut shutdown).await?;
+        out = adapt(&mut node, plan, &publisher, &clock, out.assignments, &mut shutdown).await?;
     }
     drop(clock_sub);
     drop(publisher);
     node.shutdown().await;
-    Ok(AllocatorOutcome { assignments: msgs })
+    Ok(out)
 }
 
 /// The online part: statuses (with `adaptive.reallocation`), poses and targets maps in, a new
@@ -120,7 +125,7 @@ async fn adapt(
     clock: &NodeClock,
     mut msgs: Vec<RegionAssignment>,
     shutdown: &mut (impl Future<Output = ()> + Unpin),
-) -> Result<Vec<RegionAssignment>, NodeError> {
+) -> Result<AllocatorOutcome, NodeError> {
     use coverage_msgs::coverage_swarm_msgs::ControllerStatus;
     use coverage_msgs::geometry_msgs::PoseArray;
     use coverage_msgs::nav_msgs::OccupancyGrid;
@@ -201,5 +206,7 @@ async fn adapt(
     drop(map_sub);
     drop(poses_sub);
     drop(subs);
-    Ok(msgs)
+    let maps_dropped = inbox.dropped_of(topics::TARGETS, crate::inbox::DropKind::Invalid)
+        + inbox.dropped_of(topics::TARGETS, crate::inbox::DropKind::Undecodable);
+    Ok(AllocatorOutcome { assignments: msgs, counters: core.counters.clone(), maps_dropped })
 }
