@@ -4,7 +4,9 @@
 
 use crate::figures::{colour, ensure_font, font, footer, footer_h, header, header_h};
 use anyhow::{Context, Result};
-use coverage_core::adaptive::{run_adaptive, AdaptiveRun, EventKind, RobotEvent};
+use coverage_core::adaptive::{
+    normalise_targets, run_adaptive, run_adaptive_holes, AdaptiveRun, EventKind, HolesChange, RobotEvent,
+};
 use coverage_core::config::Config;
 use coverage_core::experiment::{layer1_plan, prepare, PreparedScenario};
 use coverage_core::layer1::Layer1Plan;
@@ -154,17 +156,27 @@ pub fn curves_csv(x: &ExperimentResult) -> String {
 
 /// The figure of one experiment: mean ζ(t) of both variants.
 pub fn figure(path: &Path, x: &ExperimentResult, scenario: &str, l: usize) -> Result<()> {
-    ensure_font()?;
-    let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
-    let legend =
-        vec![("static allocation (the paper)".to_string(), colour(3)), ("online re-allocation".to_string(), colour(0))];
+    let legend = ["static allocation (the paper)", "online re-allocation"];
     let caption = format!(
         "Mean ζ(t) over {} starts of {scenario}, ℓ = {l}: {}. Lower is better covered.",
         x.static_runs.len(),
         x.title
     );
     let lines =
-        [caption.as_str(), "Dashed lines: the events (losses at 40 s; in the second experiment a return at 80 s)."];
+        [caption, "Dashed lines: the events (losses at 40 s; in the second experiment a return at 80 s).".into()];
+    let mut events = vec![40.0];
+    if x.name == "loss-return" {
+        events.push(80.0);
+    }
+    figure_with(path, x, legend, &lines, &events)
+}
+
+/// A figure of mean ζ(t) of both variants with the given legend, caption lines and event times.
+fn figure_with(path: &Path, x: &ExperimentResult, legend: [&str; 2], lines: &[String], ev: &[f64]) -> Result<()> {
+    ensure_font()?;
+    let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
+    let legend = vec![(legend[0].to_string(), colour(3)), (legend[1].to_string(), colour(0))];
+    let lines: Vec<&str> = lines.iter().map(String::as_str).collect();
     let (w, h) = (1000u32, 520 + header_h(2, 2) + footer_h(lines.len()));
     let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -186,12 +198,7 @@ pub fn figure(path: &Path, x: &ExperimentResult, scenario: &str, l: usize) -> Re
         .label_style(font(14.0))
         .axis_desc_style(font(15.0))
         .draw()?;
-    let events: Vec<f64> = x.static_runs.first().map(|_| vec![40.0]).unwrap_or_default();
-    let mut ev = events;
-    if x.name == "loss-return" {
-        ev.push(80.0);
-    }
-    for t in ev {
+    for &t in ev {
         chart.draw_series(DashedLineSeries::new([(t, 0.0), (t, 1.02)], 6, 4, RGBColor(120, 120, 120).into()))?;
     }
     for (c, col) in [(&a, colour(3)), (&b, colour(0))] {
@@ -292,4 +299,155 @@ pub fn auto_l_markdown(rows: &[AutoLRow], duration_s: f64) -> String {
         );
     }
     s
+}
+
+/// Experiment (c): the targeted grids replaced at `at_s` by the config's target set `set`, on
+/// every start, with the map taken (re-clustered and re-allocated, φ carried over on the squares
+/// that stay targeted) and ignored (the robots keep the plan made before deployment). From
+/// `at_s` on, ζ of both variants is that of the new grids. In the result, `static_runs` ignore
+/// the map and `adaptive_runs` take it.
+pub fn run_holes(
+    config: &Config,
+    scenario: &str,
+    l: usize,
+    starts: usize,
+    duration_s: f64,
+    set: &str,
+    at_s: f64,
+) -> Result<(ExperimentResult, HolesInfo)> {
+    let targets = config.targets(set).with_context(|| format!("--holes {set}"))?;
+    normalise_targets(&config.field(), &targets).map_err(|e| anyhow::anyhow!("--holes {set}: {e}"))?;
+    if !(at_s.is_finite() && at_s > 0.0 && at_s < duration_s) {
+        anyhow::bail!("--holes-at-s {at_s}: must lie inside the run (0, {duration_s}) s");
+    }
+    let sc: PreparedScenario = prepare(config, scenario, &[l])?;
+    let before: std::collections::BTreeSet<_> = sc.targets.iter().copied().collect();
+    let info = HolesInfo {
+        set: set.to_string(),
+        at_s,
+        old: sc.targets.len(),
+        new: targets.len(),
+        kept: targets.iter().filter(|g| before.contains(g)).count(),
+    };
+    let jobs: Vec<(usize, bool)> = (0..starts).flat_map(|s| [(s, false), (s, true)]).collect();
+    let runs: Vec<(bool, AdaptiveRun)> = jobs
+        .par_iter()
+        .map(|&(s, replace)| {
+            let change = HolesChange { t_s: at_s, targets: targets.clone(), replace };
+            (replace, run_adaptive_holes(config, &sc, l, s, duration_s, &[], false, Some(&change)))
+        })
+        .collect();
+    let (taken, ignored): (Vec<_>, Vec<_>) = runs.into_iter().partition(|(r, _)| *r);
+    let result = ExperimentResult {
+        name: "holes",
+        title: "the targeted grids replaced",
+        static_runs: ignored.into_iter().map(|(_, r)| r).collect(),
+        adaptive_runs: taken.into_iter().map(|(_, r)| r).collect(),
+    };
+    Ok((result, info))
+}
+
+/// The replacement of experiment (c).
+pub struct HolesInfo {
+    pub set: String,
+    pub at_s: f64,
+    /// Targeted grids before, after, and in both.
+    pub old: usize,
+    pub new: usize,
+    pub kept: usize,
+}
+
+/// The Markdown summary of experiment (c).
+pub fn holes_markdown(x: &ExperimentResult, h: &HolesInfo, scenario: &str, l: usize) -> String {
+    let mut s = String::from("# Adaptive layer 1: the targeted grids replaced\n\n");
+    let _ = writeln!(
+        s,
+        "Scenario `{scenario}`, ℓ = {l}, {} starts each, headless. At t = {} s the {} targeted grids become the \
+         {} grids of the config's target set `{}` ({} grids in both). Map taken: re-clustered (K-means, the \
+         config's seed), the robots re-allocated by M-ACO from their positions, φ carried over on the squares \
+         that stay targeted, new squares at φ̂. Map ignored: the plan made before deployment stays. From t = {} s \
+         on, ζ is that of the new grids in both variants (ignored: measured on the partition the allocator \
+         would have made, counting every robot's sensing set).\n",
+        x.static_runs.len(),
+        h.at_s,
+        h.old,
+        h.new,
+        h.set,
+        h.kept,
+        h.at_s
+    );
+    let end = x.static_runs.first().and_then(|r| r.t_s.last().copied()).unwrap_or(h.at_s);
+    let mid = h.at_s + (end - h.at_s) / 2.0;
+    let _ = writeln!(
+        s,
+        "| variant | mean ζ, 0–{a:.0} s | mean ζ, {a:.0}–{m:.0} s | mean ζ, {m:.0}–{e:.0} s | ζ(end) | new versions per run |",
+        a = h.at_s,
+        m = mid,
+        e = end
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for (name, runs) in [("map ignored (the paper's plan)", &x.static_runs), ("map taken", &x.adaptive_runs)] {
+        let c = mean_curve(runs);
+        let plans = runs.iter().map(|r| r.plans.len()).sum::<usize>() as f64 / runs.len().max(1) as f64;
+        let _ = writeln!(
+            s,
+            "| {name} | {:.4} | {:.4} | {:.4} | {:.4} | {plans:.2} |",
+            window_mean(&c, 0.0, h.at_s),
+            window_mean(&c, h.at_s, mid),
+            window_mean(&c, mid, end),
+            c.zeta.last().copied().unwrap_or(f64::NAN),
+        );
+    }
+    s
+}
+
+/// Writes experiment (c)'s summary, curves and figure into `out`; returns the files.
+pub fn write_holes(
+    x: &ExperimentResult,
+    h: &HolesInfo,
+    scenario: &str,
+    l: usize,
+    out: &Path,
+    figures: bool,
+) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let summary = out.join("holes-summary.md");
+    std::fs::write(&summary, holes_markdown(x, h, scenario, l))?;
+    let csv = out.join("adaptive-holes.csv");
+    let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
+    let mut text = String::from("t_s,zeta_map_ignored,zeta_map_taken\n");
+    for k in 0..a.t_s.len().min(b.t_s.len()) {
+        let _ = writeln!(text, "{:.3},{:.6},{:.6}", a.t_s[k], a.zeta[k], b.zeta[k]);
+    }
+    std::fs::write(&csv, text)?;
+    let mut files = vec![summary, csv];
+    if figures {
+        let png = out.join("adaptive-holes.png");
+        let lines = [
+            format!(
+                "Mean ζ(t) over {} starts of {scenario}, ℓ = {l}. At {} s (dashed) the {} targeted grids are",
+                x.static_runs.len(),
+                h.at_s,
+                h.old
+            ),
+            format!(
+                "replaced by the {} grids of target set '{}' ({} in both); from then on ζ is that of the new grids.",
+                h.new, h.set, h.kept
+            ),
+            "Map taken: re-clustered and re-allocated from the robots' positions, φ carried over on kept squares."
+                .to_string(),
+            "Map ignored: the robots keep their regions (every robot's sensing counts). Lower is better covered."
+                .to_string(),
+        ];
+        figure_with(
+            &png,
+            x,
+            ["map ignored (the paper's plan)", "map taken (re-cluster, re-allocate)"],
+            &lines,
+            &[h.at_s],
+        )
+        .with_context(|| format!("drawing {}", png.display()))?;
+        files.push(png);
+    }
+    Ok(files)
 }

@@ -116,6 +116,13 @@ pub enum Command {
         /// Run experiment (d) instead: every scenario with the automatic ℓ of each start.
         #[arg(long)]
         auto_l: bool,
+        /// Run experiment (c) instead: the targeted grids replaced mid-run by those of this target
+        /// set of the config (e.g. `uniform`).
+        #[arg(long)]
+        holes: Option<String>,
+        /// When the grids are replaced (with --holes).
+        #[arg(long = "holes-at-s", default_value_t = 60.0)]
+        holes_at_s: f64,
     },
     /// Starts the nodes of a ROS 2 YAML launch spec and supervises them (see docs/launch.md).
     Launch {
@@ -255,7 +262,18 @@ where
             let opts = ExperimentOptions { out, figures: !no_figures, shard, resume };
             experiment(&cfg, &plan, &opts)
         }
-        Command::Adaptive { config, scenario, regions, starts, duration_s, out, no_figures, auto_l } => {
+        Command::Adaptive {
+            config,
+            scenario,
+            regions,
+            starts,
+            duration_s,
+            out,
+            no_figures,
+            auto_l,
+            holes,
+            holes_at_s,
+        } => {
             let cfg = load(&config)?;
             let l = match regions {
                 Some(l) => l,
@@ -279,6 +297,13 @@ where
                 std::fs::write(out.join("auto-l-summary.md"), &md)?;
                 print!("{md}");
                 println!("wrote {} in {:.1} s", out.join("auto-l-summary.md").display(), t0.elapsed().as_secs_f64());
+                return Ok(());
+            }
+            if let Some(set) = holes {
+                let (x, h) = crate::adaptive::run_holes(&cfg, &scenario, l, starts, d, &set, holes_at_s)?;
+                let files = crate::adaptive::write_holes(&x, &h, &scenario, l, &out, !no_figures)?;
+                print!("{}", crate::adaptive::holes_markdown(&x, &h, &scenario, l));
+                println!("wrote {} files to {} in {:.1} s", files.len(), out.display(), t0.elapsed().as_secs_f64());
                 return Ok(());
             }
             let results = crate::adaptive::run_experiments(&cfg, &scenario, l, starts, d)?;
