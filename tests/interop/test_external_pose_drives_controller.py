@@ -7,6 +7,10 @@ the others parked at their bases) and /robot_1/pose stamped k·0.02 s, waits for
 /robot_1/cmd_vel stamped with that stamp, and integrates robot 1 with it (p += u·dt).
 The density server needs /swarm/poses to publish the robot's patch; the controller (started with
 --pose-source topic) needs its pose, the swarm's poses, its patch and its region assignment.
+
+Then an rclpy publisher of /swarm/targets (nav_msgs/OccupancyGrid, default QoS as `ros2 topic pub`
+uses) replaces the targeted grids: a map with the wrong resolution is refused with a warning naming
+it, a good one makes the allocator publish plan version 2, which the density server takes.
 """
 import math
 import sys
@@ -17,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import (DT, DT_NS, MAX_SPEED, N_ROBOTS, STREAM_QOS, check, finite, robot_bases, run_test,  # noqa: E402
                     spin_until, stamp_ns, stamp_of, wait_logs)
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, TwistStamped  # noqa: E402
+from nav_msgs.msg import OccupancyGrid  # noqa: E402
 
 STEPS = 50
 RESEND = 0.25  # s: re-publish a step that got no answer (volatile samples sent before matching are lost)
@@ -92,6 +97,43 @@ def body(node, procs):
     print(f"region {region}; robot 1 driven from ({x0:.3f}, {y0:.3f}) to ({x1:.3f}, {y1:.3f}) in {STEPS} steps; "
           f"|u| {min(speeds):.3f}..{max(speeds):.3f} m/s; {STEPS - 1} steps in {time.monotonic() - t_first:.2f} s")
     check(x1 < x0 - 0.1, "robot 1 was not driven toward its region (west)")
+    targets_map(node, procs, region)
+
+
+def targets_map(node, procs, region):
+    """A new targets map: refused when bad, taken (plan version 2) when good."""
+    nx = ny = 20  # config/paper.yaml: the field [-0.5, 19.5]² of 1 m grids
+    grids = [(ix, iy) for ix in range(2, 6) for iy in range(2, 6)] + [(ix, iy) for ix in range(14, 18) for iy in range(14, 18)]
+
+    def grid_map(resolution):
+        m = OccupancyGrid()
+        m.header.frame_id = "world"
+        m.info.resolution, m.info.width, m.info.height = resolution, nx, ny
+        m.info.origin.position.x = m.info.origin.position.y = -0.5
+        m.info.origin.orientation.w = 1.0
+        data = [0] * (nx * ny)
+        for ix, iy in grids:
+            data[iy * nx + ix] = 100
+        m.data = data
+        return m
+
+    pub = node.create_publisher(OccupancyGrid, "/swarm/targets", 10)
+    spin_until(node, lambda: pub.get_subscription_count() >= 1, 30, procs, "the allocator to subscribe /swarm/targets")
+    logs = {label: log for label, _, log in procs.procs}
+
+    def logged(label, text):
+        return text in logs[label].read_text(errors="replace")
+
+    pub.publish(grid_map(0.5))
+    spin_until(None, lambda: logged("task_allocator", "/swarm/targets: dropped a sample (invalid): info.resolution = 0.5 m"),
+               20, procs, "the allocator's warning about the bad map")
+    check(not logged("task_allocator", "plan version 2"), "a bad map made a new plan version")
+    pub.publish(grid_map(1.0))
+    spin_until(None, lambda: logged("task_allocator", f"new targets map ({len(grids)} grids): plan version 2"), 20, procs,
+               "plan version 2 for the new map")
+    spin_until(None, lambda: logged(f"density_server_{region}", "plan version 2"), 20, procs,
+               "the density server to take plan version 2")
+    print(f"targets map of {len(grids)} grids taken: plan version 2; a map at 0.5 m/cell refused")
 
 
 if __name__ == "__main__":
