@@ -42,7 +42,8 @@ pub enum Role {
     Controller(usize),
     Sim,
     Viz,
-    /// Reads everything, sets parameters, publishes nothing of the control loop.
+    /// Reads everything, sets parameters, publishes targets maps (`/swarm/targets`) and nothing
+    /// of the control loop.
     Operator,
 }
 

@@ -183,7 +183,7 @@ pub const TOPICS: &[TopicSpec] = &[
         name: "/swarm/targets",
         type_name: "nav_msgs/msg/OccupancyGrid",
         qos: QosClass::Command,
-        publisher: "operator (ros2 topic pub, rclpy)",
+        publisher: "operator",
         subscribers: "task_allocator",
     },
 ];
