@@ -253,7 +253,9 @@ mod tests {
         assert_eq!(g.displaced, 0);
         assert!(matches!(&g.on_cmd(0, gid(3, 7), cmd(), &w)[..], [Gated::Displaced { robot: 0, .. }]));
         assert_eq!(g.displaced, 1);
-        assert!(matches!(&g.on_cmd(0, gid(1, 7), cmd(), &w)[..], [Gated::Displaced { writer, .. }] if *writer == gid_hex(&gid(3, 7))));
+        assert!(
+            matches!(&g.on_cmd(0, gid(1, 7), cmd(), &w)[..], [Gated::Displaced { writer, .. }] if *writer == gid_hex(&gid(3, 7)))
+        );
         assert_eq!(g.displaced, 2);
         w.update(&info(1, &[("/robot_1", "coverage_controller", &[7])])).unwrap();
         assert_eq!(g.release(&w), vec![Gated::Pass(0, cmd())]);
