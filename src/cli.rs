@@ -17,6 +17,14 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// `println!` that ends the output quietly when standard output's reader has closed the pipe
+/// (`swarm allocate | head`), where `println!` panics; in a function returning `Result`.
+macro_rules! sayln {
+    ($($t:tt)*) => {
+        say(&format!("{}\n", format_args!($($t)*)))?
+    };
+}
+
 #[derive(Parser, Debug)]
 #[command(name = "swarm", version, about = "Two-layer persistent monitoring with a robotic sensor network")]
 pub struct Cli {
@@ -187,16 +195,16 @@ where
                 None => {
                     let (l, auto) = coverage_core::auto_l::resolve(&cfg, &name, start)?;
                     if let Some(a) = auto {
-                        print!("{}", crate::allocate::auto_text(&a));
+                        say(&crate::allocate::auto_text(&a))?;
                     }
                     l
                 }
             };
             let r = allocation_report(&cfg, &name, l, start)?;
-            print!("{}", to_text(&r));
+            say(&to_text(&r))?;
             if let Some(p) = json {
                 write_json(&p, &r)?;
-                println!("wrote {}", p.display());
+                sayln!("wrote {}", p.display());
             }
             Ok(())
         }
@@ -277,14 +285,14 @@ where
                 let md = crate::adaptive::auto_l_markdown(&rows, d);
                 std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
                 std::fs::write(out.join("auto-l-summary.md"), &md)?;
-                print!("{md}");
-                println!("wrote {} in {:.1} s", out.join("auto-l-summary.md").display(), t0.elapsed().as_secs_f64());
+                say(&md)?;
+                sayln!("wrote {} in {:.1} s", out.join("auto-l-summary.md").display(), t0.elapsed().as_secs_f64());
                 return Ok(());
             }
             let results = crate::adaptive::run_experiments(&cfg, &scenario, l, starts, d)?;
             let files = crate::adaptive::write_results(&results, &cfg, &scenario, l, &out, !no_figures)?;
-            print!("{}", crate::adaptive::summary_markdown(&results, &scenario, l, &cfg));
-            println!("wrote {} files to {} in {:.1} s", files.len(), out.display(), t0.elapsed().as_secs_f64());
+            say(&crate::adaptive::summary_markdown(&results, &scenario, l, &cfg))?;
+            sayln!("wrote {} files to {} in {:.1} s", files.len(), out.display(), t0.elapsed().as_secs_f64());
             Ok(())
         }
         Command::Figures { config, dir, out } => figures(config.as_deref(), &dir, out.as_deref()),
@@ -299,7 +307,7 @@ fn launch(file: &Path, args: &[String], grace_ms: Option<u64>, dry_run: bool) ->
     let opts = crate::launch::run::RunOptions::from_env(grace_ms)?;
     if dry_run {
         for (node, program) in plan.nodes.iter().zip(&programs) {
-            println!("[{}] {}", node.label, crate::launch::display_command(program, node));
+            sayln!("[{}] {}", node.label, crate::launch::display_command(program, node));
         }
         return Ok(());
     }
@@ -639,7 +647,7 @@ fn figures(config: Option<&Path>, dirs: &[PathBuf], out: Option<&Path>) -> Resul
         write_summary(out, &summary)?;
         let ex = fig8_example(&cfg)?;
         let files = write_figures(&cfg, &summary, &runs, ex.as_ref(), &out.join("figures"))?;
-        println!("wrote {} figures to {}", files.len(), out.join("figures").display());
+        sayln!("wrote {} figures to {}", files.len(), out.join("figures").display());
         return Ok(());
     }
     let mut ms = Vec::new();
@@ -702,9 +710,19 @@ fn figures(config: Option<&Path>, dirs: &[PathBuf], out: Option<&Path>) -> Resul
         // The merged directory is what one unsharded invocation would have written.
         write_sorted(&out, &plan.scenarios, &records)?;
         Manifest::new(cfg, plan, Shard::ALL, list.len(), list.len()).write(&out)?;
-        println!("merged {} runs from {} director(ies) into {}", records.len(), dirs.len(), out.join("runs").display());
+        sayln!("merged {} runs from {} director(ies) into {}", records.len(), dirs.len(), out.join("runs").display());
     }
     report(&out, &points, plan, records, true)
+}
+
+/// Writes `text` to standard output; a closed pipe ends the output quietly (see [`sayln`]).
+fn say(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    match o.write_all(text.as_bytes()).and_then(|()| o.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("writing to standard output"),
+    }
 }
 
 #[cfg(test)]

@@ -15,6 +15,28 @@ fn text(o: &Output) -> (String, String) {
     (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
+/// `swarm allocate | head -1`: a reader that closes the pipe early ends the output, not the
+/// program with a panic.
+#[test]
+fn a_closed_stdout_pipe_ends_the_output_quietly() {
+    for args in [&["allocate", "--regions", "3"][..], &["allocate"][..]] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_swarm"))
+            .args(args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .env("RUST_LOG", "warn")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("run swarm");
+        // Closed before the allocation has printed anything: every write gets EPIPE.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{args:?}: {:?}\n{err}", o.status);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
 #[test]
 fn allocate_prints_and_writes_json() {
     let d = tmp("alloc");

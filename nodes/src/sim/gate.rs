@@ -77,6 +77,14 @@ impl NodeWriters {
     /// Returns the node names that moved from another participant (a restart, or a second node
     /// of that name), for the caller to report.
     pub fn update(&mut self, info: &ParticipantInfo) -> Result<Vec<String>, InfoRefused> {
+        log::debug!(
+            "ros_discovery_info from {}: {:?}",
+            gid_hex(&info.gid),
+            info.node_entities_info_seq
+                .iter()
+                .map(|n| (n.fully_qualified_name(), n.writer_gid_seq.len()))
+                .collect::<Vec<_>>()
+        );
         let p = prefix(&info.gid);
         if info.node_entities_info_seq.len() > MAX_NODES_PER_PARTICIPANT {
             return Err(InfoRefused::TooLarge(format!(

@@ -411,17 +411,7 @@ pub async fn run_swarm_sim(
                         None => Vec::new(),
                     },
                     Event::Discovery(r) => match inbox.decoded(topics::ROS_DISCOVERY_INFO, r) {
-                        Some((info, ())) => match {
-                            log::debug!(
-                                "ros_discovery_info from {}: {:?}",
-                                gate::gid_hex(&info.gid),
-                                info.node_entities_info_seq
-                                    .iter()
-                                    .map(|n| (n.fully_qualified_name(), n.writer_gid_seq.len()))
-                                    .collect::<Vec<_>>()
-                            );
-                            writers.update(&info)
-                        } {
+                        Some((info, ())) => match writers.update(&info) {
                             Ok(moved) => {
                                 for name in moved {
                                     log::warn!("node {name} is now in another DDS participant (a restart, or a second node of that name): \
