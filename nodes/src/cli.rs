@@ -161,12 +161,30 @@ pub fn parse_domain_id(v: Option<&str>) -> Result<u16, NodeError> {
     }
 }
 
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE`, as far as RustDDS can apply it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// `SUBNET`, `SYSTEM_DEFAULT` or unset: multicast on every interface.
+    Subnet,
+    /// `LOCALHOST`: only this host's participants are found (with no static peers, every
+    /// interface but loopback is left out of multicast and of the advertised locators).
+    Localhost,
+}
+
+/// The discovery settings of ROS 2 Jazzy's environment.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Discovery {
+    pub range: DiscoveryRange,
+    /// `ROS_STATIC_PEERS`: hosts that also get SPDP by unicast.
+    pub peers: Vec<std::net::IpAddr>,
+}
+
 /// The discovery settings of ROS 2 Jazzy's environment: `ROS_STATIC_PEERS` (addresses or host
 /// names, `;`-separated) gets SPDP sent to those hosts by unicast, so nodes there are found
-/// without multicast; `ROS_AUTOMATIC_DISCOVERY_RANGE` is checked (`SUBNET`, `LOCALHOST`,
-/// `SYSTEM_DEFAULT` or unset) but does not narrow RustDDS's multicast (see docs/deploy.md);
-/// `OFF` is refused, as a node of this system that discovers nobody cannot work.
-pub fn static_peers_from_env() -> Result<Vec<std::net::IpAddr>, NodeError> {
+/// without multicast; `ROS_AUTOMATIC_DISCOVERY_RANGE` `SUBNET`, `SYSTEM_DEFAULT` or unset:
+/// multicast on every interface; `LOCALHOST`: this host only (see docs/deploy.md); `OFF` is
+/// refused, as a node of this system that discovers nobody cannot work.
+pub fn discovery_from_env() -> Result<Discovery, NodeError> {
     parse_discovery(
         std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").ok().as_deref(),
         std::env::var("ROS_STATIC_PEERS").ok().as_deref(),
@@ -183,9 +201,10 @@ pub fn parse_discovery(
     range: Option<&str>,
     peers: Option<&str>,
     resolve: impl Fn(&str) -> Vec<std::net::IpAddr>,
-) -> Result<Vec<std::net::IpAddr>, NodeError> {
-    match range.map(str::trim) {
-        None | Some("") | Some("SUBNET") | Some("LOCALHOST") | Some("SYSTEM_DEFAULT") => {}
+) -> Result<Discovery, NodeError> {
+    let range = match range.map(str::trim) {
+        None | Some("") | Some("SUBNET") | Some("SYSTEM_DEFAULT") => DiscoveryRange::Subnet,
+        Some("LOCALHOST") => DiscoveryRange::Localhost,
         Some("OFF") => {
             return Err(NodeError::Usage(
                 "ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: a node of this system must discover the others \
@@ -198,7 +217,7 @@ pub fn parse_discovery(
                 "ROS_AUTOMATIC_DISCOVERY_RANGE='{o}': expected SUBNET, LOCALHOST, OFF or SYSTEM_DEFAULT"
             )))
         }
-    }
+    };
     let mut out = Vec::new();
     for (i, e) in peers.unwrap_or("").split(';').map(str::trim).enumerate() {
         if e.is_empty() {
@@ -223,7 +242,7 @@ pub fn parse_discovery(
             }
         }
     }
-    Ok(out)
+    Ok(Discovery { range, peers: out })
 }
 
 /// env_logger from `RUST_LOG`, default `info` (ros2-client/RustDDS at `warn`; ros2-client's
@@ -355,9 +374,14 @@ mod tests {
     fn discovery_variables_give_the_static_peers_or_an_error_naming_the_variable() {
         let none = |_: &str| Vec::new();
         let ip = |s: &str| s.parse::<std::net::IpAddr>().unwrap();
-        assert!(parse_discovery(None, None, none).unwrap().is_empty());
         assert_eq!(
-            parse_discovery(Some("LOCALHOST"), Some("10.0.0.2; 10.0.0.3;;10.0.0.2"), none).unwrap(),
+            parse_discovery(None, None, none).unwrap(),
+            Discovery { range: DiscoveryRange::Subnet, peers: vec![] }
+        );
+        assert_eq!(parse_discovery(Some(" LOCALHOST "), None, none).unwrap().range, DiscoveryRange::Localhost);
+        assert_eq!(parse_discovery(Some("SYSTEM_DEFAULT"), None, none).unwrap().range, DiscoveryRange::Subnet);
+        assert_eq!(
+            parse_discovery(Some("LOCALHOST"), Some("10.0.0.2; 10.0.0.3;;10.0.0.2"), none).unwrap().peers,
             vec![ip("10.0.0.2"), ip("10.0.0.3")],
             "trimmed, empty entries skipped, duplicates once"
         );
@@ -367,7 +391,7 @@ mod tests {
                 Some("ground"),
                 |h| if h == "ground" { vec![ip("10.1.2.3")] } else { vec![] },
             );
-        assert_eq!(named.unwrap(), vec![ip("10.1.2.3")]);
+        assert_eq!(named.unwrap().peers, vec![ip("10.1.2.3")]);
         let e = parse_discovery(None, Some("10.0.0.2;no-such-host"), none).unwrap_err().to_string();
         assert!(e.contains("ROS_STATIC_PEERS") && e.contains("entry 2 'no-such-host'"), "{e}");
         let e = parse_discovery(Some("WIDE"), None, none).unwrap_err().to_string();

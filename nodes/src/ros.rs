@@ -19,19 +19,36 @@ use tokio::task::JoinHandle;
 pub const MAX_SAMPLE_BYTES: usize = 8 << 20;
 
 /// A Context on DDS domain `domain` (`Context::new()` would always use 0); sets the process's
-/// sample size limit ([`MAX_SAMPLE_BYTES`]); with the static discovery peers of
-/// `ROS_STATIC_PEERS` ([`crate::cli::static_peers_from_env`]).
+/// sample size limit ([`MAX_SAMPLE_BYTES`]); with the discovery settings of the environment
+/// ([`crate::cli::discovery_from_env`]).
 pub fn context(domain: u16) -> Result<Context, NodeError> {
+    context_with(domain, &crate::cli::discovery_from_env()?)
+}
+
+/// A Context on DDS domain `domain` with the discovery settings `d`: static peers get SPDP by
+/// unicast; `LOCALHOST` without static peers keeps every interface but loopback out of multicast
+/// and of the advertised locators (with static peers those need the host's other interfaces, so
+/// `LOCALHOST` then changes nothing, as said in a warning).
+pub fn context_with(domain: u16, d: &crate::cli::Discovery) -> Result<Context, NodeError> {
+    use crate::cli::DiscoveryRange;
     ros2_client::dds::rustdds::set_max_sample_size(MAX_SAMPLE_BYTES);
-    let peers = crate::cli::static_peers_from_env()?;
-    if peers.is_empty() {
+    if d.peers.is_empty() && d.range == DiscoveryRange::Subnet {
         return Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros);
     }
-    log::info!("static discovery peers (ROS_STATIC_PEERS): {peers:?}");
-    let dp = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain)
-        .static_peers(peers)
-        .build()
-        .map_err(NodeError::ros)?;
+    let mut b = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain);
+    if !d.peers.is_empty() {
+        log::info!("static discovery peers (ROS_STATIC_PEERS): {:?}", d.peers);
+        b = b.static_peers(d.peers.clone());
+        if d.range == DiscoveryRange::Localhost {
+            log::warn!(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST with ROS_STATIC_PEERS: multicast stays on every interface \
+                 (the static peers need this host's other interfaces); see docs/deploy.md"
+            );
+        }
+    } else {
+        b = b.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
+    }
+    let dp = b.build().map_err(NodeError::ros)?;
     Context::from_domain_participant(dp).map_err(NodeError::ros)
 }
 
