@@ -30,6 +30,7 @@ pub mod nav_msgs;
 pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
+pub mod type_hash;
 pub mod visualization_msgs;
 
 mod validate;

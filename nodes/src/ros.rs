@@ -25,6 +25,27 @@ pub fn context(domain: u16) -> Result<Context, NodeError> {
     context_with(domain, &crate::cli::discovery_from_env()?)
 }
 
+/// Makes the endpoints of `ctx` that are created from now on announce their REP-2011 type hash
+/// (`typehash=RIHS01_…;` in USER_DATA, as Jazzy's nodes do), for every message type of
+/// [`coverage_msgs::type_hash::DEFINITIONS`]; `ros2 topic info -v` then shows it.
+pub fn advertise_type_hashes(ctx: &Context) {
+    match coverage_msgs::type_hash::all_type_hashes() {
+        Ok(hashes) => {
+            let dp = ctx.domain_participant();
+            for (name, hash) in hashes {
+                // `pkg/msg/Type` → the DDS type `pkg::msg::dds_::Type_`.
+                if let Some((pkg, ty)) = name.split_once("/msg/") {
+                    dp.set_endpoint_user_data(
+                        &format!("{pkg}::msg::dds_::{ty}_"),
+                        format!("typehash={hash};").as_bytes(),
+                    );
+                }
+            }
+        }
+        Err(e) => log::warn!("type hashes not advertised: {e}"),
+    }
+}
+
 /// A Context on DDS domain `domain` with the discovery settings `d`: static peers get SPDP by
 /// unicast; `LOCALHOST` without static peers keeps every interface but loopback out of multicast
 /// and of the advertised locators (with static peers those need the host's other interfaces, so
@@ -33,7 +54,9 @@ pub fn context_with(domain: u16, d: &crate::cli::Discovery) -> Result<Context, N
     use crate::cli::DiscoveryRange;
     ros2_client::dds::rustdds::set_max_sample_size(MAX_SAMPLE_BYTES);
     if d.peers.is_empty() && d.range == DiscoveryRange::Subnet {
-        return Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros);
+        let ctx = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(NodeError::ros)?;
+        advertise_type_hashes(&ctx);
+        return Ok(ctx);
     }
     let mut b = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain);
     if !d.peers.is_empty() {
@@ -49,7 +72,9 @@ pub fn context_with(domain: u16, d: &crate::cli::Discovery) -> Result<Context, N
         b = b.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
     }
     let dp = b.build().map_err(NodeError::ros)?;
-    Context::from_domain_participant(dp).map_err(NodeError::ros)
+    let ctx = Context::from_domain_participant(dp).map_err(NodeError::ros)?;
+    advertise_type_hashes(&ctx);
+    Ok(ctx)
 }
 
 /// A Context on DDS domain `domain`, secured as `decision` says ([`crate::security::decide`]).
@@ -74,9 +99,11 @@ pub fn context_for(domain: u16, decision: &crate::security::Decision) -> Result<
 pub fn secure_context(domain: u16, enclave: &str, dir: &std::path::Path) -> Result<Context, NodeError> {
     ros2_client::dds::rustdds::set_max_sample_size(MAX_SAMPLE_BYTES);
     let opts = ContextOptions::new().domain_id(domain).enable_security(dir, String::new());
-    Context::with_options(opts).map_err(|e| {
+    let ctx = Context::with_options(opts).map_err(|e| {
         NodeError::Ros(format!("DDS Security: enclave {enclave} ({}): credentials refused: {e}", dir.display()))
-    })
+    })?;
+    advertise_type_hashes(&ctx);
+    Ok(ctx)
 }
 
 /// Without the `security` feature a secured Context cannot be made.

@@ -1,5 +1,9 @@
 #!/usr/bin/env python3
-"""(a) rclpy's graph API sees every Rust node (name + namespace) and the topics with standard type names.
+"""(a) rclpy's graph API sees every Rust node (name + namespace) and the topics with standard type names;
+(b) every topic endpoint of the Rust nodes advertises a valid REP-2011 type hash (`RIHS01_…`, what
+`ros2 topic info -v` prints), equal to the one rclpy's own endpoints advertise for the same standard
+type and, for the project's own messages, to the one rosidl computes from msgs/msg/*.msg
+(tests/interop/type_hashes.py).
 
 The listing is checked from an rclpy participant that joins after the nodes are up (like `ros2 node list`
 run against a running system). The test's first participant, which existed before the nodes started,
@@ -10,7 +14,10 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import time  # noqa: E402
 import rclpy  # noqa: E402
+import importlib  # noqa: E402
+import type_hashes  # noqa: E402
 from common import N_REGIONS, N_ROBOTS, check, run_test, spin_until, start_system  # noqa: E402
 
 EXPECTED_NODES = {("task_allocator", "/"), ("swarm_sim", "/")}
@@ -32,6 +39,44 @@ for i in range(1, N_ROBOTS + 1):
 for j in range(1, N_REGIONS + 1):
     CUSTOM_TOPICS[f"/region_{j}/status"] = "coverage_swarm_msgs/msg/RegionStatus"
 ALL_TOPICS = {**EXPECTED_TOPICS, **CUSTOM_TOPICS}
+
+
+def rclpy_hash(node, type_name: str) -> str:
+    """The hash rclpy advertises for `type_name` (pkg/msg/Type) on a publisher of its own."""
+    topic = "/type_hash_probe/" + type_name.replace("/", "_")
+    pkg, _, name = type_name.split("/")
+    pub = node.create_publisher(getattr(importlib.import_module(f"{pkg}.msg"), name), topic, 1)
+    try:
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            infos = node.get_publishers_info_by_topic(topic)
+            if infos:
+                return str(infos[0].topic_type_hash)
+            time.sleep(0.05)
+        raise AssertionError(f"rclpy's own publisher of {type_name} not in its graph")
+    finally:
+        node.destroy_publisher(pub)
+
+
+def check_type_hashes(node):
+    """Every endpoint of a node that is not this test's advertises its type's hash."""
+    eps = []
+    for topic, _types in node.get_topic_names_and_types():
+        if topic.startswith("/type_hash_probe/"):
+            continue
+        for kind, infos in (("publisher", node.get_publishers_info_by_topic(topic)),
+                            ("subscription", node.get_subscriptions_info_by_topic(topic))):
+            eps += [(topic, i.topic_type, f"{i.node_namespace.rstrip('/')}/{i.node_name}", kind,
+                     str(i.topic_type_hash)) for i in infos if not i.node_name.startswith("interop_")]
+    own = type_hashes.own_hashes()
+    want, bad = {}, []
+    for topic, typ, who, kind, h in sorted(eps):
+        if typ not in want:
+            want[typ] = own[typ] if typ.startswith("coverage_swarm_msgs/") else rclpy_hash(node, typ)
+        if h != want[typ]:
+            bad.append(f"{who} {kind} {topic} [{typ}]: {h}, expected {want[typ]}")
+    check(not bad, f"{len(bad)} of {len(eps)} Rust endpoints advertise a wrong type hash:\n  " + "\n  ".join(bad[:30]))
+    print(f"type hashes: {len(eps)} Rust endpoints of {len(want)} types, every hash equal to rclpy's / rosidl's")
 
 
 def body(node, procs):
@@ -87,6 +132,7 @@ def body(node, procs):
         subs = [(i.node_name, i.node_namespace) for i in late.get_subscriptions_info_by_topic("/robot_1/density_patch")]
         check(("coverage_controller", "/robot_1") in subs, f"/robot_1/density_patch: subscribers {subs}")
         print(f"graph: {len(EXPECTED_NODES)} nodes, {len(ALL_TOPICS)} topics as expected; /clock types {topics['/clock']}")
+        check_type_hashes(late)
     finally:
         late.destroy_node()
         ctx.try_shutdown()
