@@ -68,6 +68,33 @@ async fn patches_from(ctx: &ros2_client::Context, id: usize, region: u32, deadli
     node.shutdown().await;
 }
 
+/// Waits until region `region`'s status reports the model integral `want`.
+async fn status_with_model(ctx: &ros2_client::Context, region: u32, want: f64, deadline: Duration) {
+    use coverage_msgs::coverage_swarm_msgs::RegionStatus;
+    let mut node = RosNode::new(ctx, "/", &format!("test_status_probe_{region}")).unwrap();
+    let t = topics::region_status(region as usize);
+    let sub = node.subscription::<RegionStatus>(&t, &topics::qos_of(&t, 1)).unwrap();
+    {
+        let mut st = Box::pin(sub.async_stream());
+        let t0 = Instant::now();
+        let mut last = f64::NAN;
+        loop {
+            let left = deadline.checked_sub(t0.elapsed());
+            let left = left.unwrap_or_else(|| panic!("region {region}: ∫φ̂ {want} never reported (last {last})"));
+            let r = tokio::time::timeout(left, st.next()).await;
+            let r = r.unwrap_or_else(|_| panic!("region {region}: ∫φ̂ {want} never reported (last {last})"));
+            if let Some(Ok((s, _))) = r {
+                last = s.model_integral;
+                if (s.model_integral - want).abs() <= 1e-9 * want {
+                    break;
+                }
+            }
+        }
+    }
+    drop(sub);
+    node.shutdown().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_killed_controller_is_reallocated_and_taken_back_when_restarted() {
     let (domain, l) = (140, 3);
@@ -239,6 +266,79 @@ async fn a_targets_map_makes_a_new_version_over_the_new_grids_and_a_bad_map_chan
     assert_eq!(out.assignments[0].plan_version, 2);
     for d in futures::future::join_all(dens).await {
         assert_eq!(d.unwrap().malformed, 0, "every density server took version 2");
+    }
+    drop(map_pub);
+    node.shutdown().await;
+    drop(st);
+    drop(sub);
+    probe.shutdown().await;
+    drop(ctx);
+}
+
+/// A targets map sent to a running real-time swarm: the density servers and controllers take the
+/// new version without a restart, and every robot's patches then come from its new region.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_targets_map_moves_a_running_swarm_to_its_new_regions() {
+    use coverage_core::geom::GridCell;
+    use coverage_msgs::builtin_interfaces::Time;
+    use coverage_msgs::nav_msgs::OccupancyGrid;
+    use coverage_nodes::assignment::density_model_of;
+    use coverage_nodes::conv::targets_map;
+    let (domain, l) = (161, 3);
+    let mut cfg = config(600.0);
+    cfg.simulation.record_interval_s = 0.1;
+    let field = cfg.field();
+    let plan = plan(cfg.clone(), l, 0);
+    let ctx = context(domain).unwrap();
+    let stop = Stop::new();
+    let n = plan.selection.robots;
+    let mut probe = RosNode::new(&ctx, "/", "test_targets_swarm_probe").unwrap();
+    let sub = probe.subscription::<RegionAssignment>(topics::ASSIGNMENTS, &qos::latched(64)).unwrap();
+    let mut st = Box::pin(sub.async_stream());
+    let alloc = spawn_allocator(&ctx, &plan, &stop);
+    let dens: Vec<_> = (1..=l).map(|j| spawn_density(&ctx, j, &stop)).collect();
+    let ctls: Vec<_> = (1..=n).map(|i| spawn_controller(&ctx, i, Duration::from_millis(500), &stop)).collect();
+    let v1 = next_version(&mut st, 0, Duration::from_secs(30)).await;
+    let sim_stop = Stop::new();
+    let sim = {
+        let (ctx, plan, sig) = (ctx.clone(), plan.clone(), sim_stop.signal());
+        tokio::spawn(async move {
+            run_sim(&ctx, &plan, SimOptions { mode: Mode::Realtime, progress: false, ..SimOptions::default() }, sig)
+                .await
+                .expect("sim")
+        })
+    };
+    patches_from(&ctx, 1, region_of(&v1, 1).unwrap(), Duration::from_secs(60)).await;
+    let map_ctx = context(domain).unwrap();
+    let mut node = RosNode::new(&map_ctx, "/", "test_targets_swarm_map").unwrap();
+    let map_pub = node.publisher::<OccupancyGrid>(topics::TARGETS, &topics::qos_of(topics::TARGETS, 1)).unwrap();
+    tokio::time::timeout(Duration::from_secs(60), map_pub.wait_for_subscription(&node.node))
+        .await
+        .expect("the allocator reads /swarm/targets");
+    let new: Vec<GridCell> = cfg.targets("uniform").unwrap();
+    map_pub.publish(targets_map(&field, &new, Time::ZERO)).unwrap();
+    let v2 = next_version(&mut st, 1, Duration::from_secs(30)).await;
+    assert_eq!((v2[0].plan_version, v2[0].target_count as usize), (2, new.len()));
+    // Every density server serves its new region: its statuses carry the new model's ∫φ̂.
+    for (old, new) in v1.iter().zip(&v2) {
+        let want = density_model_of(new).model_integral;
+        let before = density_model_of(old).model_integral;
+        assert!((want - before).abs() > 1e-6 * want, "region {}: the new grids change ∫φ̂", new.region_index);
+        status_with_model(&ctx, new.region_index, want, Duration::from_secs(20)).await;
+    }
+    // And every robot's patches come from its new region's server.
+    for i in 1..=n {
+        patches_from(&ctx, i, region_of(&v2, i as u32).unwrap(), Duration::from_secs(20)).await;
+    }
+    sim_stop.fire();
+    assert!(sim.await.unwrap().steps > 0);
+    stop.fire();
+    alloc.await.unwrap();
+    for d in futures::future::join_all(dens).await {
+        assert_eq!(d.unwrap().malformed, 0, "every density server took version 2");
+    }
+    for c in futures::future::join_all(ctls).await {
+        assert!(c.unwrap().region.is_some());
     }
     drop(map_pub);
     node.shutdown().await;
