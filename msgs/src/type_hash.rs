@@ -32,6 +32,11 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("geometry_msgs/msg/Vector3", include_str!("../ros/geometry_msgs/msg/Vector3.msg")),
     ("nav_msgs/msg/MapMetaData", include_str!("../ros/nav_msgs/msg/MapMetaData.msg")),
     ("nav_msgs/msg/OccupancyGrid", include_str!("../ros/nav_msgs/msg/OccupancyGrid.msg")),
+    ("rcl_interfaces/msg/FloatingPointRange", include_str!("../ros/rcl_interfaces/msg/FloatingPointRange.msg")),
+    ("rcl_interfaces/msg/IntegerRange", include_str!("../ros/rcl_interfaces/msg/IntegerRange.msg")),
+    ("rcl_interfaces/msg/ListParametersResult", include_str!("../ros/rcl_interfaces/msg/ListParametersResult.msg")),
+    ("rcl_interfaces/msg/ParameterDescriptor", include_str!("../ros/rcl_interfaces/msg/ParameterDescriptor.msg")),
+    ("rcl_interfaces/msg/SetParametersResult", include_str!("../ros/rcl_interfaces/msg/SetParametersResult.msg")),
     ("rcl_interfaces/msg/Log", include_str!("../ros/rcl_interfaces/msg/Log.msg")),
     ("rcl_interfaces/msg/Parameter", include_str!("../ros/rcl_interfaces/msg/Parameter.msg")),
     ("rcl_interfaces/msg/ParameterEvent", include_str!("../ros/rcl_interfaces/msg/ParameterEvent.msg")),
@@ -51,6 +56,20 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("visualization_msgs/msg/MarkerArray", include_str!("../ros/visualization_msgs/msg/MarkerArray.msg")),
     ("visualization_msgs/msg/MeshFile", include_str!("../ros/visualization_msgs/msg/MeshFile.msg")),
     ("visualization_msgs/msg/UVCoordinate", include_str!("../ros/visualization_msgs/msg/UVCoordinate.msg")),
+];
+
+/// `(service type name, .srv text)`: each gives `<name>_Request` and `<name>_Response` (the
+/// request and reply topics of a Jazzy service advertise those two hashes).
+pub const SERVICES: &[(&str, &str)] = &[
+    ("rcl_interfaces/srv/DescribeParameters", include_str!("../ros/rcl_interfaces/srv/DescribeParameters.srv")),
+    ("rcl_interfaces/srv/GetParameterTypes", include_str!("../ros/rcl_interfaces/srv/GetParameterTypes.srv")),
+    ("rcl_interfaces/srv/GetParameters", include_str!("../ros/rcl_interfaces/srv/GetParameters.srv")),
+    ("rcl_interfaces/srv/ListParameters", include_str!("../ros/rcl_interfaces/srv/ListParameters.srv")),
+    ("rcl_interfaces/srv/SetParameters", include_str!("../ros/rcl_interfaces/srv/SetParameters.srv")),
+    (
+        "rcl_interfaces/srv/SetParametersAtomically",
+        include_str!("../ros/rcl_interfaces/srv/SetParametersAtomically.srv"),
+    ),
 ];
 
 /// One field of a `type_description_interfaces/IndividualTypeDescription`.
@@ -166,9 +185,18 @@ pub fn parse_msg(type_name: &str, text: &str) -> Result<Individual, TypeHashErro
     Ok(Individual { type_name: type_name.to_owned(), fields })
 }
 
-/// Every type of [`DEFINITIONS`], parsed.
+/// Every type of [`DEFINITIONS`] and the request and response types of [`SERVICES`], parsed.
 pub fn definitions() -> Result<BTreeMap<String, Individual>, TypeHashError> {
-    DEFINITIONS.iter().map(|(n, t)| parse_msg(n, t).map(|d| (n.to_string(), d))).collect()
+    let mut out: BTreeMap<String, Individual> =
+        DEFINITIONS.iter().map(|(n, t)| parse_msg(n, t).map(|d| (n.to_string(), d))).collect::<Result<_, _>>()?;
+    for (name, text) in SERVICES {
+        let (req, rep) = text.split_once("\n---").ok_or_else(|| TypeHashError(format!("{name}.srv: no '---' line")))?;
+        for (suffix, part) in [("_Request", req), ("_Response", rep)] {
+            let n = format!("{name}{suffix}");
+            out.insert(n.clone(), parse_msg(&n, part)?);
+        }
+    }
+    Ok(out)
 }
 
 fn json_str(s: &str, out: &mut String) {
@@ -247,7 +275,8 @@ pub fn type_hash(type_name: &str) -> Result<String, TypeHashError> {
     type_hash_in(type_name, &definitions()?)
 }
 
-/// The hashes of every type of [`DEFINITIONS`], by type name.
+/// The hashes of every type of [`definitions`], by type name (`pkg/msg/Type`,
+/// `pkg/srv/Type_Request`, `pkg/srv/Type_Response`).
 pub fn all_type_hashes() -> Result<BTreeMap<String, String>, TypeHashError> {
     let defs = definitions()?;
     defs.keys().map(|n| type_hash_in(n, &defs).map(|h| (n.clone(), h))).collect()
@@ -382,7 +411,7 @@ mod tests {
     #[test]
     fn every_definition_hashes() {
         let h = all_type_hashes().unwrap();
-        assert_eq!(h.len(), DEFINITIONS.len());
+        assert_eq!(h.len(), DEFINITIONS.len() + 2 * SERVICES.len());
         assert!(h.values().all(|v| v.len() == 7 + 64 && v.starts_with("RIHS01_")));
     }
 }

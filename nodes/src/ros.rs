@@ -26,17 +26,19 @@ pub fn context(domain: u16) -> Result<Context, NodeError> {
 }
 
 /// Makes the endpoints of `ctx` that are created from now on announce their REP-2011 type hash
-/// (`typehash=RIHS01_…;` in USER_DATA, as Jazzy's nodes do), for every message type of
-/// [`coverage_msgs::type_hash::DEFINITIONS`]; `ros2 topic info -v` then shows it.
+/// (`typehash=RIHS01_…;` in USER_DATA, as Jazzy's nodes do), for every type of
+/// [`coverage_msgs::type_hash::definitions`] (the parameter services' request and response types
+/// included); `ros2 topic info -v` then shows it.
 pub fn advertise_type_hashes(ctx: &Context) {
     match coverage_msgs::type_hash::all_type_hashes() {
         Ok(hashes) => {
             let dp = ctx.domain_participant();
             for (name, hash) in hashes {
-                // `pkg/msg/Type` → the DDS type `pkg::msg::dds_::Type_`.
-                if let Some((pkg, ty)) = name.split_once("/msg/") {
+                // `pkg/msg/Type` → the DDS type `pkg::msg::dds_::Type_` (`srv` likewise).
+                let mut parts = name.splitn(3, '/');
+                if let (Some(pkg), Some(kind), Some(ty)) = (parts.next(), parts.next(), parts.next()) {
                     dp.set_endpoint_user_data(
-                        &format!("{pkg}::msg::dds_::{ty}_"),
+                        &format!("{pkg}::{kind}::dds_::{ty}_"),
                         format!("typehash={hash};").as_bytes(),
                     );
                 }

@@ -68,11 +68,23 @@ def check_type_hashes(node):
                             ("subscription", node.get_subscriptions_info_by_topic(topic))):
             eps += [(topic, i.topic_type, f"{i.node_namespace.rstrip('/')}/{i.node_name}", kind,
                      str(i.topic_type_hash)) for i in infos if not i.node_name.startswith("interop_")]
+    # The parameter services' request and reply endpoints (hidden topics rq/…Request, rr/…Reply)
+    # advertise their request and response types' hashes, as rclpy's own services do.
+    for topic, _types in node.get_topic_names_and_types(no_demangle=True):
+        if not (topic.startswith("rq/") or topic.startswith("rr/")) or "interop_" in topic:
+            continue
+        for kind, infos in (("publisher", node.get_publishers_info_by_topic(topic, no_mangle=True)),
+                            ("subscription", node.get_subscriptions_info_by_topic(topic, no_mangle=True))):
+            eps += [(topic, i.topic_type.replace("::dds_::", "/").replace("::", "/").rstrip("_"),
+                     f"{i.node_namespace.rstrip('/')}/{i.node_name}", kind, str(i.topic_type_hash))
+                    for i in infos if not i.node_name.startswith("interop_")]
     own = type_hashes.own_hashes()
+    std = type_hashes.standard_hashes(sorted({e[1] for e in eps if "/srv/" in e[1]}))
     want, bad = {}, []
     for topic, typ, who, kind, h in sorted(eps):
         if typ not in want:
-            want[typ] = own[typ] if typ.startswith("coverage_swarm_msgs/") else rclpy_hash(node, typ)
+            want[typ] = own[typ] if typ.startswith("coverage_swarm_msgs/") else std[typ] if "/srv/" in typ \
+                else rclpy_hash(node, typ)
         if h != want[typ]:
             bad.append(f"{who} {kind} {topic} [{typ}]: {h}, expected {want[typ]}")
     check(not bad, f"{len(bad)} of {len(eps)} Rust endpoints advertise a wrong type hash:\n  " + "\n  ".join(bad[:30]))

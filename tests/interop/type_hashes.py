@@ -2,15 +2,16 @@
 """Write the REP-2011 type hashes (RIHS01) of every type coverage-msgs describes, computed by ROS's
 own tools, not by the Rust code they check:
 
-- the standard types: the hashes the Jazzy message packages (the wheels in .venv) ship in their
-  share/<pkg>/msg/<Type>.json, made by rosidl_generator_type_description at their build;
+- the standard types (and the request and response types of the standard services): the hashes
+  the Jazzy message packages (the wheels in .venv) ship in their share/<pkg>/{msg,srv}/<Type>.json,
+  made by rosidl_generator_type_description at their build;
 - the project's own msgs/msg/*.msg: converted to .idl by rosidl_adapter and hashed by
   rosidl_generator_type_description, as `rosidl_generate_interfaces` would.
 
     .venv/bin/python tests/interop/type_hashes.py           # writes msgs/tests/golden/type_hashes.txt
     .venv/bin/python tests/interop/type_hashes.py --check   # verifies the committed file
 
-One line per type: `<pkg>/msg/<Type> RIHS01_<hex>`, sorted.
+One line per type: `<pkg>/msg/<Type> RIHS01_<hex>` (`<pkg>/srv/<Type>_Request`, `_Response`), sorted.
 """
 
 import json
@@ -37,8 +38,10 @@ def share_dir() -> Path:
 def standard_hashes(names):
     out = {}
     for name in names:
-        pkg, _, typ = name.split("/")
-        js = json.loads((share_dir() / pkg / "msg" / f"{typ}.json").read_text())
+        pkg, kind, typ = name.split("/")
+        if kind == "srv":
+            typ = typ.rsplit("_", 1)[0]
+        js = json.loads((share_dir() / pkg / kind / f"{typ}.json").read_text())
         for h in js["type_hashes"]:
             if h["type_name"] == name:
                 out[name] = h["hash_string"]
@@ -76,6 +79,9 @@ def main():
     std = sorted(
         f"{p.parent.parent.name}/msg/{p.stem}"
         for p in (ROOT / "msgs" / "ros").glob("*/msg/*.msg")
+    ) + sorted(
+        f"{p.parent.parent.name}/srv/{p.stem}{part}"
+        for p in (ROOT / "msgs" / "ros").glob("*/srv/*.srv") for part in ("_Request", "_Response")
     )
     hashes = standard_hashes(std)
     missing = [n for n in std if n not in hashes]
