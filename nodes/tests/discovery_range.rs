@@ -35,13 +35,14 @@ async fn localhost_range_advertises_loopback_only_and_same_host_nodes_still_talk
     let (mut s1, mut s2) = (Box::pin(to_subnet.async_stream()), Box::pin(to_local.async_stream()));
     // Each way, publish until a sample arrives (one sent before the match is lost).
     let (mut got1, mut got2) = (false, false);
+    let mut resend = tokio::time::interval(Duration::from_millis(100));
     for _ in 0..150 {
         from_local.publish(PoseStamped::default()).unwrap();
         from_subnet.publish(PoseStamped::default()).unwrap();
         tokio::select! {
             Some(Ok(_)) = s1.next(), if !got1 => got1 = true,
             Some(Ok(_)) = s2.next(), if !got2 => got2 = true,
-            _ = tokio::time::sleep(Duration::from_millis(100)) => {}
+            _ = resend.tick() => {}
         }
         if got1 && got2 {
             break;
