@@ -372,6 +372,18 @@ mod tests {
         c
     }
 
+    /// The three regions' servers after 50 steps with every robot at its base.
+    fn warmed_up(plan: &Layer1Plan) -> (StepClock, Vec<DensityCore>) {
+        let clock = StepClock::new(plan.dt_s).unwrap();
+        let mut cores: Vec<DensityCore> = (1..=3).map(|j| serving(plan, j)).collect();
+        for k in 0..50 {
+            for c in &mut cores {
+                c.on_poses(pose_array(&plan.bases, clock.stamp(k))).unwrap();
+            }
+        }
+        (clock, cores)
+    }
+
     #[test]
     fn steps_equal_the_headless_world() {
         let (config, sc, plan) = setup();
@@ -490,13 +502,7 @@ mod tests {
     #[test]
     fn a_newer_version_is_taken_with_phi_kept_merged_regions_carry_it_and_extra_servers_retire() {
         let (config, sc, plan) = setup();
-        let clock = StepClock::new(plan.dt_s).unwrap();
-        let mut cores: Vec<DensityCore> = (1..=3).map(|j| serving(&plan, j)).collect();
-        for k in 0..50 {
-            for c in &mut cores {
-                c.on_poses(pose_array(&plan.bases, clock.stamp(k))).unwrap();
-            }
-        }
+        let (clock, mut cores) = warmed_up(&plan);
         let before: Vec<Vec<f64>> = cores.iter().map(|c| c.state().unwrap().snapshot()).collect();
         // Robot 1 (index 0) lost: same partition, φ kept bit for bit, robots re-allocated.
         let v2 = next_version(&config, &sc, &plan, &[1, 2, 3, 4, 5], 3);
@@ -545,13 +551,7 @@ mod tests {
     #[test]
     fn a_version_with_new_targets_is_taken_with_phi_carried_on_kept_squares_and_new_ones_fresh() {
         let (config, sc, plan) = setup();
-        let clock = StepClock::new(plan.dt_s).unwrap();
-        let mut cores: Vec<DensityCore> = (1..=3).map(|j| serving(&plan, j)).collect();
-        for k in 0..50 {
-            for c in &mut cores {
-                c.on_poses(pose_array(&plan.bases, clock.stamp(k))).unwrap();
-            }
-        }
+        let (_, mut cores) = warmed_up(&plan);
         let squares = |a: &RegionAssignment| -> BTreeSet<GridCell> {
             a.grid_centres.iter().map(|p| plan.field.cell_of(vec2(p))).collect()
         };
