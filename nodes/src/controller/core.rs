@@ -92,8 +92,11 @@ struct Task {
     plan: ControllerParams,
 }
 
+/// Keeps the newest receipt of a step: a re-sent step (start-up, the end of a run) carries the
+/// same content, and its receipt time is what the staleness checks of `--sync latest` read.
 fn ring_push<T>(r: &mut VecDeque<(u64, T)>, k: u64, v: T) {
-    if r.iter().any(|(s, _)| *s == k) {
+    if let Some(e) = r.iter_mut().find(|(s, _)| *s == k) {
+        e.1 = v;
         return;
     }
     r.push_back((k, v));
@@ -669,6 +672,41 @@ mod tests {
         assert_eq!((st[0].step, st[0].qp_solves), (0, 0), "over the steps before step 0");
         assert_eq!(c.out.commands, 1);
         assert_eq!(c.out.replays, 1);
+    }
+
+    /// Real-time start-up over a lossy link: the simulator re-sends step 0 until every robot has
+    /// answered it, so a robot whose first patch came long before its first poses (a lost
+    /// datagram) must answer once a re-sent patch is fresh, not wait forever on the first one's
+    /// age.
+    #[test]
+    fn latest_answers_a_resent_step_whose_first_patch_is_older_than_the_staleness_limit() {
+        let (_, _, plan) = setup();
+        let msgs = assignment_messages(&plan, Time::ZERO);
+        let mut server = DensityCore::new(1, StepWindow::default());
+        server.on_assignment(&msgs[0]).unwrap();
+        let id = msgs[0].robot_ids[0];
+        let stale = Duration::from_millis(500);
+        let mut c = ControllerCore::new(
+            id,
+            PoseSource::Swarm,
+            SyncPolicy::Latest,
+            50,
+            stale,
+            HardwareFacts::default(),
+            GainOverrides::default(),
+        );
+        for m in &msgs {
+            c.on_assignment(m).unwrap();
+        }
+        let clock = StepClock::new(plan.dt_s).unwrap();
+        let poses = pose_array(&plan.bases, clock.stamp(0));
+        let patch = server.on_poses(poses.clone()).unwrap().unwrap().patches[0].1.clone();
+        let t0 = Instant::now();
+        assert!(cmds(&c.on_patch(&patch, t0).unwrap()).is_empty(), "no poses yet");
+        // Step 0 re-sent: its patch again 550 ms later, the poses at last 600 ms after the first.
+        assert!(cmds(&c.on_patch(&patch, t0 + Duration::from_millis(550)).unwrap()).is_empty(), "no poses yet");
+        let outs = c.on_poses(&poses, t0 + Duration::from_millis(600)).unwrap();
+        assert_eq!(cmds(&outs).len(), 1, "step 0 answered with the re-sent, fresh patch");
     }
 
     #[test]

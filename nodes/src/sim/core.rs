@@ -305,7 +305,7 @@ impl SimCore {
                 let hold = self.answered_step[i] == Some(s) && u == v2(0.0, 0.0);
                 if newer {
                     self.answered_step[i] = Some(s);
-                    if let Some((_, at)) = self.sent_at.iter().find(|(sk, _)| *sk == s) {
+                    if let Some((_, at)) = self.sent_at.iter().find(|(sk, _)| *sk == s && s > 0) {
                         self.out.latencies[i].push(now.saturating_duration_since(*at));
                     }
                     self.latest_cmd[i] = Some((s, u, now));
@@ -671,6 +671,24 @@ mod tests {
         // A non-zero command for an old step is no hold.
         c.on_cmd(1, &twist_stamped(v2(1.0, 0.0), c.clock.stamp(0)), t0).unwrap();
         assert_eq!((c.out.holds, c.out.stale_dropped), (1, 1));
+    }
+
+    /// Step 0 is re-sent until every robot has answered: its answer time is start-up, not the
+    /// control loop, and stays out of the latency figures; later steps are measured from their
+    /// publication.
+    #[test]
+    fn real_time_latencies_leave_out_the_start_up_step() {
+        let t0 = Instant::now();
+        let mut c = SimCore::new(Mode::Realtime, plan(), 10.0, false, false, t0).unwrap();
+        let late = t0 + Duration::from_millis(900);
+        for i in 0..6 {
+            c.on_cmd(i, &twist_stamped(v2(0.1, 0.0), c.clock.stamp(0)), late).unwrap();
+        }
+        assert!(c.out.latencies.iter().all(Vec::is_empty), "{:?}", c.out.latencies);
+        let t1 = late + Duration::from_millis(20);
+        c.advance(Duration::from_secs(2), t1);
+        c.on_cmd(0, &twist_stamped(v2(0.1, 0.0), c.clock.stamp(1)), t1 + Duration::from_millis(3)).unwrap();
+        assert_eq!(c.out.latencies[0], vec![Duration::from_millis(3)]);
     }
 
     #[test]
