@@ -33,6 +33,9 @@ pub struct AllocatorCounters {
     pub maps: u64,
     /// Targets maps equal to the current targets (nothing to do).
     pub maps_unchanged: u64,
+    /// Targets maps that came sooner than `min_interval_s` after the last map taken: held, the
+    /// newest replacing an older one, and taken once the interval is over.
+    pub maps_deferred: u64,
 }
 
 pub struct AllocatorCore {
@@ -40,6 +43,11 @@ pub struct AllocatorCore {
     field: Field,
     t0: Instant,
     positions: Vec<Vec2>,
+    /// Least time between two plans made from maps (`adaptive.reallocation.min_interval_s`), so a
+    /// publisher flooding distinct maps cannot keep layer 1 re-planning.
+    map_interval_s: f64,
+    last_map_t: Option<f64>,
+    pending_map: Option<Vec<coverage_core::geom::GridCell>>,
     pub counters: AllocatorCounters,
 }
 
@@ -59,7 +67,16 @@ impl AllocatorCore {
         let models = plan.prepared.partitions[&s.regions].models.clone();
         let positions = layer1.bases.clone();
         let re = Reallocator::new(inputs, layer1, models, &c.adaptive.reallocation, 0.0);
-        AllocatorCore { re, field: c.field(), t0: now, positions, counters: AllocatorCounters::default() }
+        AllocatorCore {
+            re,
+            field: c.field(),
+            t0: now,
+            positions,
+            map_interval_s: c.adaptive.reallocation.min_interval_s,
+            last_map_t: None,
+            pending_map: None,
+            counters: AllocatorCounters::default(),
+        }
     }
 
     fn secs(&self, now: Instant) -> f64 {
@@ -112,15 +129,33 @@ impl AllocatorCore {
         let mut current = self.re.targets().to_vec();
         current.sort_by_key(|g| (g.iy, g.ix));
         if sorted == current {
+            // The newest map wins: one back to the current targets cancels a held one.
+            self.pending_map = None;
             self.counters.maps_unchanged += 1;
             return Ok(None);
         }
         let t = self.secs(now);
-        let (p, _) = self.re.retarget(t, &targets, &self.positions).map_err(bad)?;
+        if self.last_map_t.is_some_and(|last| t - last < self.map_interval_s) {
+            self.pending_map = Some(targets);
+            self.counters.maps_deferred += 1;
+            return Ok(None);
+        }
+        self.take_map(t, &targets).map(Some).map_err(bad)
+    }
+
+    fn take_map(&mut self, t: f64, targets: &[coverage_core::geom::GridCell]) -> Result<Layer1Plan, String> {
+        self.pending_map = None;
+        self.last_map_t = Some(t);
+        let (p, _) = self.re.retarget(t, targets, &self.positions)?;
         let p = p.clone();
         self.counters.maps += 1;
         self.counters.reallocations += 1;
-        Ok(Some(p))
+        Ok(p)
+    }
+
+    /// Whether a map waits for `min_interval_s` to pass since the last map taken.
+    pub fn map_pending(&self) -> bool {
+        self.pending_map.is_some()
     }
 
     /// The current targeted grids (the scenario's order until the first map, then map order).
@@ -131,6 +166,14 @@ impl AllocatorCore {
     /// The periodic check: a new plan version to publish, if membership changed.
     pub fn on_tick(&mut self, now: Instant) -> Option<Layer1Plan> {
         let t = self.secs(now);
+        if self.last_map_t.is_none_or(|last| t - last >= self.map_interval_s) {
+            if let Some(targets) = self.pending_map.take() {
+                match self.take_map(t, &targets) {
+                    Ok(p) => return Some(p),
+                    Err(e) => log::warn!("{}: a held map could not be taken: {e}", crate::topics::TARGETS),
+                }
+            }
+        }
         let p = self.re.poll(t, &self.positions)?.clone();
         self.counters.reallocations += 1;
         Some(p)
@@ -239,5 +282,44 @@ mod tests {
         assert_eq!((got.version, c.counters.maps, c.counters.reallocations), (2, 1, 1));
         // With re-allocation off the ticks change nothing.
         assert!(c.on_tick(t0 + Duration::from_secs(30)).is_none());
+    }
+
+    /// A publisher flooding distinct maps gets at most one plan per `min_interval_s`: a map that
+    /// comes sooner is held (the newest replacing an older one) and taken by the tick after the
+    /// interval; a map back to the current targets cancels the held one.
+    #[test]
+    fn maps_sooner_than_min_interval_wait_and_the_newest_is_taken() {
+        use crate::conv::targets_map;
+        use coverage_msgs::builtin_interfaces::Time;
+        let p = plan();
+        let c0 = &p.selection.config;
+        let interval = Duration::from_secs_f64(c0.adaptive.reallocation.min_interval_s);
+        let (f, t0) = (c0.field(), Instant::now());
+        let mut c = AllocatorCore::new(&p, t0);
+        let a = c0.targets("uniform").unwrap();
+        let b = a[1..].to_vec();
+        let map = |g: &[coverage_core::geom::GridCell]| targets_map(&f, g, Time::ZERO);
+        assert_eq!(c.on_map(&map(&a), t0).unwrap().expect("taken at once").version, 2);
+        let soon = t0 + interval / 10;
+        for (k, g) in [&p.prepared.targets, &a, &b].into_iter().cycle().take(300).enumerate() {
+            assert_eq!(c.on_map(&map(g), soon + Duration::from_micros(k as u64)).unwrap(), None, "map {k}");
+        }
+        assert!(c.map_pending());
+        assert!(c.on_tick(soon + interval / 2).is_none(), "not before the interval");
+        let got = c.on_tick(t0 + interval).expect("the held map");
+        let row_major = |g: &[coverage_core::geom::GridCell]| {
+            let mut v = g.to_vec();
+            v.sort_by_key(|c| (c.iy, c.ix));
+            v
+        };
+        assert_eq!((got.version, row_major(c.targets())), (3, row_major(&b)), "the newest held map");
+        assert_eq!((c.counters.maps, c.counters.maps_deferred), (2, 200));
+        assert!(!c.map_pending());
+        // A held map is cancelled by one back to the current targets.
+        let later = t0 + interval + interval / 10;
+        assert_eq!(c.on_map(&map(&a), later).unwrap(), None);
+        assert_eq!(c.on_map(&map(&b), later).unwrap(), None);
+        assert!(!c.map_pending());
+        assert!(c.on_tick(t0 + interval * 3).is_none());
     }
 }

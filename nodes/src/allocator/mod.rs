@@ -192,13 +192,25 @@ async fn adapt(
                     Ev::Map(r) => if let Some((m, _)) = inbox.decoded(topics::TARGETS, r) {
                         match core.on_map(&m, std::time::Instant::now()) {
                             Ok(Some(p)) => msgs = publish(&p, &format!("new targets map ({} grids)", core.targets().len()))?,
+                            Ok(None) if core.map_pending() => log::debug!(
+                                "{}: a map sooner than min_interval_s after the last one taken; held",
+                                topics::TARGETS
+                            ),
                             Ok(None) => log::debug!("{}: the current targets again; nothing changes", topics::TARGETS),
                             Err((k, why)) => inbox.drop(topics::TARGETS, k, &format!("{why}; the targets are unchanged")),
                         }
                     },
                 },
-                _ = tick.tick() => if let Some(p) = core.on_tick(std::time::Instant::now()) {
-                    msgs = publish(&p, "re-allocation")?;
+                _ = tick.tick() => {
+                    let held_map = core.map_pending();
+                    if let Some(p) = core.on_tick(std::time::Instant::now()) {
+                        let why = if held_map && !core.map_pending() {
+                            format!("new targets map ({} grids, held for min_interval_s)", core.targets().len())
+                        } else {
+                            "re-allocation".to_string()
+                        };
+                        msgs = publish(&p, &why)?;
+                    }
                 },
             }
         }
