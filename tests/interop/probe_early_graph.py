@@ -5,8 +5,8 @@ nodes start sees of their graph, against one that starts after them.
 
 Starts an rclpy node, then the demo layout (tests/interop/common.py) with swarm_viz, waits WAIT
 seconds (default 8) and prints the node, service and publisher counts both participants see, the
-nodes only the late one sees, and every participant's GUID prefix (to read a capture of
-scripts/rtps-sniff.py). Node logs go to out/interop/early_graph-d<domain>/.
+nodes only the late one sees, the `ros_discovery_info` writers (raw DDS topic) only the late one
+knows, and every participant's GUID prefix (to read a capture of scripts/rtps-sniff.py). Node logs go to out/interop/early_graph-d<domain>/.
 """
 import os, sys, time
 from pathlib import Path
@@ -45,6 +45,10 @@ try:
     print(f"early: nodes {len(e[0])} services {len(e[1])} /parameter_events pubs {e[2]} topics {len(e[3])} publishers {e[4]}")
     print(f"late : nodes {len(l[0])} services {len(l[1])} /parameter_events pubs {l[2]} topics {len(l[3])} publishers {l[4]}")
     print("nodes missing early:", sorted(l[0] - e[0]))
+    # The raw DDS writers of the graph topic each participant knows (its SEDP view), by prefix.
+    rdi = lambda n: {bytes(i.endpoint_gid[:12]).hex() for i in n.get_publishers_info_by_topic("ros_discovery_info", no_mangle=True)}
+    e_rdi, l_rdi = rdi(early), rdi(late)
+    print(f"ros_discovery_info writers: early knows {len(e_rdi)}, late {len(l_rdi)}; only late:", sorted(l_rdi - e_rdi))
     for i in late.get_publishers_info_by_topic("/parameter_events"):
         print("prefix", bytes(i.endpoint_gid[:12]).hex(), i.node_namespace, i.node_name)
     print("services missing early:", len(l[1] - e[1]), sorted(l[1] - e[1])[:8])
