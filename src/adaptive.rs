@@ -10,6 +10,8 @@ use coverage_core::adaptive::{
 use coverage_core::config::Config;
 use coverage_core::experiment::{layer1_plan, prepare, PreparedScenario};
 use coverage_core::layer1::Layer1Plan;
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -172,6 +174,32 @@ pub fn figure(path: &Path, x: &ExperimentResult, scenario: &str, l: usize) -> Re
 }
 
 /// A figure of mean ζ(t) of both variants with the given legend, caption lines and event times.
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The axes every adaptive figure shares: t from 0 to `t_end`, ζ from 0 to just above 1.
+fn zeta_chart<'a, 'b>(
+    body: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    t_end: f64,
+    y_desc: &str,
+) -> Result<Chart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(body)
+        .margin(12)
+        .margin_right(24)
+        .x_label_area_size(42)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, 0.0..1.02)?;
+    chart
+        .configure_mesh()
+        .light_line_style(RGBColor(242, 242, 242))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .x_desc("t (s)")
+        .y_desc(y_desc)
+        .label_style(font(14.0))
+        .axis_desc_style(font(15.0))
+        .draw()?;
+    Ok(chart)
+}
+
 fn figure_with(path: &Path, x: &ExperimentResult, legend: [&str; 2], lines: &[String], ev: &[f64]) -> Result<()> {
     ensure_font()?;
     let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
@@ -183,21 +211,7 @@ fn figure_with(path: &Path, x: &ExperimentResult, legend: [&str; 2], lines: &[St
     let body = header(&root, &format!("Adaptive layer 1: {}", x.title), &legend, 2)?;
     let body = footer(&body, &lines)?;
     let t_end = a.t_s.last().copied().unwrap_or(1.0);
-    let mut chart = ChartBuilder::on(&body)
-        .margin(12)
-        .margin_right(24)
-        .x_label_area_size(42)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t_end, 0.0..1.02)?;
-    chart
-        .configure_mesh()
-        .light_line_style(RGBColor(242, 242, 242))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .x_desc("t (s)")
-        .y_desc("ζ(t)")
-        .label_style(font(14.0))
-        .axis_desc_style(font(15.0))
-        .draw()?;
+    let mut chart = zeta_chart(&body, t_end, "ζ(t)")?;
     for &t in ev {
         chart.draw_series(DashedLineSeries::new([(t, 0.0), (t, 1.02)], 6, 4, RGBColor(120, 120, 120).into()))?;
     }
@@ -447,6 +461,236 @@ pub fn write_holes(
             &[h.at_s],
         )
         .with_context(|| format!("drawing {}", png.display()))?;
+        files.push(png);
+    }
+    Ok(files)
+}
+
+/// Experiment (e): a long mission with batteries. The variants, in order: no batteries (the
+/// paper, the reference), batteries with the static plan (a charging robot's region is left to
+/// its teammates), batteries with online re-allocation (the others cover it).
+pub struct BatteryResult {
+    pub variants: Vec<(&'static str, Vec<AdaptiveRun>)>,
+    pub config: Config,
+}
+
+pub const BATTERY_VARIANTS: [&str; 3] =
+    ["no batteries (the paper)", "batteries, static plan", "batteries, re-allocation"];
+
+/// Runs experiment (e) on `starts` starts of `scenario` with ℓ = `l` for `duration_s`, with
+/// `config`'s `adaptive.battery` parameters (turned on) and `adaptive.reallocation` rules.
+pub fn run_battery(config: &Config, scenario: &str, l: usize, starts: usize, duration_s: f64) -> Result<BatteryResult> {
+    let mut cfg = config.clone();
+    cfg.adaptive.reallocation.enabled = true;
+    cfg.adaptive.battery.enabled = true;
+    cfg.validate().map_err(|e| anyhow::anyhow!("--battery: {e}"))?;
+    let mut off = cfg.clone();
+    off.adaptive.battery.enabled = false;
+    let sc: PreparedScenario = prepare(&cfg, scenario, &[l])?;
+    let jobs: Vec<(usize, usize)> = (0..starts).flat_map(|s| [(s, 0), (s, 1), (s, 2)]).collect();
+    let runs: Vec<(usize, AdaptiveRun)> = jobs
+        .par_iter()
+        .map(|&(s, v)| {
+            let c = if v == 0 { &off } else { &cfg };
+            (v, run_adaptive(c, &sc, l, s, duration_s, &[], v == 2))
+        })
+        .collect();
+    let mut variants: Vec<(&'static str, Vec<AdaptiveRun>)> =
+        BATTERY_VARIANTS.iter().map(|&n| (n, Vec::new())).collect();
+    for (v, r) in runs {
+        variants[v].1.push(r);
+    }
+    Ok(BatteryResult { variants, config: cfg })
+}
+
+/// Over the runs of one variant, per robot: mean charging time, mean flights home, least
+/// energy, least energy at a landing, largest delay of a flight home.
+fn robot_battery_rows(runs: &[AdaptiveRun]) -> Vec<(f64, f64, f64, f64, f64, f64)> {
+    let n = runs.first().map_or(0, |r| r.battery.len());
+    let m = runs.len().max(1) as f64;
+    (0..n)
+        .map(|i| {
+            let b = || runs.iter().map(move |r| &r.battery[i]);
+            (
+                b().map(|x| x.charging_s).sum::<f64>() / m,
+                b().map(|x| x.away_s).sum::<f64>() / m,
+                b().map(|x| x.returns as f64).sum::<f64>() / m,
+                b().map(|x| x.min_energy_j).fold(f64::INFINITY, f64::min),
+                b().map(|x| x.min_landing_j).fold(f64::INFINITY, f64::min),
+                b().map(|x| x.worst_delay_s).fold(f64::NEG_INFINITY, f64::max),
+            )
+        })
+        .collect()
+}
+
+/// The Markdown summary of experiment (e).
+pub fn battery_markdown(x: &BatteryResult, scenario: &str, l: usize) -> String {
+    let b = &x.config.adaptive.battery;
+    let r = &x.config.adaptive.reallocation;
+    let starts = x.variants.first().map_or(0, |v| v.1.len());
+    let end = x.variants.first().and_then(|v| v.1.first()).and_then(|r| r.t_s.last().copied()).unwrap_or(0.0);
+    let mut s = String::from("# Adaptive layer 1: batteries and charging\n\n");
+    let _ = writeln!(
+        s,
+        "Scenario `{scenario}`, ℓ = {l}, {starts} starts each, {end:.0} s, headless. Batteries of {} Wh, \
+         {} W hovering + {} J/m travelled, reserve {} of the capacity, charging at {} W, robot i of n starting at \
+         (1 − {}·i/n) of the capacity; landing within {} m of the base. Re-allocation: left at once when flying \
+         home, back after {} s of steady reports once charged, at most one re-allocation per {} s.\n",
+        b.capacity_wh,
+        b.hover_power_w,
+        b.travel_energy_j_per_m,
+        b.reserve_fraction,
+        b.charge_power_w,
+        b.initial_spread_fraction,
+        b.landing_radius_m,
+        r.rejoin_after_s,
+        r.min_interval_s
+    );
+    let _ = writeln!(
+        s,
+        "| variant | mean ζ, 0–300 s | 300–900 s | 900–{e:.0} s | whole run | flights home per robot | charging per robot (s) | away per robot (s) | least energy (J) | least at landing (J) | largest delay home (s) | re-allocations per run |",
+        e = end
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for (name, runs) in &x.variants {
+        let c = mean_curve(runs);
+        let plans = runs.iter().map(|r| r.plans.len()).sum::<usize>() as f64 / runs.len().max(1) as f64;
+        let rows = robot_battery_rows(runs);
+        let cells = if rows.is_empty() {
+            "– | – | – | – | – | –".to_string()
+        } else {
+            let k = rows.len() as f64;
+            format!(
+                "{:.2} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2}",
+                rows.iter().map(|r| r.2).sum::<f64>() / k,
+                rows.iter().map(|r| r.0).sum::<f64>() / k,
+                rows.iter().map(|r| r.1).sum::<f64>() / k,
+                rows.iter().map(|r| r.3).fold(f64::INFINITY, f64::min),
+                rows.iter().map(|r| r.4).fold(f64::INFINITY, f64::min),
+                rows.iter().map(|r| r.5).fold(f64::NEG_INFINITY, f64::max),
+            )
+        };
+        let _ = writeln!(
+            s,
+            "| {name} | {:.4} | {:.4} | {:.4} | {:.4} | {cells} | {plans:.1} |",
+            window_mean(&c, 0.0, 300.0),
+            window_mean(&c, 300.0, 900.0),
+            window_mean(&c, 900.0, end),
+            window_mean(&c, 0.0, end),
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nPer robot (mean over the starts; least and largest over every start), capacity {:.0} J, reserve {:.0} J:\n",
+        b.capacity_j(),
+        b.reserve_j()
+    );
+    let _ = writeln!(
+        s,
+        "| variant | robot | start charge (J) | flights home | charging (s) | away (s) | least energy (J) | least at landing (J) | largest delay home (s) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for (name, runs) in x.variants.iter().skip(1) {
+        let rows = robot_battery_rows(runs);
+        for (i, r) in rows.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} |",
+                i + 1,
+                b.initial_energy_j(i, rows.len()),
+                r.2,
+                r.0,
+                r.1,
+                r.3,
+                r.4,
+                r.5
+            );
+        }
+    }
+    s
+}
+
+/// `t_s` and the mean ζ of each variant, one row a second.
+pub fn battery_csv(x: &BatteryResult) -> String {
+    let curves: Vec<MeanCurve> = x.variants.iter().map(|(_, r)| mean_curve(r)).collect();
+    let mut s = String::from("t_s,zeta_no_batteries,zeta_batteries_static,zeta_batteries_reallocation\n");
+    let len = curves.iter().map(|c| c.t_s.len()).min().unwrap_or(0);
+    for k in 0..len {
+        let t = curves[0].t_s[k];
+        if (t - t.round()).abs() > 1e-6 {
+            continue;
+        }
+        let _ = write!(s, "{t:.0}");
+        for c in &curves {
+            let _ = write!(s, ",{:.6}", c.zeta[k]);
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The figure of experiment (e): mean ζ(t) of the three variants, smoothed over 10 s.
+pub fn battery_figure(path: &Path, x: &BatteryResult, scenario: &str, l: usize) -> Result<()> {
+    ensure_font()?;
+    let curves: Vec<MeanCurve> = x.variants.iter().map(|(_, r)| mean_curve(r)).collect();
+    let cols = [colour(7), colour(3), colour(0)];
+    let legend: Vec<(String, RGBColor)> = x.variants.iter().zip(cols).map(|((n, _), c)| (n.to_string(), c)).collect();
+    let b = &x.config.adaptive.battery;
+    let starts = x.variants.first().map_or(0, |v| v.1.len());
+    let least = x
+        .variants
+        .iter()
+        .flat_map(|(_, runs)| runs.iter().flat_map(|r| r.battery.iter().map(|b| b.min_energy_j)))
+        .fold(f64::INFINITY, f64::min);
+    let lines = [
+        format!(
+            "Mean ζ(t) over {starts} starts of {scenario}, ℓ = {l}, each point the mean of the 10 s before it. Lower is better covered."
+        ),
+        format!(
+            "Batteries of {} Wh ({} W hovering, {} J/m), home when the energy to fly there plus a {} reserve is left, charging at {} W.",
+            b.capacity_wh, b.hover_power_w, b.travel_energy_j_per_m, b.reserve_fraction, b.charge_power_w
+        ),
+        "Static plan: a charging robot's region is left to its teammates; re-allocation: the others share the regions."
+            .to_string(),
+        format!(
+            "Least energy of any robot over every run: {least:.0} J of {:.0} J (reserve {:.0} J): no robot ran empty.",
+            b.capacity_j(),
+            b.reserve_j()
+        ),
+    ];
+    let lines: Vec<&str> = lines.iter().map(String::as_str).collect();
+    let (w, h) = (1100u32, 520 + header_h(3, 3) + footer_h(lines.len()));
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let body = header(&root, "Adaptive layer 1: a 30-minute mission with batteries", &legend, 3)?;
+    let body = footer(&body, &lines)?;
+    let t_end = curves.first().and_then(|c| c.t_s.last().copied()).unwrap_or(1.0);
+    let mut chart = zeta_chart(&body, t_end, "ζ(t), 10 s mean")?;
+    for (c, col) in curves.iter().zip(cols) {
+        let pts: Vec<(f64, f64)> = (0..c.t_s.len())
+            .step_by(10)
+            .map(|k| {
+                let t = c.t_s[k];
+                (t, window_mean(c, (t - 10.0).max(0.0), t))
+            })
+            .collect();
+        chart.draw_series(LineSeries::new(pts, col.stroke_width(2)))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Writes experiment (e)'s summary, curves and figure into `out`; returns the files.
+pub fn write_battery(x: &BatteryResult, scenario: &str, l: usize, out: &Path, figures: bool) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let summary = out.join("battery-summary.md");
+    std::fs::write(&summary, battery_markdown(x, scenario, l))?;
+    let csv = out.join("adaptive-battery.csv");
+    std::fs::write(&csv, battery_csv(x))?;
+    let mut files = vec![summary, csv];
+    if figures {
+        let png = out.join("adaptive-battery.png");
+        battery_figure(&png, x, scenario, l).with_context(|| format!("drawing {}", png.display()))?;
         files.push(png);
     }
     Ok(files)

@@ -131,6 +131,10 @@ pub enum Command {
         /// When the grids are replaced (with --holes).
         #[arg(long = "holes-at-s", default_value_t = 60.0)]
         holes_at_s: f64,
+        /// Run experiment (e) instead: a mission with batteries (the config's `adaptive.battery`,
+        /// turned on), without batteries, with the static plan and with re-allocation.
+        #[arg(long)]
+        battery: bool,
     },
     /// Starts the nodes of a ROS 2 YAML launch spec and supervises them (see docs/launch.md).
     Launch {
@@ -281,6 +285,7 @@ where
             auto_l,
             holes,
             holes_at_s,
+            battery,
         } => {
             let cfg = load(&config)?;
             let l = match regions {
@@ -305,6 +310,13 @@ where
                 std::fs::write(out.join("auto-l-summary.md"), &md)?;
                 say(&md)?;
                 sayln!("wrote {} in {:.1} s", out.join("auto-l-summary.md").display(), t0.elapsed().as_secs_f64());
+                return Ok(());
+            }
+            if battery {
+                let x = crate::adaptive::run_battery(&cfg, &scenario, l, starts, d)?;
+                let files = crate::adaptive::write_battery(&x, &scenario, l, &out, !no_figures)?;
+                say(&crate::adaptive::battery_markdown(&x, &scenario, l))?;
+                sayln!("wrote {} files to {} in {:.1} s", files.len(), out.display(), t0.elapsed().as_secs_f64());
                 return Ok(());
             }
             if let Some(set) = holes {

@@ -47,6 +47,9 @@ pub const UNASSIGNED: usize = usize::MAX;
 pub struct AdaptiveConfig {
     #[serde(default)]
     pub reallocation: ReallocationConfig,
+    /// Batteries and charging (`crate::battery`); off unless given.
+    #[serde(default, skip_serializing_if = "crate::battery::BatteryConfig::is_default")]
+    pub battery: crate::battery::BatteryConfig,
 }
 
 impl AdaptiveConfig {
@@ -55,7 +58,8 @@ impl AdaptiveConfig {
     }
 
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
-        self.reallocation.validate(&format!("{prefix}.reallocation"))
+        self.reallocation.validate(&format!("{prefix}.reallocation"))?;
+        self.battery.validate(&format!("{prefix}.battery"))
     }
 }
 
@@ -138,6 +142,16 @@ impl Liveness {
         }
         if self.last_heard[i].is_none_or(|l| t > l) {
             self.last_heard[i] = Some(t);
+        }
+    }
+
+    /// Robot `i` says it leaves (flying home to charge): not a member from now on, at once.
+    /// It rejoins like a returning robot, once heard again for `rejoin_after_s`.
+    pub fn leave(&mut self, i: usize) {
+        if i < self.member.len() {
+            self.member[i] = false;
+            self.streak_since[i] = None;
+            self.last_heard[i] = None;
         }
     }
 
@@ -233,6 +247,12 @@ impl Reallocator {
 
     pub fn heard(&mut self, i: usize, t: f64) {
         self.liveness.heard(i, t);
+    }
+
+    /// Robot `i` leaves to charge ([`Liveness::leave`]); the next [`Reallocator::poll`] after
+    /// `min_interval_s` re-allocates without it.
+    pub fn leave(&mut self, i: usize) {
+        self.liveness.leave(i);
     }
 
     /// At time `t` with the robots at `positions`: a new plan when membership differs from
@@ -466,8 +486,12 @@ pub struct AdaptiveRun {
     pub zeta: Vec<f64>,
     /// Each re-allocation: (time, plan version, ℓ of its partition, members).
     pub plans: Vec<(f64, u32, usize, usize)>,
+    /// The members (0-based robots) of each plan of `plans`.
+    pub plan_robots: Vec<Vec<usize>>,
     pub travel_m: Vec<f64>,
     pub min_distance_m: f64,
+    /// Each robot's battery record (empty with batteries off).
+    pub battery: Vec<crate::battery::BatteryStats>,
 }
 
 /// At `t_s` the targeted grids become `targets` (a new map).
@@ -536,8 +560,16 @@ pub fn run_adaptive_holes(
         t_s: Vec::new(),
         zeta: Vec::new(),
         plans: Vec::new(),
+        plan_robots: Vec::new(),
         travel_m: Vec::new(),
         min_distance_m: f64::INFINITY,
+        battery: Vec::new(),
+    };
+    // Batteries (off: nothing below touches them, the run is today's).
+    let bmodel = config.adaptive.battery.enabled.then(|| crate::battery::BatteryModel::of_config(config));
+    let mut batt: Vec<crate::battery::RobotBattery> = match &bmodel {
+        Some(m) => (0..n).map(|i| crate::battery::RobotBattery::new(m, i, n)).collect(),
+        None => Vec::new(),
     };
     let field = config.field();
     let radii = sc.radii.clone();
@@ -568,6 +600,7 @@ pub fn run_adaptive_holes(
                         (0..n).map(|i| (p.region_of_robot[i] != UNASSIGNED).then(|| p.robot_task(i))).collect();
                     let members = tasks.iter().filter(|t| t.is_some()).count();
                     run.plans.push((t, p.version, p.l(), members));
+                    run.plan_robots.push((0..n).filter(|&i| tasks[i].is_some()).collect());
                     w.reassign(tasks, states);
                 } else {
                     observer = Some(states);
@@ -591,9 +624,40 @@ pub fn run_adaptive_holes(
                 }
             }
         }
+        if let Some(m) = &bmodel {
+            use crate::battery::{Mode, Transition};
+            for i in (0..n).filter(|&i| alive[i]) {
+                let d = (w.positions()[i] - bases[i]).norm();
+                match batt[i].before_step(m, t, d) {
+                    Some(Transition::GoHome) => {
+                        w.set_homing(i, Some(bases[i]));
+                        re.leave(i);
+                    }
+                    // Without re-allocation a charged robot resumes its region at once.
+                    Some(Transition::Charged) if !reallocation => {
+                        batt[i].take_off();
+                        w.set_active(i, true, None);
+                    }
+                    _ => {}
+                }
+                // With re-allocation a charged robot waits landed until a plan holds it.
+                if reallocation
+                    && batt[i].mode == Mode::Ready
+                    && re.liveness().members()[i]
+                    && re.plan().region_of_robot[i] != UNASSIGNED
+                {
+                    batt[i].take_off();
+                    w.set_active(i, true, None);
+                }
+            }
+        }
         if reallocation {
             for (i, &on) in alive.iter().enumerate() {
-                if on {
+                // A robot flying home or charging is silent (it left); a charged one reports.
+                let away = batt.get(i).is_some_and(|b| {
+                    matches!(b.mode, crate::battery::Mode::Returning | crate::battery::Mode::Charging)
+                });
+                if on && !away {
                     re.heard(i, t);
                 }
             }
@@ -611,6 +675,14 @@ pub fn run_adaptive_holes(
                 };
                 let members = tasks.iter().filter(|t| t.is_some()).count();
                 run.plans.push((t, p.version, p.l(), members));
+                run.plan_robots.push((0..n).filter(|&i| tasks[i].is_some()).collect());
+                for (i, task) in tasks.iter().enumerate() {
+                    if task.is_some() {
+                        if let Some(b) = batt.get_mut(i) {
+                            b.take_off();
+                        }
+                    }
+                }
                 w.reassign(tasks, states);
             }
         }
@@ -622,10 +694,25 @@ pub fn run_adaptive_holes(
                 crate::world::step_region(d, &team, &pos, &[]);
             }
         }
+        if let Some(m) = &bmodel {
+            let t_end = k as f64 * dt;
+            for i in 0..n {
+                if !(alive[i] && w.active()[i]) {
+                    continue;
+                }
+                let u = w.last_outputs()[i].cbf.u;
+                let d = (w.positions()[i] - bases[i]).norm();
+                if batt[i].after_step(m, t_end, u, d) == Some(crate::battery::Transition::Landed) {
+                    w.set_homing(i, None);
+                    w.set_active(i, false, Some(bases[i]));
+                }
+            }
+        }
         if k % every == 0 || k == steps {
             sample(&w, &observer, &mut run);
         }
     }
+    run.battery = batt.into_iter().map(|b| b.stats).collect();
     run.travel_m = w.travel().to_vec();
     run.min_distance_m = w.min_distance();
     run
@@ -682,6 +769,31 @@ mod tests {
             f.update(t0 + 4.9);
             assert_eq!(f.members(), &[false], "cycle {cycle}");
         }
+    }
+
+    #[test]
+    fn a_robot_that_leaves_is_out_at_once_and_rejoins_after_a_steady_streak() {
+        let mut l = Liveness::new(2, &cfg());
+        for k in 0..=10 {
+            l.heard(0, k as f64 * 0.1);
+            l.heard(1, k as f64 * 0.1);
+        }
+        assert!(!l.update(1.0));
+        l.leave(1);
+        assert_eq!(l.members(), &[true, false], "out at once, no lost_after_s wait");
+        assert!(!l.update(1.0), "already out");
+        // Charged: heard again from t = 50; back once heard for rejoin_after_s (5 s).
+        for k in 0..=49 {
+            let t = 50.0 + 0.1 * k as f64;
+            l.heard(0, t);
+            l.heard(1, t);
+            l.update(t);
+        }
+        assert_eq!(l.members(), &[true, false], "4.9 s of streak");
+        l.heard(0, 55.0);
+        l.heard(1, 55.0);
+        assert!(l.update(55.0));
+        assert_eq!(l.members(), &[true, true]);
     }
 
     #[test]

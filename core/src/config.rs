@@ -705,6 +705,21 @@ impl Config {
         positive(self.control.approach_gain_per_s, "control.approach_gain_per_s")?;
         self.adaptive.validate("adaptive")?;
         self.control.cbf.validate("control.cbf")?;
+        if self.adaptive.battery.enabled {
+            // A full battery must bring a robot home from the field's far corner with the reserve.
+            let m = crate::battery::BatteryModel::of_config(self);
+            let diag = (v2(f.max_m[0], f.max_m[1]) - v2(f.min_m[0], f.min_m[1])).norm();
+            let need = m.return_threshold_j(diag);
+            check(
+                need < m.cfg.capacity_j(),
+                "adaptive.battery.capacity_wh",
+                format!(
+                    "a full battery ({:.0} J) cannot fly home across the field's diagonal ({diag:.1} m) with the \
+                     reserve: {need:.0} J needed",
+                    m.cfg.capacity_j()
+                ),
+            )?;
+        }
 
         let s = &self.simulation;
         positive(s.dt_s, "simulation.dt_s")?;

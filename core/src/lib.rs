@@ -10,6 +10,7 @@
 
 pub mod adaptive;
 pub mod auto_l;
+pub mod battery;
 pub mod cbf;
 pub mod config;
 pub mod coverage;

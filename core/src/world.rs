@@ -126,6 +126,9 @@ pub struct World {
     /// neither senses nor moves nor counts as an obstacle or a teammate.
     active: Vec<bool>,
     all_active: bool,
+    /// A robot flying home (batteries): its base. It flies there with the CBF-QP filtering its
+    /// command, counts as an obstacle, but senses nothing and is nobody's teammate.
+    homing: Vec<Option<Vec2>>,
 }
 
 impl World {
@@ -157,6 +160,7 @@ impl World {
             patch_bufs: Vec::new(),
             active: vec![true; n],
             all_active: true,
+            homing: vec![None; n],
         };
         w.min_distance = w.current_min_distance();
         w
@@ -201,8 +205,28 @@ impl World {
         self.rebuild_region_robots();
     }
 
+    /// Sends robot `i` home to `base` (`Some`, it keeps flying: see [`World::homing`]) or ends
+    /// that (`None`; the caller then lands it with [`World::set_active`] or puts it back to work).
+    pub fn set_homing(&mut self, i: usize, base: Option<Vec2>) {
+        if i >= self.homing.len() {
+            return;
+        }
+        self.homing[i] = base;
+        if base.is_some() {
+            self.active[i] = true;
+            self.all_active = self.active.iter().all(|&a| a);
+        }
+        self.rebuild_region_robots();
+    }
+
+    /// Where each robot flying home is going (None: not flying home).
+    pub fn homing(&self) -> &[Option<Vec2>] {
+        &self.homing
+    }
+
     /// A new allocation at the current step: `tasks` for every robot (`None`: the robot is
-    /// out), the partition's density `states` (carried or kept by the caller).
+    /// out; a robot flying home keeps flying home), the partition's density `states` (carried
+    /// or kept by the caller).
     pub fn reassign(&mut self, tasks: Vec<Option<RobotTask>>, states: Vec<DensityState>) {
         for (i, t) in tasks.into_iter().enumerate() {
             match t {
@@ -210,6 +234,7 @@ impl World {
                     self.tasks[i] = t;
                     self.active[i] = true;
                 }
+                None if self.homing[i].is_some() => {}
                 None => self.active[i] = false,
             }
         }
@@ -221,7 +246,7 @@ impl World {
     fn rebuild_region_robots(&mut self) {
         let mut rr = vec![Vec::new(); self.densities.len()];
         for t in &self.tasks {
-            if self.active[t.robot] && t.region < rr.len() {
+            if self.active[t.robot] && self.homing[t.robot].is_none() && t.region < rr.len() {
                 rr[t.region].push(t.robot);
             }
         }
@@ -253,6 +278,11 @@ impl World {
     ) -> (ControlOutput, Patch) {
         let t = &self.tasks[i];
         let p = self.pos[i];
+        if let Some(base) = self.homing[i] {
+            let others: Vec<Vec2> =
+                candidates.iter().filter(|&&k| k != i && self.active[k]).map(|&k| self.pos[k]).collect();
+            return (crate::battery::home_control(p, base, t.radius, &others, &self.params, scratch), patch);
+        }
         let d = &self.densities[t.region];
         d.patch_into(p, t.radius, &mut patch);
         let teammates: Vec<Vec2> =

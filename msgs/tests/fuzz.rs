@@ -14,7 +14,7 @@ use coverage_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue
 use coverage_msgs::geometry_msgs::*;
 use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use coverage_msgs::rosgraph_msgs::Clock;
-use coverage_msgs::sensor_msgs::CompressedImage;
+use coverage_msgs::sensor_msgs::{BatteryState, CompressedImage};
 use coverage_msgs::std_msgs::{ColorRGBA, Header};
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 use coverage_msgs::Validate;
@@ -131,6 +131,7 @@ fuzz_types! {
     fuzz_map_meta_data: MapMetaData = MapMetaData::default(), decode_only;
     fuzz_occupancy_grid: OccupancyGrid = OccupancyGrid { data: vec![1, 2, 3], ..OccupancyGrid::default() }, decode_only;
     fuzz_compressed_image: CompressedImage = CompressedImage::default(), decode_only;
+    fuzz_battery_state: BatteryState = BatteryState { cell_voltage: vec![4.0], ..BatteryState::default() }, decode_validated;
     fuzz_color: ColorRGBA = ColorRGBA::default(), decode_only;
     fuzz_uv: UVCoordinate = UVCoordinate::default(), decode_only;
     fuzz_mesh_file: MeshFile = MeshFile::default(), decode_only;

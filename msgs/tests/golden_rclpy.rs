@@ -20,7 +20,7 @@ use coverage_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue
 use coverage_msgs::geometry_msgs::*;
 use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use coverage_msgs::rosgraph_msgs::Clock;
-use coverage_msgs::sensor_msgs::CompressedImage;
+use coverage_msgs::sensor_msgs::{BatteryState, CompressedImage};
 use coverage_msgs::std_msgs::{ColorRGBA, Header};
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 use coverage_msgs::{RosMessage, Validate};
@@ -106,6 +106,7 @@ const TESTED: &[&str] = &[
     "nav_msgs__MapMetaData",
     "nav_msgs__OccupancyGrid",
     "sensor_msgs__CompressedImage",
+    "sensor_msgs__BatteryState",
     "visualization_msgs__UVCoordinate",
     "visualization_msgs__MeshFile",
     "visualization_msgs__Marker",
@@ -219,6 +220,18 @@ fn nav_msgs() {
     assert_eq!(o.data.len(), 21);
     assert_eq!(&o.data[..4], &[-1, 0, 100, 50]);
     assert_eq!(&o.data[14..16], &[-128, 127]);
+}
+
+#[test]
+fn battery_state() {
+    let (b, _) = golden::<BatteryState>("sensor_msgs__BatteryState");
+    assert_eq!((b.voltage, b.charge, b.percentage), (12.5, 0.25, 0.5));
+    assert_eq!(b.power_supply_status, BatteryState::POWER_SUPPLY_STATUS_DISCHARGING);
+    assert_eq!(b.power_supply_technology, BatteryState::POWER_SUPPLY_TECHNOLOGY_LIPO);
+    assert!(b.present);
+    assert_eq!(b.cell_voltage, [4.25, 4.125, 4.0]);
+    assert_eq!((b.location.as_str(), b.serial_number.as_str()), ("base_1", "sim"));
+    b.validate().unwrap();
 }
 
 #[test]

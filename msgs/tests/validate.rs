@@ -163,3 +163,27 @@ fn patch_with_nan() -> ValidationError {
     p.values[0] = f64::NAN;
     p.validate().unwrap_err()
 }
+
+#[test]
+fn battery_state_allows_unmeasured_nan_and_names_out_of_range_fields() {
+    use coverage_msgs::sensor_msgs::BatteryState;
+    let ok = BatteryState {
+        voltage: 12.0,
+        temperature: f32::NAN,
+        current: f32::NAN,
+        charge: 0.1,
+        capacity: 0.2,
+        design_capacity: f32::NAN,
+        percentage: 0.5,
+        power_supply_status: BatteryState::POWER_SUPPLY_STATUS_CHARGING,
+        present: true,
+        ..Default::default()
+    };
+    assert_eq!(ok.validate(), Ok(()));
+    assert_eq!(field_of(&BatteryState { percentage: 1.5, ..ok.clone() }), "percentage");
+    assert_eq!(field_of(&BatteryState { charge: -0.1, ..ok.clone() }), "charge");
+    assert_eq!(field_of(&BatteryState { voltage: f32::INFINITY, ..ok.clone() }), "voltage");
+    assert_eq!(field_of(&BatteryState { power_supply_status: 5, ..ok.clone() }), "power_supply_status");
+    assert_eq!(field_of(&BatteryState { power_supply_health: 9, ..ok.clone() }), "power_supply_health");
+    assert_eq!(field_of(&BatteryState { power_supply_technology: 9, ..ok }), "power_supply_technology");
+}

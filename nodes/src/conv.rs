@@ -7,6 +7,7 @@ use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::coverage_swarm_msgs::DensityPatch;
 use coverage_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Twist, TwistStamped};
 use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
+use coverage_msgs::sensor_msgs::BatteryState;
 use coverage_msgs::std_msgs::Header;
 use std::time::Duration;
 
@@ -98,6 +99,47 @@ pub fn pose_stamped(p: Vec2, stamp: Time) -> PoseStamped {
 
 pub fn pose_array(ps: &[Vec2], stamp: Time) -> PoseArray {
     PoseArray { header: Header::new(stamp, FRAME), poses: ps.iter().map(|p| pose(*p)).collect() }
+}
+
+/// `/robot_N/battery_state` of a battery holding `energy_j` (`landed`: at its base, charging):
+/// `charge`, `capacity` and `design_capacity` in Ah at the model's nominal voltage, `current`
+/// in A (negative while flying: the hover power alone, as the message is sent between steps),
+/// `percentage` E/C, status CHARGING on the ground below C, FULL on the ground at C,
+/// DISCHARGING in the air; LiPo, present; temperature and the cells unmeasured.
+pub fn battery_state(
+    model: &coverage_core::battery::BatteryModel,
+    energy_j: f64,
+    landed: bool,
+    robot: usize,
+    stamp: Time,
+) -> BatteryState {
+    let c = &model.cfg;
+    let v = c.voltage_v;
+    let ah = |j: f64| (j / 3600.0 / v) as f32;
+    let full = energy_j >= c.capacity_j();
+    let (status, current) = match (landed, full) {
+        (true, true) => (BatteryState::POWER_SUPPLY_STATUS_FULL, 0.0),
+        (true, false) => (BatteryState::POWER_SUPPLY_STATUS_CHARGING, c.charge_power_w / v),
+        (false, _) => (BatteryState::POWER_SUPPLY_STATUS_DISCHARGING, -c.hover_power_w / v),
+    };
+    BatteryState {
+        header: Header::new(stamp, format!("robot_{robot}")),
+        voltage: v as f32,
+        temperature: f32::NAN,
+        current: current as f32,
+        charge: ah(energy_j),
+        capacity: ah(c.capacity_j()),
+        design_capacity: ah(c.capacity_j()),
+        percentage: (energy_j / c.capacity_j()).clamp(0.0, 1.0) as f32,
+        power_supply_status: status,
+        power_supply_health: BatteryState::POWER_SUPPLY_HEALTH_GOOD,
+        power_supply_technology: BatteryState::POWER_SUPPLY_TECHNOLOGY_LIPO,
+        present: true,
+        cell_voltage: Vec::new(),
+        cell_temperature: Vec::new(),
+        location: format!("robot_{robot}"),
+        serial_number: String::new(),
+    }
 }
 
 pub fn twist_stamped(u: Vec2, stamp: Time) -> TwistStamped {

@@ -32,6 +32,10 @@ pub fn pose(robot: usize) -> String {
 pub fn cmd_vel(robot: usize) -> String {
     format!("/robot_{robot}/cmd_vel")
 }
+/// `/robot_N/battery_state`.
+pub fn battery_state(robot: usize) -> String {
+    format!("/robot_{robot}/battery_state")
+}
 /// `/robot_N/density_patch`.
 pub fn density_patch(robot: usize) -> String {
     format!("/robot_{robot}/density_patch")
@@ -122,6 +126,13 @@ pub const TOPICS: &[TopicSpec] = &[
         qos: QosClass::Stream,
         publisher: "swarm_sim",
         subscribers: "coverage_controller",
+    },
+    TopicSpec {
+        name: "/robot_N/battery_state",
+        type_name: "sensor_msgs/msg/BatteryState",
+        qos: QosClass::Stream,
+        publisher: "swarm_sim (with `adaptive.battery`)",
+        subscribers: "coverage_controller (with `--config` and `adaptive.battery`), external tools",
     },
     TopicSpec {
         name: "/clock",
@@ -240,6 +251,7 @@ mod tests {
     use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
     use coverage_msgs::nav_msgs::OccupancyGrid;
     use coverage_msgs::rosgraph_msgs::Clock;
+    use coverage_msgs::sensor_msgs::BatteryState;
     use coverage_msgs::visualization_msgs::MarkerArray;
     use coverage_msgs::RosMessage;
 
@@ -249,6 +261,7 @@ mod tests {
             (ASSIGNMENTS.to_owned(), RegionAssignment::TYPE_NAME),
             (POSES.to_owned(), PoseArray::TYPE_NAME),
             (pose(3), PoseStamped::TYPE_NAME),
+            (battery_state(2), BatteryState::TYPE_NAME),
             (CLOCK.to_owned(), Clock::TYPE_NAME),
             (DIAGNOSTICS.to_owned(), DiagnosticArray::TYPE_NAME),
             (density_patch(12), DensityPatch::TYPE_NAME),

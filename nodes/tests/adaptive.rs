@@ -2,6 +2,7 @@
 //! work within the documented time; restarting it brings the robot back into the allocation.
 
 mod common;
+use common::next_version;
 
 use common::*;
 use coverage_msgs::coverage_swarm_msgs::{DensityPatch, RegionAssignment};
@@ -11,36 +12,7 @@ use coverage_nodes::ros::{context, RosNode};
 use coverage_nodes::sim::{Mode, SimOptions};
 use coverage_nodes::topics;
 use futures::StreamExt;
-use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
-
-/// Reads assignments until a complete set of a version above `after` arrives; returns it.
-async fn next_version<I, E: std::fmt::Debug>(
-    st: &mut (impl futures::Stream<Item = Result<(RegionAssignment, I), E>> + Unpin),
-    after: u32,
-    deadline: Duration,
-) -> Vec<RegionAssignment> {
-    let mut by_version: BTreeMap<u32, BTreeMap<u32, RegionAssignment>> = BTreeMap::new();
-    let t0 = Instant::now();
-    loop {
-        let left = deadline
-            .checked_sub(t0.elapsed())
-            .unwrap_or_else(|| panic!("no version above {after} within {deadline:?}"));
-        let (a, _) = tokio::time::timeout(left, st.next())
-            .await
-            .unwrap_or_else(|_| panic!("no version above {after} within {deadline:?}"))
-            .unwrap()
-            .unwrap();
-        if a.plan_version <= after {
-            continue;
-        }
-        let set = by_version.entry(a.plan_version).or_default();
-        set.insert(a.region_index, a.clone());
-        if set.len() == a.region_count as usize {
-            return set.values().cloned().collect();
-        }
-    }
-}
 
 fn region_of(set: &[RegionAssignment], robot: u32) -> Option<u32> {
     set.iter().find(|a| a.robot_ids.contains(&robot)).map(|a| a.region_index)
@@ -100,11 +72,7 @@ async fn a_killed_controller_is_reallocated_and_taken_back_when_restarted() {
     let (domain, l) = (140, 3);
     let mut cfg = config(600.0);
     cfg.simulation.record_interval_s = 0.1;
-    let r = &mut cfg.adaptive.reallocation;
-    r.enabled = true;
-    r.lost_after_s = 1.5;
-    r.rejoin_after_s = 2.0;
-    r.min_interval_s = 0.5;
+    let r = common::fast_reallocation(&mut cfg);
     let (lost_after, rejoin_after) = (r.lost_after_s, r.rejoin_after_s);
     let plan = plan(cfg, l, 0);
     let layer1 = plan.layer1();

@@ -62,7 +62,7 @@ def build_messages():
     )
     from nav_msgs.msg import MapMetaData, OccupancyGrid
     from rosgraph_msgs.msg import Clock
-    from sensor_msgs.msg import CompressedImage
+    from sensor_msgs.msg import BatteryState, CompressedImage
     from std_msgs.msg import ColorRGBA, Header
     from visualization_msgs.msg import Marker, MarkerArray, MeshFile, UVCoordinate
 
@@ -127,6 +127,14 @@ def build_messages():
     add(UVCoordinate(u=0.5, v=-0.25))
     add(MeshFile(filename="m.dae", data=[9, 8, 7, 6, 5]))
     add(CompressedImage(header=header(5, 6, "cam"), format="png", data=[1, 2, 3]))
+    # 7-character frame_id: header ends at 20; seven float32, three uint8 and a bool end at 52; the
+    # cell_voltage length is 4-aligned (52), its floats follow.
+    add(BatteryState(header=header(30, 40, "robot_1"), voltage=12.5, temperature=25.0, current=-1.5, charge=0.25,
+                     capacity=0.5, design_capacity=0.5, percentage=0.5,
+                     power_supply_status=BatteryState.POWER_SUPPLY_STATUS_DISCHARGING,
+                     power_supply_health=BatteryState.POWER_SUPPLY_HEALTH_GOOD,
+                     power_supply_technology=BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO, present=True,
+                     cell_voltage=[4.25, 4.125, 4.0], cell_temperature=[], location="base_1", serial_number="sim"))
 
     strip = Marker(
         header=header(10, 20, "world"),

@@ -115,7 +115,13 @@ fn main() -> ExitCode {
             }
             check_run_length("--duration-s", d, dt, sel.robots).map_err(|e| NodeError::Usage(e.to_string()))?;
             let expect = Some((sel.scenario.clone(), sel.regions, sel.start));
-            let opts = SimOptions { duration_s: d, expect, ..opts };
+            let battery = sel
+                .config
+                .adaptive
+                .battery
+                .enabled
+                .then(|| coverage_core::battery::BatteryModel::of_config(&sel.config));
+            let opts = SimOptions { duration_s: d, expect, battery, ..opts };
             // Flags that are parameters (--rate-hz) and every `--ros-args -p`, by their rules.
             sim_param_table(&opts)?;
             Ok((sel, opts))

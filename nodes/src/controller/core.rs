@@ -17,6 +17,7 @@ use crate::assignment::{clock_of, controller_params_of, task_of};
 use crate::conv::{patch_from_msg, positions, twist_stamped, vec2, StepClock, FRAME};
 use crate::inbox::DropKind;
 use crate::window::{StepWindow, Verdict};
+use coverage_core::battery::{home_control, BatteryConfig, BatteryModel, HomeFlight, Mode};
 use coverage_core::cbf::CbfStats;
 use coverage_core::coverage::{control, ControlInputs, ControllerParams, RobotTask};
 use coverage_core::density::{Patch, RasterGeom, RegionRaster};
@@ -24,6 +25,7 @@ use coverage_core::geom::{v2, Vec2};
 use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment};
 use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
+use coverage_msgs::sensor_msgs::BatteryState;
 use coverage_msgs::std_msgs::Header;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -164,7 +166,21 @@ pub struct ControllerCore {
     /// (so the allocator hears it and can take it back in).
     excluded: Option<u32>,
     last_heartbeat: Option<Instant>,
+    /// Batteries: the return rule on `/robot_N/battery_state` (None: off).
+    battery: Option<CtlBattery>,
     pub out: ControllerOutcome,
+}
+
+/// The controller's battery: its config, the robot's base, the newest battery state (energy,
+/// its step, whether FULL) and where the robot is in its cycle.
+#[derive(Clone, Debug)]
+struct CtlBattery {
+    cfg: BatteryConfig,
+    base: Option<Vec2>,
+    /// (energy J, step of its stamp).
+    energy: Option<(f64, u64)>,
+    full: bool,
+    mode: Mode,
 }
 
 /// Wall time between two heartbeat statuses of a robot left out of the allocation.
@@ -205,8 +221,102 @@ impl ControllerCore {
             versions: Default::default(),
             excluded: None,
             last_heartbeat: None,
+            battery: None,
             out: ControllerOutcome::default(),
         }
+    }
+
+    /// Turns the return rule on (`adaptive.battery` of the config; see `coverage_core::battery`).
+    pub fn enable_battery(&mut self, cfg: BatteryConfig) {
+        self.battery = Some(CtlBattery { cfg, base: None, energy: None, full: false, mode: Mode::Working });
+    }
+
+    /// Where the robot is in its battery cycle (None: batteries off).
+    pub fn battery_mode(&self) -> Option<Mode> {
+        self.battery.as_ref().map(|b| b.mode)
+    }
+
+    /// `/robot_N/battery_state`: the energy (percentage × capacity) and, landed, whether full.
+    pub fn on_battery(&mut self, m: &BatteryState) -> Result<(), (DropKind, String)> {
+        let Some(t) = self.task.as_ref() else { return Ok(()) };
+        let Some(k) = t.clock.step(&m.header.stamp) else {
+            return Err((DropKind::Invalid, format!("stamp {:?} is not a step", m.header.stamp)));
+        };
+        let id = self.id;
+        let Some(b) = self.battery.as_mut() else { return Ok(()) };
+        if !m.percentage.is_finite() {
+            return Err((DropKind::Invalid, "percentage is not a number".into()));
+        }
+        if b.energy.is_none_or(|(_, s)| k >= s) {
+            b.energy = Some((f64::from(m.percentage) * b.cfg.capacity_j(), k));
+            b.full = m.power_supply_status == BatteryState::POWER_SUPPLY_STATUS_FULL;
+            if b.mode == Mode::Charging && b.full {
+                log::info!("robot {id}: charged; reporting again to be taken back in");
+                b.mode = Mode::Ready;
+            }
+        }
+        Ok(())
+    }
+
+    /// The battery's answer to step k (None: the robot works as usual). A working robot whose
+    /// energy (the newest battery state less the most it can have drawn since) is at or below
+    /// E_home(d) + E_reserve flies home; it answers from its poses alone (no patch needed), lands
+    /// within the landing radius (zero commands: swarm_sim charges it), and sends no status while
+    /// away, so the allocator loses it after `lost_after_s`. Charged, it holds still on the ground
+    /// and reports the heartbeat until a plan takes it back.
+    fn battery_answer(&mut self, k: u64, params: &ControllerParams) -> Option<Vec<ControllerOutput>> {
+        let t = self.task.as_ref()?;
+        let b = self.battery.as_mut()?;
+        let base = b.base?;
+        if b.mode == Mode::Ready && self.excluded.is_none() {
+            b.mode = Mode::Working;
+        }
+        let (&(p, _), pos) = (ring_get(&self.own, k)?, ring_get(&self.all, k)?);
+        let dt = t.clock.dt_ns as f64 * 1e-9;
+        let model = BatteryModel {
+            cfg: b.cfg.clone(),
+            flight: HomeFlight {
+                approach_gain_per_s: params.approach_gain,
+                max_speed_mps: params.cbf.max_speed_mps,
+                dt_s: dt,
+            },
+        };
+        let d = (p - base).norm();
+        if b.mode == Mode::Working {
+            let (e, s) = b.energy?;
+            let since = k.saturating_sub(s) as f64 * dt;
+            let worst = (model.cfg.hover_power_w
+                + model.cfg.travel_energy_j_per_m * std::f64::consts::SQRT_2 * params.cbf.max_speed_mps)
+                * since;
+            if e - worst > model.return_threshold_j(d) {
+                return None;
+            }
+            log::info!("robot {}: battery at {:.0} J, {d:.1} m from its base: flying home to charge", self.id, e);
+            b.mode = Mode::Returning;
+        }
+        if self.answered.is_some_and(|(ak, _)| k <= ak) {
+            return Some(Vec::new());
+        }
+        let u = match b.mode {
+            Mode::Returning if d > model.cfg.landing_radius_m => {
+                let me = self.me();
+                let others: Vec<Vec2> = (0..t.n).filter(|&i| i != me).map(|i| pos[i]).collect();
+                home_control(p, base, t.task.radius, &others, params, &mut self.scratch).cbf.u
+            }
+            Mode::Returning => {
+                log::info!("robot {}: landed at its base, charging", self.id);
+                b.mode = Mode::Charging;
+                v2(0.0, 0.0)
+            }
+            _ => v2(0.0, 0.0),
+        };
+        let stamp = t.clock.stamp(k);
+        self.out.commands += 1;
+        self.out.last_step = Some(k);
+        // Not on its coverage inputs: back at work, it waits for fresh ones without a stale event.
+        self.stale = true;
+        self.answered = Some((k, u));
+        Some(vec![ControllerOutput::Cmd(twist_stamped(u, stamp))])
     }
 
     /// A restarted simulator: inputs of steps far below the last answered one that keep coming
@@ -309,6 +419,13 @@ impl ControllerCore {
             self.raster = None;
         }
         self.excluded = None;
+        if let Some(b) = self.battery.as_mut() {
+            let at = a.robot_ids.iter().position(|&r| r == self.id);
+            b.base = b.base.or(at.and_then(|k| a.robot_bases.get(k)).map(vec2));
+            if b.mode == Mode::Ready {
+                b.mode = Mode::Working;
+            }
+        }
         self.versions.retain(|&v, _| v > a.plan_version);
         let accepted = Accepted {
             region: a.region_index,
@@ -446,6 +563,11 @@ impl ControllerCore {
 
     /// The staleness check (the shell calls it a few times per `stale_after`).
     pub fn on_tick(&mut self, now: Instant) -> Vec<ControllerOutput> {
+        let battery_mode = self.battery.as_ref().map(|b| b.mode);
+        if matches!(battery_mode, Some(Mode::Returning | Mode::Charging)) {
+            // Away: silent (the allocator loses it), and it needs no patch.
+            return Vec::new();
+        }
         if self.excluded.is_some() && self.last_heartbeat.is_none_or(|h| now.saturating_duration_since(h) >= HEARTBEAT)
         {
             self.last_heartbeat = Some(now);
@@ -459,6 +581,10 @@ impl ControllerCore {
             }
             outs.push(ControllerOutput::Status(self.status_msg(k, stamp, false, 0.0, 0.0)));
             return outs;
+        }
+        if battery_mode == Some(Mode::Ready) {
+            // Charged, on the ground until a plan takes it back: no patch is expected.
+            return Vec::new();
         }
         let (Some(first), false) = (self.last_pose_rx.or(self.last_patch_rx), self.stale) else { return Vec::new() };
         let pose_age = now.saturating_duration_since(self.last_pose_rx.unwrap_or(first));
@@ -498,6 +624,9 @@ impl ControllerCore {
     /// again, as a re-sent step at start-up or at the end of a run).
     fn try_answer(&mut self, k: u64, may_replay: bool, now: Instant) -> Vec<ControllerOutput> {
         let Some(params) = self.params() else { return Vec::new() };
+        if let Some(outs) = self.battery_answer(k, &params) {
+            return outs;
+        }
         let Some(t) = self.task.as_ref() else { return Vec::new() };
         let clock = t.clock;
         if let Some((ak, u)) = self.answered {
@@ -823,6 +952,76 @@ mod tests {
         mars.header.frame_id = "map_of_mars".into();
         assert!(c.on_patch(&mars, now).unwrap_err().1.contains("map_of_mars"));
         assert_eq!(cmds(&c.on_patch(&good, now).unwrap()).len(), 1);
+    }
+
+    fn battery(pct: f32, status: u8, k: u64, clock: StepClock) -> BatteryState {
+        BatteryState {
+            header: Header::new(clock.stamp(k), "robot_1"),
+            percentage: pct,
+            power_supply_status: status,
+            present: true,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_low_battery_sends_the_robot_home_silently_lands_it_and_a_full_one_brings_it_back() {
+        let (_, _, plan) = setup();
+        let msgs = assignment_messages(&plan, Time::ZERO);
+        let mut c = ControllerCore::new(
+            1,
+            PoseSource::Swarm,
+            SyncPolicy::Latest,
+            1,
+            Duration::from_secs(60),
+            HardwareFacts::default(),
+            GainOverrides::default(),
+        );
+        let cfg = BatteryConfig { enabled: true, ..Default::default() };
+        c.enable_battery(cfg.clone());
+        for m in &msgs {
+            c.on_assignment(m).unwrap();
+        }
+        let clock = StepClock::new(plan.dt_s).unwrap();
+        let base = plan.bases[0];
+        let mut pos = plan.bases.clone();
+        pos[0] = base + v2(3.0, 4.0); // 5 m from its base
+        let now = Instant::now();
+        // Full: no patch yet, so no command (the coverage path needs one).
+        c.on_battery(&battery(1.0, BatteryState::POWER_SUPPLY_STATUS_DISCHARGING, 0, clock)).unwrap();
+        assert!(c.on_poses(&pose_array(&pos, clock.stamp(1)), now).unwrap().is_empty());
+        assert_eq!(c.battery_mode(), Some(Mode::Working));
+        // 5 % (360 J) is below E_home(5 m) + 720 J: home along the line, at v_max, no status.
+        c.on_battery(&battery(0.05, BatteryState::POWER_SUPPLY_STATUS_DISCHARGING, 2, clock)).unwrap();
+        let outs = c.on_poses(&pose_array(&pos, clock.stamp(2)), now).unwrap();
+        assert_eq!(c.battery_mode(), Some(Mode::Returning));
+        assert!(statuses(&outs).is_empty(), "silent while away");
+        let u = velocity(cmds(&outs)[0]);
+        assert!((u - v2(-0.6, -0.8)).norm() < 1e-9, "{u:?}");
+        assert!(c.on_tick(now + Duration::from_secs(120)).is_empty(), "no stale zero, no heartbeat while away");
+        // Within the landing radius: zero, charging.
+        pos[0] = base + v2(0.03, 0.0);
+        let outs = c.on_poses(&pose_array(&pos, clock.stamp(3)), now).unwrap();
+        assert_eq!(velocity(cmds(&outs)[0]), v2(0.0, 0.0));
+        assert_eq!(c.battery_mode(), Some(Mode::Charging));
+        // Left out by the allocator meanwhile; full: ready, the heartbeat resumes.
+        let mut out = plan.clone();
+        out.version = 2;
+        out.region_of_robot[0] = coverage_core::adaptive::UNASSIGNED;
+        for m in &assignment_messages(&out, Time::ZERO) {
+            c.on_assignment(m).unwrap();
+        }
+        assert_eq!(c.excluded(), Some(2));
+        assert!(c.on_tick(now + Duration::from_secs(150)).is_empty(), "no heartbeat while charging");
+        c.on_battery(&battery(1.0, BatteryState::POWER_SUPPLY_STATUS_FULL, 500, clock)).unwrap();
+        assert_eq!(c.battery_mode(), Some(Mode::Ready));
+        let hb = c.on_tick(now + Duration::from_secs(200));
+        assert_eq!(statuses(&hb).len(), 1, "heartbeat: the allocator may take it back");
+        // Taken back: working again.
+        let mut back = plan.clone();
+        back.version = 3;
+        c.on_assignment(&assignment_messages(&back, Time::ZERO)[plan.region_of_robot[0]]).unwrap();
+        assert_eq!(c.battery_mode(), Some(Mode::Working));
     }
 
     #[test]

@@ -24,6 +24,7 @@ use crate::topics;
 use coverage_core::coverage::ControllerParams;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment};
 use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
+use coverage_msgs::sensor_msgs::BatteryState;
 use futures::StreamExt;
 use ros2_client::{Context, ParameterValue};
 use std::future::Future;
@@ -69,6 +70,10 @@ pub struct ControllerOptions {
     /// A ControllerStatus every this many steps (≥ 1), and whenever the fallback or stale count or
     /// `inside_region` changes.
     pub status_every: u64,
+    /// Batteries (`adaptive.battery` of a config): read `/robot_N/battery_state` and fly home
+    /// by the return rule (needs positions from `/swarm/poses` or `/robot_N/pose`: a robot
+    /// flying home gets no patches). None: off.
+    pub battery: Option<coverage_core::battery::BatteryConfig>,
     pub ros: RosArgs,
 }
 
@@ -81,6 +86,7 @@ impl ControllerOptions {
             pose_source: PoseSource::default(),
             sync: SyncPolicy::default(),
             status_every: STATUS_EVERY,
+            battery: None,
             ros: RosArgs::default(),
         }
     }
@@ -172,7 +178,15 @@ pub async fn run_coverage_controller(
         approach_gain_per_s: start_gain("approach_gain_per_s"),
         barrier_gain: start_gain("barrier_gain"),
     };
+    if opts.battery.is_some() && opts.pose_source == PoseSource::Patch {
+        return Err(NodeError::Usage(
+            "batteries need --pose-source swarm or topic: a robot flying home to charge gets no patches".into(),
+        ));
+    }
     let mut core = ControllerCore::new(id, opts.pose_source, opts.sync, opts.status_every, stale_after, facts, gains);
+    if let Some(b) = &opts.battery {
+        core.enable_battery(b.clone());
+    }
     let mut shutdown = fuse_shutdown(shutdown);
     let (ns, name) = opts.ros.node_name(&format!("/robot_{}", opts.robot), "coverage_controller");
     let (mut node, mut param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
@@ -205,6 +219,15 @@ pub async fn run_coverage_controller(
         None => futures::stream::pending().boxed(),
     };
     let mut patch_stream = Box::pin(patch_sub.async_stream());
+    let battery_name = topics::battery_state(opts.robot);
+    let battery_sub = match &opts.battery {
+        Some(_) => Some(node.subscription::<BatteryState>(&battery_name, &topics::qos_of(&battery_name, 1))?),
+        None => None,
+    };
+    let mut battery_stream = match &battery_sub {
+        Some(s) => s.async_stream().boxed(),
+        None => futures::stream::pending().boxed(),
+    };
     let mut stale_timer = stale_check_period(stale_after);
     let mut waiting = tokio::time::interval(Duration::from_secs(5));
     waiting.tick().await;
@@ -256,6 +279,10 @@ pub async fn run_coverage_controller(
                 Some((m, _)) => core.on_patch(&m, Instant::now()).map_err(|(k, w)| (patch_name.as_str(), k, w)),
                 None => Ok(Vec::new()),
             },
+            Some(r) = battery_stream.next() => match inbox.accept(&battery_name, r) {
+                Some((m, _)) => core.on_battery(&m).map(|()| Vec::new()).map_err(|(k, w)| (battery_name.as_str(), k, w)),
+                None => Ok(Vec::new()),
+            },
             _ = stale_timer.tick() => Ok(core.on_tick(Instant::now())),
             _ = waiting.tick(), if !core.assigned() => {
                 log::info!("robot {id}: waiting for its assignment on {} (is task_allocator running on this ROS_DOMAIN_ID?)",
@@ -284,8 +311,8 @@ pub async fn run_coverage_controller(
         .iter()
         .map(|t| inbox.dropped_of(t, DropKind::Undecodable) + inbox.dropped_of(t, DropKind::Invalid))
         .sum();
-    drop((assign_stream, pose_stream, poses_stream, patch_stream));
-    drop((assign_sub, pose_sub, poses_sub, patch_sub));
+    drop((assign_stream, pose_stream, poses_stream, patch_stream, battery_stream));
+    drop((assign_sub, pose_sub, poses_sub, patch_sub, battery_sub));
     drop(cmd_pub);
     drop(status_pub);
     node.shutdown().await;

@@ -57,11 +57,17 @@ pub struct SimOutcome {
     pub rerequests: u64,
     /// Real-time mode: timer ticks that were late by more than a period.
     pub missed_ticks: u64,
-    /// Real-time mode: pose publish → first cmd_vel for that step, per robot.
+    /// Real-time mode: pose publish → first cmd_vel for that step, per robot, for the steps after
+    /// step 0 (step 0 is the start-up handshake: it is re-sent until every robot has answered,
+    /// and its answer time is discovery's, not the control loop's).
     pub latencies: Vec<Vec<Duration>>,
     pub wall_time: Duration,
     /// False if stopped by the shutdown signal before the duration was reached.
     pub completed: bool,
+    /// Each robot's battery energy at the end (J; empty with batteries off).
+    pub battery_j: Vec<f64>,
+    /// Steps each robot spent landed at its base (batteries on).
+    pub landed_steps: Vec<u64>,
 }
 
 /// Lockstep: what the shell does while a step waits ([`SimCore::lockstep_wait`]).
@@ -130,7 +136,20 @@ pub struct SimCore {
     warn_outside: RateLimited,
     warn_clamp: RateLimited,
     warn_timeout: RateLimited,
+    warn_empty: RateLimited,
+    /// Batteries (`adaptive.battery`): the model, each robot's energy and whether it is landed.
+    pub battery: Option<SimBatteries>,
     pub out: SimOutcome,
+}
+
+/// swarm_sim's batteries: the physics only ([`coverage_core::battery::BatteryModel::physics_step`]).
+/// A robot within the landing radius of its base with a zero command is landed: it charges;
+/// every other robot flies and drains. Robot i of n starts with the model's initial charge.
+#[derive(Clone, Debug)]
+pub struct SimBatteries {
+    pub model: coverage_core::battery::BatteryModel,
+    pub energy_j: Vec<f64>,
+    pub landed: Vec<bool>,
 }
 
 impl SimCore {
@@ -192,6 +211,8 @@ impl SimCore {
             warn_outside: RateLimited::default(),
             warn_clamp: RateLimited::default(),
             warn_timeout: RateLimited::default(),
+            warn_empty: RateLimited::default(),
+            battery: None,
             out: SimOutcome {
                 record,
                 steps: 0,
@@ -212,6 +233,8 @@ impl SimCore {
                 latencies: vec![Vec::new(); n],
                 wall_time: Duration::ZERO,
                 completed: false,
+                battery_j: Vec::new(),
+                landed_steps: Vec::new(),
             },
             pos,
             plan,
@@ -221,6 +244,14 @@ impl SimCore {
         }
         c.check_safety(now);
         Ok(c)
+    }
+
+    /// Turns the batteries on (robots at their bases, landed).
+    pub fn enable_batteries(&mut self, model: coverage_core::battery::BatteryModel) {
+        let n = self.n();
+        let energy_j = (0..n).map(|i| model.cfg.initial_energy_j(i, n)).collect();
+        self.battery = Some(SimBatteries { model, energy_j, landed: vec![true; n] });
+        self.out.landed_steps = vec![0; n];
     }
 
     pub fn n(&self) -> usize {
@@ -496,6 +527,18 @@ impl SimCore {
             self.robots[i].speed_mps = u.norm();
             integrate(&mut self.pos[i], &mut self.travel[i], *u, dt);
         }
+        if let Some(b) = self.battery.as_mut() {
+            for (i, u) in us.iter().enumerate() {
+                let at_base = (self.pos[i] - self.plan.bases[i]).norm() <= b.model.cfg.landing_radius_m;
+                b.landed[i] = at_base && *u == v2(0.0, 0.0);
+                b.energy_j[i] = b.model.physics_step(b.energy_j[i], *u, b.landed[i]);
+                self.out.landed_steps[i] += u64::from(b.landed[i]);
+                if b.energy_j[i] <= 0.0 {
+                    let id = i + 1;
+                    self.warn_empty.warn(now, || format!("robot {id}: battery empty"));
+                }
+            }
+        }
         self.k += 1;
         let d = min_pairwise_distance(&self.pos);
         self.min_d = self.min_d.min(d);
@@ -552,6 +595,7 @@ impl SimCore {
     /// its latest status (lockstep: the status of the final step, exactly the run's).
     pub fn finish(mut self, wall: Duration) -> SimOutcome {
         self.out.steps = self.k;
+        self.out.battery_j = self.battery.as_ref().map(|b| b.energy_j.clone()).unwrap_or_default();
         self.rec.samples.t_s.shrink_to_fit();
         let mut out = self.out;
         out.record.samples = self.rec.samples;

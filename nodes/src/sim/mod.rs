@@ -38,6 +38,7 @@ use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionAssignment, Reg
 use coverage_msgs::diagnostic_msgs::DiagnosticArray;
 use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
 use coverage_msgs::rosgraph_msgs::Clock;
+use coverage_msgs::sensor_msgs::BatteryState;
 use futures::stream::{select_all, StreamExt};
 use ros2_client::{Context, Gid, ParameterValue, Publisher};
 use std::collections::BTreeMap;
@@ -91,6 +92,9 @@ pub struct SimOptions {
     pub expect: Option<(String, usize, usize)>,
     /// Take `/robot_N/cmd_vel` only from the writer of node `/robot_N/coverage_controller`.
     pub cmd_from_controller_only: bool,
+    /// Batteries (`adaptive.battery` of the config): integrated per robot and published on
+    /// `/robot_N/battery_state` once a simulated second. None: off.
+    pub battery: Option<coverage_core::battery::BatteryModel>,
     pub ros: RosArgs,
 }
 
@@ -112,6 +116,7 @@ impl Default for SimOptions {
             diagnostics_rate_hz: 2.0,
             expect: None,
             cmd_from_controller_only: true,
+            battery: None,
             ros: RosArgs::default(),
         }
     }
@@ -322,6 +327,13 @@ pub async fn run_swarm_sim(
     let mut core =
         SimCore::new(opts.mode, plan, opts.duration_s, opts.record_every_step, opts.keep_trajectory, Instant::now())
             .map_err(NodeError::Usage)?;
+    if let Some(m) = &opts.battery {
+        let m = coverage_core::battery::BatteryModel {
+            flight: coverage_core::battery::HomeFlight { dt_s: core.plan.dt_s, ..m.flight },
+            ..m.clone()
+        };
+        core.enable_batteries(m);
+    }
     let (n, l) = (core.n(), core.l());
     let clock = core.clock;
     let dt = core.plan.dt_s;
@@ -334,6 +346,25 @@ pub async fn run_swarm_sim(
         all: node.publisher::<PoseArray>(topics::POSES, &q)?,
     };
     let diag_pub = node.publisher::<DiagnosticArray>(topics::DIAGNOSTICS, &q)?;
+    let battery_pubs = match &core.battery {
+        Some(_) => (1..=n)
+            .map(|i| {
+                let t = topics::battery_state(i);
+                node.publisher::<BatteryState>(&t, &topics::qos_of(&t, l))
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        None => Vec::new(),
+    };
+    // Once a simulated second.
+    let battery_every = ((1.0 / core.plan.dt_s).round() as u64).max(1);
+    let publish_batteries = |core: &SimCore, k: u64| {
+        if let Some(b) = core.battery.as_ref().filter(|_| k.is_multiple_of(battery_every)) {
+            for (i, p) in battery_pubs.iter().enumerate() {
+                let m = crate::conv::battery_state(&b.model, b.energy_j[i], b.landed[i], i + 1, clock.stamp(k));
+                publish(p, m, "battery_state");
+            }
+        }
+    };
     let mut diag = Diagnostics::default();
     let mut diag_timer = diagnostics_timer(opts.diagnostics_rate_hz);
     let cmd_names: Vec<String> = (1..=n).map(topics::cmd_vel).collect();
@@ -368,6 +399,7 @@ pub async fn run_swarm_sim(
     let mut last_progress = Instant::now();
 
     pubs.step(&clock, 0, &core.pos, true);
+    publish_batteries(&core, 0);
     let mut started = false;
     let mut finishing = false;
     let mut deadline = tokio::time::Instant::now() + opts.startup_timeout;
@@ -544,6 +576,7 @@ pub async fn run_swarm_sim(
         }
         let k = core.advance(opts.cmd_timeout, Instant::now());
         pubs.step(&clock, k, &core.pos, opts.mode == Mode::Lockstep);
+        publish_batteries(&core, k);
         if opts.mode == Mode::Realtime {
             clock_due = Some(tokio::time::Instant::now() + period / 2);
         }

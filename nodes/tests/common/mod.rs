@@ -13,9 +13,10 @@ use coverage_nodes::sim::{run_swarm_sim, SimOptions, SimOutcome};
 use coverage_nodes::topics::ASSIGNMENTS as ASSIGNMENTS_TOPIC;
 use futures::StreamExt;
 use ros2_client::Context;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
@@ -172,4 +173,43 @@ where
     let controllers = futures::future::join_all(ctls).await.into_iter().map(Result::unwrap).collect();
     drop(ctx);
     SystemRun { sim: out, controllers, densities }
+}
+
+/// Reads assignments until a complete set of a version above `after` arrives; returns it.
+pub async fn next_version<I, E: std::fmt::Debug>(
+    st: &mut (impl futures::Stream<Item = Result<(RegionAssignment, I), E>> + Unpin),
+    after: u32,
+    deadline: Duration,
+) -> Vec<RegionAssignment> {
+    let mut by_version: BTreeMap<u32, BTreeMap<u32, RegionAssignment>> = BTreeMap::new();
+    let t0 = Instant::now();
+    loop {
+        let left = deadline
+            .checked_sub(t0.elapsed())
+            .unwrap_or_else(|| panic!("no version above {after} within {deadline:?}"));
+        let (a, _) = tokio::time::timeout(left, st.next())
+            .await
+            .unwrap_or_else(|_| panic!("no version above {after} within {deadline:?}"))
+            .unwrap()
+            .unwrap();
+        if a.plan_version <= after {
+            continue;
+        }
+        let set = by_version.entry(a.plan_version).or_default();
+        set.insert(a.region_index, a.clone());
+        if set.len() == a.region_count as usize {
+            return set.values().cloned().collect();
+        }
+    }
+}
+
+/// Re-allocation on, with timings short enough for a test run (lost after 1.5 s, back after 2 s,
+/// at most one change per 0.5 s); returns the section.
+pub fn fast_reallocation(cfg: &mut Config) -> &coverage_core::adaptive::ReallocationConfig {
+    let r = &mut cfg.adaptive.reallocation;
+    r.enabled = true;
+    r.lost_after_s = 1.5;
+    r.rejoin_after_s = 2.0;
+    r.min_interval_s = 0.5;
+    r
 }
