@@ -3,8 +3,9 @@
 #   bash tests/interop/run.sh [test_name ...]     (default: every tests/interop/test_*.py)
 # Creates/reuses .venv (scripts/setup-venv.sh), builds the release binaries (a no-op when up to date;
 # INTEROP_NO_BUILD=1 or BIN_DIR=<dir> skips it; INTEROP_PROFILE=debug uses target/debug), then runs
-# each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE, default 70 or 85 by PID, + the test's index)
-# with a 120 s timeout. Node logs: out/interop/<test>-d<domain>/.
+# each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE, default 70 or 86 by PID, + the test's index)
+# with a 120 s timeout (a test file may set another with a line `# interop-timeout-s: N`).
+# Node logs: out/interop/<test>-d<domain>/.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 cd "$ROOT"
@@ -17,21 +18,22 @@ if [[ "${INTEROP_NO_BUILD:-0}" != 1 && -z "${BIN_DIR:-}" ]]; then
 fi
 export BIN_DIR="${BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/$profile}"
 # Domains 70..101: below 102, so DDS ports stay out of Linux's ephemeral range (32768+); the cargo tests use 60..65.
-# A run of n tests uses base + 0..n-1 for the tests and base + n..2n-1 for retries (at most 16 domains).
+# A run of n tests uses base + 0..n-1 for the tests and base + n.. for its retries, 16 domains in all.
 base="${INTEROP_DOMAIN_BASE:-$((70 + 16 * ($$ % 2)))}"
 if [[ $# -gt 0 ]]; then tests=("$@"); else tests=(tests/interop/test_*.py); fi
-if [[ ${#tests[@]} -gt 8 ]]; then echo "run.sh: more than 7 tests: widen the domain ranges" >&2; exit 2; fi
+if [[ ${#tests[@]} -gt 12 ]]; then echo "run.sh: more than 12 tests: widen the domain ranges" >&2; exit 2; fi
 fails=0; retries=0; i=0
 for t in "${tests[@]}"; do
   [[ -f "$t" ]] || t="tests/interop/${t%.py}.py"
   d=$((base + i)); i=$((i + 1))
-  rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t" || rc=$?
-  if [[ $rc -eq 3 ]]; then
+  limit=$(sed -n 's/^# interop-timeout-s: *\([0-9]\+\).*/\1/p' "$t" | head -1); limit="${limit:-120}"
+  rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 "$limit" "$ROOT/.venv/bin/python" "$t" || rc=$?
+  if [[ $rc -eq 3 && $((${#tests[@]} + retries)) -lt 16 ]]; then
     # Exit 3 = a Rust node hung in its start-up (never logged its first line). Cause found and fixed in
     # vendor/rustdds (a discovery deadlock, PATCHED.md); the retry stays as a guard and is reported.
-    retries=$((retries + 1)); d=$((base + ${#tests[@]} + i - 1))
+    d=$((base + ${#tests[@]} + retries)); retries=$((retries + 1))
     echo "RETRY $t on ROS_DOMAIN_ID=$d (a node hung at start-up)"
-    rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 120 "$ROOT/.venv/bin/python" "$t" || rc=$?
+    rc=0; ROS_DOMAIN_ID=$d timeout -s TERM -k 10 "$limit" "$ROOT/.venv/bin/python" "$t" || rc=$?
   fi
   [[ $rc -eq 0 ]] || fails=$((fails + 1))
 done

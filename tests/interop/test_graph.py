@@ -6,9 +6,7 @@ type and, for the project's own messages, to the one rosidl computes from msgs/m
 (tests/interop/type_hashes.py).
 
 The listing is checked from an rclpy participant that joins after the nodes are up (like `ros2 node list`
-run against a running system). The test's first participant, which existed before the nodes started,
-is also asked, for information only: its node list has been seen to miss some Rust nodes for good (their
-`ros_discovery_info` sample did not arrive; topics and data are unaffected) — see the interop notes.
+run against a running system); test_early_graph checks participants that existed before the nodes.
 """
 import sys
 from pathlib import Path
@@ -148,9 +146,6 @@ def body(node, procs):
     finally:
         late.destroy_node()
         ctx.try_shutdown()
-    early_missing = EXPECTED_NODES - set(node.get_node_names_and_namespaces())
-    print(f"info: the participant that started before the nodes sees {len(EXPECTED_NODES) - len(early_missing)}"
-          f"/{len(EXPECTED_NODES)} of them" + (f" (missing {sorted(early_missing)})" if early_missing else ""))
 
 
 if __name__ == "__main__":

@@ -155,9 +155,8 @@ def decayed_near_robots(g, first, robots, pos):
 
 
 def body(early, procs):
-    # RViz as the README says to run it: started after the nodes, in its own participant. A
-    # participant already running when the nodes start (the harness's `early` node) was once seen to
-    # miss a writer for 20 s (README, known limits); test_graph reports what such a participant sees.
+    # RViz started after the nodes, in its own participant (test_early_graph covers participants
+    # that exist before the nodes).
     check_rviz_config()
     alloc = allocation()
     regions = alloc["region_list"]
