@@ -41,18 +41,15 @@ GAIN = 0.02  # 1/s: small enough that γ_p (c − p) stays inside the ±1 m/s bo
 
 
 def call(node, request, what, timeout=10.0):
-    """`request()` sends one service request and returns its future. Sent once more if the first gets
-    no answer: `wait_for_services` sees the server's request reader matched, but the server's
-    response writer may not have matched this client's response reader yet, and a volatile response
-    sent before that match is lost (seen once in ~15 runs, 2026-12-16). The retry is printed."""
-    for attempt in (1, 2):
-        fut, deadline = request(), time.monotonic() + timeout
-        while not fut.done() and time.monotonic() <= deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if fut.done():
-            return fut.result()
-        print(f"info: no answer to {what} within {timeout} s (attempt {attempt})")
-    raise AssertionError(f"no answer to {what} within {timeout} s, twice")
+    """`request()` sends one service request and returns its future; its answer, within `timeout`.
+    Sent once: a request sent right after `wait_for_services` is answered even when the server
+    has not yet matched this client's response reader (it holds the reply until then)."""
+    fut, deadline = request(), time.monotonic() + timeout
+    while not fut.done() and time.monotonic() <= deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if fut.done():
+        return fut.result()
+    raise AssertionError(f"no answer to {what} within {timeout} s")
 
 
 def value_of(pv):
