@@ -11,10 +11,17 @@
   periodic HEARTBEAT, 3 s later (its default heartbeat period). So each answer must come well inside
   those 3 s: the bound below is half of it, a property of the repair path, not a speed target (the
   latency figures: scripts/measure-first-request.py).
+- single samples: 20 fresh rclpy publishers (each its own participant, as `ros2 topic pub --once` is,
+  with its QoS: reliable, volatile, keep-last 1) wait for task_allocator's `/swarm/targets`
+  subscription, publish one map each (a bad one: the allocator refuses it with a warning and
+  changes nothing) and stay up; every map reaches the allocator within the same bound. (`/clock`
+  is best effort, as rclcpp's clock subscription: a sample sent before the reader matched its
+  writer is not repaired there, in Jazzy's nodes either.)
 - sim time: with an rclpy `/clock` publisher (rosgraph_msgs/msg/Clock) at a fixed time T, the node's
   parameter event after a set is stamped T: the node's clock follows a standard `/clock` publisher
   (vendor/ros2-client-patches: its spinner subscribed `/clock` as builtin_interfaces/msg/Time).
 """
+import re
 import sys
 import time
 from pathlib import Path
@@ -30,6 +37,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
+from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 
 TRIES = 20
@@ -93,6 +101,71 @@ def follows_sim_time(node, procs):
         node.destroy_publisher(clock_pub)
 
 
+def bad_map(i: int):
+    """A /swarm/targets map the allocator refuses (0.5 m cells on its 1 m grid), distinct per try."""
+    m = OccupancyGrid()
+    m.header.frame_id = "world"
+    m.header.stamp = Time(sec=i)
+    m.info.resolution, m.info.width, m.info.height = 0.5, 20, 20
+    m.info.origin.position.x = m.info.origin.position.y = -0.5
+    m.info.origin.orientation.w = 1.0
+    m.data = [100] * 400
+    return m
+
+
+def refusals(log) -> int:
+    """Maps the allocator has refused so far, from its rate-limited warnings (one line a second at
+    most, counting the ones it held back: "(N times since the last report)")."""
+    n = 0
+    for line in log.read_text(errors="replace").splitlines():
+        if "/swarm/targets: dropped a sample" in line:
+            m = re.search(r"\((\d+) times since the last report\)", line)
+            n += int(m[1]) if m else 1
+    return n
+
+
+def single_samples(procs):
+    """TRIES fresh participants each publish one map once the allocator's reader has matched;
+    returns the delays until the allocator's warning for it."""
+    log = procs.logdir / "task_allocator.log"
+    wait_logs(procs, {"task_allocator": "region 3/3:"}, 20)
+    delays, last_line = [], None
+    for i in range(TRIES):
+        # The allocator logs at most one refusal a second: start each try after that window.
+        if last_line is not None:
+            time.sleep(max(0.0, 1.1 - (time.monotonic() - last_line)))  # the node's documented log rate
+        before = refusals(log)
+        ctx = Context()
+        rclpy.init(context=ctx)
+        try:
+            node = rclpy.create_node(f"single_sample_{i}", context=ctx)
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            pub = node.create_publisher(OccupancyGrid, "/swarm/targets",
+                                        QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+            deadline = time.monotonic() + 20
+            while pub.get_subscription_count() == 0:
+                check(time.monotonic() < deadline, f"try {i}: no /swarm/targets subscription matched within 20 s")
+                ex.spin_once(timeout_sec=0.01)
+            t0 = time.monotonic()
+            pub.publish(bad_map(i))
+            seen = None
+            while seen is None and time.monotonic() - t0 < 2 * FAST_DDS_HEARTBEAT_PERIOD_S + 2:
+                ex.spin_once(timeout_sec=0.01)
+                if refusals(log) > before:
+                    seen = time.monotonic() - t0
+            procs.check_alive()
+            check(seen is not None, f"try {i}: the single map of a fresh publisher never reached the allocator "
+                                    f"(delivered so far: {[round(d, 3) for d in delays]})")
+            delays.append(seen)
+            last_line = time.monotonic()
+            ex.shutdown()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=ctx)
+    return delays
+
+
 def body(node, procs):
     procs.start("swarm_viz", "swarm_viz", "--ros-args", "-p", "use_sim_time:=true")
     wait_logs(procs, {"swarm_viz": "swarm_viz: ROS_DOMAIN_ID"}, 20)
@@ -111,6 +184,13 @@ def body(node, procs):
                     f"{slow} s; bound {BOUND_S} s): a sample sent before the reader matched its writer was "
                     f"repaired only by the writer's heartbeat period")
     follows_sim_time(node, procs)
+    procs.start("task_allocator", "task_allocator")
+    delays = single_samples(procs)
+    print(f"info: {TRIES} single samples from fresh publishers refused by the allocator after "
+          f"{min(delays) * 1e3:.0f}–{max(delays) * 1e3:.0f} ms (reading its log included)")
+    slow = [round(d, 3) for d in delays if d >= BOUND_S]
+    check(not slow, f"{len(slow)} of {TRIES} single samples waited for a periodic HEARTBEAT (seen after {slow} s; "
+                    f"bound {BOUND_S} s)")
 
 
 if __name__ == "__main__":
