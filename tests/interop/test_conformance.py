@@ -24,6 +24,7 @@
 import re
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -45,14 +46,28 @@ FAST_DDS_HEARTBEAT_PERIOD_S = 3.0
 BOUND_S = FAST_DDS_HEARTBEAT_PERIOD_S / 2
 
 
-def first_request(i: int):
-    """One fresh participant: (seconds from sending to the answer, the answer or None)."""
+@contextmanager
+def fresh_participant(name: str):
+    """An rclpy node in a Context of its own (its own DDS participant, as each `ros2` command
+    has) and its executor; shut down on exit."""
     ctx = Context()
     rclpy.init(context=ctx)
     try:
-        node = rclpy.create_node(f"first_request_{i}", context=ctx)
+        node = rclpy.create_node(name, context=ctx)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
+        try:
+            yield node, ex
+        finally:
+            ex.shutdown()
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def first_request(i: int):
+    """One fresh participant: (seconds from sending to the answer, the answer or None)."""
+    with fresh_participant(f"first_request_{i}") as (node, ex):
         cli = node.create_client(GetParameters, "/swarm_viz/get_parameters")
         check(cli.wait_for_service(timeout_sec=20.0), f"try {i}: /swarm_viz/get_parameters not seen within 20 s")
         t0 = time.monotonic()
@@ -60,12 +75,7 @@ def first_request(i: int):
         while not fut.done() and time.monotonic() - t0 < 2 * FAST_DDS_HEARTBEAT_PERIOD_S + 2:
             ex.spin_once(timeout_sec=0.01)
         dt = time.monotonic() - t0
-        res = fut.result() if fut.done() else None
-        ex.shutdown()
-        node.destroy_node()
-        return dt, res
-    finally:
-        rclpy.try_shutdown(context=ctx)
+        return dt, fut.result() if fut.done() else None
 
 
 SIM_TIME = Time(sec=1234, nanosec=500_000_000)
@@ -135,12 +145,7 @@ def single_samples(procs):
         if last_line is not None:
             time.sleep(max(0.0, 1.1 - (time.monotonic() - last_line)))  # the node's documented log rate
         before = refusals(log)
-        ctx = Context()
-        rclpy.init(context=ctx)
-        try:
-            node = rclpy.create_node(f"single_sample_{i}", context=ctx)
-            ex = SingleThreadedExecutor(context=ctx)
-            ex.add_node(node)
+        with fresh_participant(f"single_sample_{i}") as (node, ex):
             pub = node.create_publisher(OccupancyGrid, "/swarm/targets",
                                         QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
             deadline = time.monotonic() + 20
@@ -159,10 +164,6 @@ def single_samples(procs):
                                     f"(delivered so far: {[round(d, 3) for d in delays]})")
             delays.append(seen)
             last_line = time.monotonic()
-            ex.shutdown()
-            node.destroy_node()
-        finally:
-            rclpy.try_shutdown(context=ctx)
     return delays
 
 
