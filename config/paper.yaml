@@ -49,7 +49,7 @@ control:
   cbf:
     collision_distance_m: 0.15  # D
     barrier_gain: 10.0          # γ
-    max_speed_mps: 1.0          # −u_lb = u_ub
+    max_speed_mps: 1.0          # −u_lb = u_ub per axis: |u_x|, |u_y| ≤ 1 m/s, speeds up to √2 m/s
 
 simulation:
   dt_s: 0.02

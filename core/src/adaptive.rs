@@ -27,75 +27,19 @@
 //! Robots that are not members have [`UNASSIGNED`] as their region in the plan.
 
 use crate::density::{DensityModel, DensityState};
-use crate::error::{check, positive};
 use crate::geom::{Field, GridCell, Vec2};
 use crate::layer1::Layer1Plan;
 use crate::maco::{maco, MacoParams};
 use crate::region::Region;
 use crate::world::{allocation_problem, density_models, partition, World};
-use crate::ConfigError;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
+pub use crate::config::adaptive::{AdaptiveConfig, ReallocationConfig};
+
 /// The region of a robot that is not in the allocation (lost, or not yet rejoined).
 pub const UNASSIGNED: usize = usize::MAX;
-
-/// `adaptive:` in the config. Everything is off by default (the paper's static framework).
-#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AdaptiveConfig {
-    #[serde(default)]
-    pub reallocation: ReallocationConfig,
-    /// Batteries and charging (`crate::battery`); off unless given.
-    #[serde(default, skip_serializing_if = "crate::battery::BatteryConfig::is_default")]
-    pub battery: crate::battery::BatteryConfig,
-}
-
-impl AdaptiveConfig {
-    pub fn is_default(&self) -> bool {
-        *self == AdaptiveConfig::default()
-    }
-
-    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
-        self.reallocation.validate(&format!("{prefix}.reallocation"))?;
-        self.battery.validate(&format!("{prefix}.battery"))
-    }
-}
-
-/// `adaptive.reallocation`: when a robot counts as lost or back, and how often layer 1 may re-run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ReallocationConfig {
-    /// Re-allocate online (the allocator node and `swarm adaptive`).
-    pub enabled: bool,
-    /// A member silent for longer than this is lost.
-    pub lost_after_s: f64,
-    /// A non-member heard for this long (no silence above `lost_after_s`) joins.
-    pub rejoin_after_s: f64,
-    /// Least time between two re-allocations.
-    pub min_interval_s: f64,
-}
-
-impl Default for ReallocationConfig {
-    fn default() -> Self {
-        ReallocationConfig { enabled: false, lost_after_s: 3.0, rejoin_after_s: 5.0, min_interval_s: 2.0 }
-    }
-}
-
-impl ReallocationConfig {
-    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
-        for (name, v) in [
-            ("lost_after_s", self.lost_after_s),
-            ("rejoin_after_s", self.rejoin_after_s),
-            ("min_interval_s", self.min_interval_s),
-        ] {
-            positive(v, &format!("{prefix}.{name}"))?;
-            check(v <= 86_400.0, format!("{prefix}.{name}"), format!("must be at most one day (86400 s), got {v}"))?;
-        }
-        Ok(())
-    }
-}
 
 /// Membership with hysteresis (see the module docs). Times are seconds on any one clock.
 #[derive(Clone, Debug)]
@@ -295,15 +239,15 @@ impl Reallocator {
         t: f64,
         targets: &[GridCell],
         positions: &[Vec2],
-    ) -> Result<(&Layer1Plan, BTreeSet<GridCell>), String> {
+    ) -> Result<(&Layer1Plan, BTreeSet<GridCell>), TargetsError> {
         let targets = normalise_targets(&self.inputs.field, targets)?;
         let members = self.planned_for.clone();
         if positions.len() != members.len() {
-            return Err(format!("{} positions for {} robots", positions.len(), members.len()));
+            return Err(TargetsError::Positions { got: positions.len(), n: members.len() });
         }
         let n_live = members.iter().filter(|&&m| m).count();
         if n_live == 0 {
-            return Err("no robot is in the allocation".into());
+            return Err(TargetsError::NoRobot);
         }
         let old: BTreeSet<GridCell> = self.inputs.targets.iter().copied().collect();
         let fresh: BTreeSet<GridCell> = targets.iter().filter(|g| !old.contains(g)).copied().collect();
@@ -358,20 +302,35 @@ pub fn reallocate(
     }
 }
 
+/// Why a set of targeted grids is refused (it changes nothing).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum TargetsError {
+    #[error("no targeted grid")]
+    NoGrid,
+    #[error("grid ({ix}, {iy}) is outside the field's {nx} × {ny} grids")]
+    Outside { ix: i32, iy: i32, nx: i32, ny: i32 },
+    #[error("grid ({ix}, {iy}) is given twice")]
+    Twice { ix: i32, iy: i32 },
+    #[error("{got} positions for {n} robots")]
+    Positions { got: usize, n: usize },
+    #[error("no robot is in the allocation")]
+    NoRobot,
+}
+
 /// A replacement set of targeted grids checked and put in map order (row by row from the
 /// field's lower-left grid): at least one grid, every grid inside the field, none twice.
-pub fn normalise_targets(field: &Field, targets: &[GridCell]) -> Result<Vec<GridCell>, String> {
+pub fn normalise_targets(field: &Field, targets: &[GridCell]) -> Result<Vec<GridCell>, TargetsError> {
     if targets.is_empty() {
-        return Err("no targeted grid".into());
+        return Err(TargetsError::NoGrid);
     }
     if let Some(g) = targets.iter().find(|g| !field.contains_cell(**g)) {
         let (nx, ny) = field.grid_dims();
-        return Err(format!("grid ({}, {}) is outside the field's {nx} × {ny} grids", g.ix, g.iy));
+        return Err(TargetsError::Outside { ix: g.ix, iy: g.iy, nx, ny });
     }
     let mut v = targets.to_vec();
     v.sort_by_key(|g| (g.iy, g.ix));
     if let Some(w) = v.windows(2).find(|w| w[0] == w[1]) {
-        return Err(format!("grid ({}, {}) is given twice", w[0].ix, w[0].iy));
+        return Err(TargetsError::Twice { ix: w[0].ix, iy: w[0].iy });
     }
     Ok(v)
 }
@@ -566,7 +525,7 @@ pub fn run_adaptive_holes(
         battery: Vec::new(),
     };
     // Batteries (off: nothing below touches them, the run is today's).
-    let bmodel = config.adaptive.battery.enabled.then(|| crate::battery::BatteryModel::of_config(config));
+    let bmodel = config.adaptive.battery.enabled.then(|| config.battery_model());
     let mut batt: Vec<crate::battery::RobotBattery> = match &bmodel {
         Some(m) => (0..n).map(|i| crate::battery::RobotBattery::new(m, i, n)).collect(),
         None => Vec::new(),

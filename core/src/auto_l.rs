@@ -16,10 +16,7 @@ use crate::experiment::PreparedScenario;
 use crate::world::{assign, partition};
 use serde::{Deserialize, Serialize};
 
-/// `allocation.regions` as stored when the config says `auto`.
-pub const AUTO: usize = 0;
-/// Largest ℓ the criterion considers.
-pub const MAX_CANDIDATES: usize = 12;
+pub use crate::config::regions::{regions_serde, AUTO, MAX_CANDIDATES};
 
 /// One point of the curve.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -69,38 +66,6 @@ pub fn choose(config: &Config, sc: &PreparedScenario, start: usize) -> AutoChoic
     AutoChoice { curve, chosen }
 }
 
-/// `regions: 3` or `regions: auto` ↔ 3 or [`AUTO`].
-pub mod regions_serde {
-    use super::AUTO;
-    use serde::{Deserialize, Deserializer, Serializer};
-
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum Raw {
-        N(usize),
-        S(String),
-    }
-
-    pub fn serialize<S: Serializer>(v: &usize, s: S) -> Result<S::Ok, S::Error> {
-        if *v == AUTO {
-            s.serialize_str("auto")
-        } else {
-            s.serialize_u64(*v as u64)
-        }
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
-        match Raw::deserialize(d)? {
-            Raw::N(0) => Err(serde::de::Error::custom("allocation.regions: ℓ must be ≥ 1 (or auto)")),
-            Raw::N(n) => Ok(n),
-            Raw::S(s) if s == "auto" => Ok(AUTO),
-            Raw::S(s) => {
-                Err(serde::de::Error::custom(format!("allocation.regions: expected a number or auto, got '{s}'")))
-            }
-        }
-    }
-}
-
 /// ℓ for a scenario and start: `allocation.regions`, or the criterion's choice when it is
 /// `auto` (then with the curve).
 pub fn resolve(
@@ -135,7 +100,7 @@ mod tests {
                 .replace("regions: 3 ", "regions: auto ");
         let c = Config::from_yaml(&text).unwrap();
         assert_eq!(c.allocation.regions, AUTO);
-        let back = Config::from_yaml(&serde_yaml::to_string(&c).unwrap()).unwrap();
+        let back = Config::from_yaml(&serde_norway::to_string(&c).unwrap()).unwrap();
         assert_eq!(back, c);
         let e = Config::from_yaml(&text.replace("regions: auto ", "regions: many ")).unwrap_err().to_string();
         assert!(e.contains("allocation.regions") && e.contains("many"), "{e}");

@@ -18,8 +18,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CbfParams {
+    /// D: the least distance between two robots, m.
     pub collision_distance_m: f64,
+    /// γ of the barrier rows.
     pub barrier_gain: f64,
+    /// The actuator box, per axis (the paper's −u_lb = u_ub): |u_x|, |u_y| ≤ this, m/s, so a
+    /// robot's speed reaches √2 × this.
     pub max_speed_mps: f64,
 }
 
@@ -733,7 +737,7 @@ mod tests {
         m.merge(&b);
         assert_eq!((m.solves, m.clamped, m.solved, m.fallbacks), (3, 1, 1, 1));
         assert_eq!(m.max_iterations, a.max_iterations.max(b.max_iterations));
-        let back: CbfStats = serde_yaml::from_str(&serde_yaml::to_string(&m).unwrap()).unwrap();
+        let back: CbfStats = serde_norway::from_str(&serde_norway::to_string(&m).unwrap()).unwrap();
         assert_eq!(back, m);
     }
 

@@ -3,6 +3,11 @@
 //! Units are in the field names. [`Config::load`] parses with unknown fields denied and then
 //! calls [`Config::validate`], whose errors name the offending field by its dotted path.
 
+pub mod adaptive;
+pub mod battery;
+pub mod regions;
+
+use crate::battery::{BatteryModel, HomeFlight};
 use crate::cbf::CbfParams;
 use crate::density::{model_maximum, DensityParams};
 use crate::error::{check, positive};
@@ -34,8 +39,8 @@ pub struct Config {
     #[serde(default)]
     pub experiment: ExperimentConfig,
     /// Adaptive layer 1 (online re-allocation); off unless given (the paper's framework).
-    #[serde(default, skip_serializing_if = "crate::adaptive::AdaptiveConfig::is_default")]
-    pub adaptive: crate::adaptive::AdaptiveConfig,
+    #[serde(default, skip_serializing_if = "adaptive::AdaptiveConfig::is_default")]
+    pub adaptive: adaptive::AdaptiveConfig,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -114,8 +119,8 @@ pub struct ScenarioConfig {
 #[serde(deny_unknown_fields)]
 pub struct AllocationConfig {
     /// ℓ, the number of regions for `allocate` and the launch specs; `auto` (stored as
-    /// [`crate::auto_l::AUTO`]) chooses it per scenario and start by [`crate::auto_l`]'s criterion.
-    #[serde(with = "crate::auto_l::regions_serde")]
+    /// [`regions::AUTO`]) chooses it per scenario and start by [`crate::auto_l`]'s criterion.
+    #[serde(with = "regions::regions_serde")]
     pub regions: usize,
     /// Seed of K-means' random initial centroids.
     pub kmeans_seed: u64,
@@ -195,12 +200,12 @@ impl SweepPoint {
 }
 
 /// The leaf at a dotted path of a serialized config (map keys, or indices into lists).
-fn leaf_mut<'v>(v: &'v mut serde_yaml::Value, path: &str) -> Option<&'v mut serde_yaml::Value> {
+fn leaf_mut<'v>(v: &'v mut serde_norway::Value, path: &str) -> Option<&'v mut serde_norway::Value> {
     let mut cur = v;
     for seg in path.split('.') {
         cur = match cur {
-            serde_yaml::Value::Mapping(m) => m.get_mut(seg)?,
-            serde_yaml::Value::Sequence(s) => s.get_mut(seg.parse::<usize>().ok()?)?,
+            serde_norway::Value::Mapping(m) => m.get_mut(seg)?,
+            serde_norway::Value::Sequence(s) => s.get_mut(seg.parse::<usize>().ok()?)?,
             _ => return None,
         };
     }
@@ -208,17 +213,31 @@ fn leaf_mut<'v>(v: &'v mut serde_yaml::Value, path: &str) -> Option<&'v mut serd
 }
 
 /// Sets the numeric leaf at `path` of a serialized config to `value`.
-fn set_leaf(v: &mut serde_yaml::Value, path: &str, value: SweepValue) -> Result<(), String> {
+fn set_leaf(v: &mut serde_norway::Value, path: &str, value: SweepValue) -> Result<(), String> {
     let leaf = leaf_mut(v, path).ok_or_else(|| "no such field in the config".to_string())?;
-    let serde_yaml::Value::Number(old) = leaf else {
+    let serde_norway::Value::Number(old) = leaf else {
         return Err("not a numeric field of the config".into());
     };
     *leaf = match (old.is_f64(), value) {
-        (true, v) => serde_yaml::Value::from(v.as_f64()),
-        (false, SweepValue::Int(i)) => serde_yaml::Value::from(i),
+        (true, v) => serde_norway::Value::from(v.as_f64()),
+        (false, SweepValue::Int(i)) => serde_norway::Value::from(i),
         (false, SweepValue::Float(x)) => return Err(format!("{x}: this field takes an integer")),
     };
     Ok(())
+}
+
+impl Config {
+    /// `adaptive.battery` with the config's γ_p, v_max and dt.
+    pub fn battery_model(&self) -> BatteryModel {
+        BatteryModel {
+            cfg: self.adaptive.battery.clone(),
+            flight: HomeFlight {
+                approach_gain_per_s: self.control.approach_gain_per_s,
+                max_speed_mps: self.control.cbf.max_speed_mps,
+                dt_s: self.simulation.dt_s,
+            },
+        }
+    }
 }
 
 impl Config {
@@ -229,11 +248,11 @@ impl Config {
         if values.is_empty() {
             return Ok(base);
         }
-        let mut v = serde_yaml::to_value(&base).map_err(|e| e.to_string())?;
+        let mut v = serde_norway::to_value(&base).map_err(|e| e.to_string())?;
         for (path, value) in values {
             set_leaf(&mut v, path, *value).map_err(|e| format!("{path}: {e}"))?;
         }
-        let c: Config = serde_yaml::from_value(v).map_err(|e| e.to_string())?;
+        let c: Config = serde_norway::from_value(v).map_err(|e| e.to_string())?;
         c.validate().map_err(|e| e.to_string())?;
         Ok(c)
     }
@@ -278,7 +297,8 @@ impl Config {
     fn validate_sweep(&self) -> Result<(), ConfigError> {
         let mut base = self.clone();
         base.experiment.sweep.clear();
-        let mut tree = serde_yaml::to_value(&base).map_err(|e| ConfigError::new("experiment.sweep", e.to_string()))?;
+        let mut tree =
+            serde_norway::to_value(&base).map_err(|e| ConfigError::new("experiment.sweep", e.to_string()))?;
         let mut points: usize = 1;
         for (path, values) in &self.experiment.sweep {
             let p = format!("experiment.sweep.{path}");
@@ -289,7 +309,7 @@ impl Config {
                 "the experiment section itself cannot be swept",
             )?;
             match leaf_mut(&mut tree, path) {
-                Some(serde_yaml::Value::Number(_)) => {}
+                Some(serde_norway::Value::Number(_)) => {}
                 Some(_) => return Err(ConfigError::new(&p, format!("'{path}' is not a numeric field of the config"))),
                 None => return Err(ConfigError::new(&p, format!("the config has no field '{path}'"))),
             }
@@ -380,7 +400,7 @@ pub enum LoadError {
     #[error("{path}: {reason}")]
     Input { path: String, reason: String },
     #[error("{path}: {error}")]
-    Parse { path: String, error: serde_yaml::Error },
+    Parse { path: String, error: serde_norway::Error },
     #[error("{path}: invalid config: {error}")]
     Invalid { path: String, error: ConfigError },
 }
@@ -451,7 +471,7 @@ impl Config {
             });
         }
         let c: Config =
-            serde_yaml::from_str(text).map_err(|error| LoadError::Parse { path: "<text>".into(), error })?;
+            serde_norway::from_str(text).map_err(|error| LoadError::Parse { path: "<text>".into(), error })?;
         c.validate().map_err(|error| LoadError::Invalid { path: "<text>".into(), error })?;
         Ok(c)
     }
@@ -619,7 +639,7 @@ impl Config {
 
         let a = &self.allocation;
         check(
-            a.regions == crate::auto_l::AUTO || a.regions <= max_l,
+            a.regions == regions::AUTO || a.regions <= max_l,
             "allocation.regions",
             format!("ℓ = {} must satisfy 1 ≤ ℓ ≤ min(n robots, m grids) = {max_l} for every scenario", a.regions),
         )?;
@@ -639,7 +659,7 @@ impl Config {
         let m = &a.maco;
         within_limit("allocation.maco.ants", "N", m.ants as f64, limits::MAX_ANTS as f64)?;
         within_limit("allocation.maco.iterations", "M", m.iterations as f64, limits::MAX_ITERATIONS as f64)?;
-        let auto_max = if a.regions == crate::auto_l::AUTO { max_l.min(crate::auto_l::MAX_CANDIDATES) } else { 1 };
+        let auto_max = if a.regions == regions::AUTO { max_l.min(regions::MAX_CANDIDATES) } else { 1 };
         let l_max = self.experiment.regions.iter().copied().chain([a.regions, auto_max]).max().unwrap_or(1);
         within_limit(
             "allocation.maco",
@@ -707,7 +727,7 @@ impl Config {
         self.control.cbf.validate("control.cbf")?;
         if self.adaptive.battery.enabled {
             // A full battery must bring a robot home from the field's far corner with the reserve.
-            let m = crate::battery::BatteryModel::of_config(self);
+            let m = self.battery_model();
             let diag = (v2(f.max_m[0], f.max_m[1]) - v2(f.min_m[0], f.min_m[1])).norm();
             let need = m.return_threshold_j(diag);
             check(

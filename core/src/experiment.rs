@@ -25,7 +25,7 @@ macro_rules! bail {
     ($($t:tt)*) => { return Err(ExperimentError::Invalid(format!($($t)*))) };
 }
 use std::collections::BTreeMap;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
 /// Layer 1's partition for one ℓ with its density models (shared by every start).
@@ -57,13 +57,7 @@ pub fn prepare(config: &Config, name: &str, ls: &[usize]) -> Result<PreparedScen
         }
     }
     let field = config.field();
-    let ts = &config.target_sets[&sc.targets];
-    let seeds = Seeds {
-        targets: ts.uniform.as_ref().map(|u| u.seed).or(ts.clustered.as_ref().map(|c| c.seed)).unwrap_or(0),
-        kmeans: config.allocation.kmeans_seed,
-        maco: config.allocation.maco.seed,
-        bases: config.bases.random.as_ref().map_or(0, |b| b.seed),
-    };
+    let seeds = scenario_seeds(config, sc);
     let partitions = ls
         .par_iter()
         .map(|&l| {
@@ -73,6 +67,19 @@ pub fn prepare(config: &Config, name: &str, ls: &[usize]) -> Result<PreparedScen
         })
         .collect();
     Ok(PreparedScenario { name: r.name, targets: r.targets, radii: r.radii, seeds, partitions })
+}
+
+/// The seeds a scenario's runs record: its target set's, K-means', M-ACO's and the bases'.
+pub fn scenario_seeds(config: &Config, sc: &crate::config::ScenarioConfig) -> Seeds {
+    let ts = config.target_sets.get(&sc.targets);
+    Seeds {
+        targets: ts
+            .and_then(|ts| ts.uniform.as_ref().map(|u| u.seed).or(ts.clustered.as_ref().map(|c| c.seed)))
+            .unwrap_or(0),
+        kmeans: config.allocation.kmeans_seed,
+        maco: config.allocation.maco.seed,
+        bases: config.bases.random.as_ref().map_or(0, |b| b.seed),
+    }
 }
 
 /// The controller gains of a config.
@@ -181,8 +188,28 @@ pub fn record_skeleton(
     plan_of(config, sc, l, start, bases.to_vec(), a).record_skeleton(duration_s)
 }
 
+/// Sees a headless run step by step (a bag of the run is written from it).
+pub trait RunObserver {
+    /// The world at step k = `w.step_index()` (0 to the last step), before it steps.
+    fn state(&mut self, w: &World);
+    /// The step just taken (step `w.step_index() − 1`, its outputs in `w.last_outputs()`).
+    fn stepped(&mut self, w: &World);
+}
+
 /// One complete headless run of `duration_s` (the config's unless overridden).
 pub fn run_one(config: &Config, sc: &PreparedScenario, l: usize, start: usize, duration_s: f64) -> RunRecord {
+    run_one_observed(config, sc, l, start, duration_s, None)
+}
+
+/// [`run_one`], shown to `observer` at every step.
+pub fn run_one_observed(
+    config: &Config,
+    sc: &PreparedScenario,
+    l: usize,
+    start: usize,
+    duration_s: f64,
+    mut observer: Option<&mut dyn RunObserver>,
+) -> RunRecord {
     let t0 = Instant::now();
     let (bases, a) = allocate_start(config, sc, l, start);
     let mut w = build_world(config, sc, l, &bases, &a);
@@ -191,8 +218,15 @@ pub fn run_one(config: &Config, sc: &PreparedScenario, l: usize, start: usize, d
     let every = config.simulation.record_every();
     let mut rec = Recorder::new(bases.len(), l);
     rec.sample_world(&w);
+    if let Some(o) = observer.as_deref_mut() {
+        o.state(&w);
+    }
     for k in 1..=steps {
         w.step();
+        if let Some(o) = observer.as_deref_mut() {
+            o.stepped(&w);
+            o.state(&w);
+        }
         if k % every == 0 || k == steps {
             rec.sample_world(&w);
         }
@@ -262,37 +296,75 @@ impl std::fmt::Display for Shard {
     }
 }
 
-/// The whole run list of a plan over `points` sweep points, in [`RunId`] order.
-pub fn run_list(plan: &ExperimentPlan, points: usize) -> Vec<RunId> {
-    let mut v = Vec::with_capacity(points * plan.scenarios.len() * plan.regions.len() * plan.starts);
-    for point in 0..points {
-        for scenario in 0..plan.scenarios.len() {
-            for &regions in &plan.regions {
-                for start in 0..plan.starts {
-                    v.push(RunId { point, scenario, regions, start });
-                }
-            }
-        }
+/// The run list of a plan over `points` sweep points, in [`RunId`] order, computed position by
+/// position (a sweep of any length costs no memory per run).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RunList {
+    points: usize,
+    scenarios: usize,
+    regions: Vec<usize>,
+    starts: usize,
+}
+
+impl RunList {
+    pub fn new(plan: &ExperimentPlan, points: usize) -> RunList {
+        RunList { points, scenarios: plan.scenarios.len(), regions: plan.regions.clone(), starts: plan.starts }
     }
-    v
+
+    /// Number of runs (saturating: the config's limits keep it far below `usize::MAX`).
+    pub fn len(&self) -> usize {
+        self.points.saturating_mul(self.scenarios).saturating_mul(self.regions.len()).saturating_mul(self.starts)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The run at position `pos` (< [`RunList::len`]).
+    pub fn get(&self, pos: usize) -> RunId {
+        let start = pos % self.starts;
+        let rest = pos / self.starts;
+        let regions = self.regions[rest % self.regions.len()];
+        let rest = rest / self.regions.len();
+        RunId { point: rest / self.scenarios, scenario: rest % self.scenarios, regions, start }
+    }
+
+    /// The position of a run in the list, `None` if it is not in it.
+    pub fn position(&self, id: RunId) -> Option<usize> {
+        let l = self.regions.iter().position(|&l| l == id.regions)?;
+        (id.point < self.points && id.scenario < self.scenarios && id.start < self.starts)
+            .then(|| ((id.point * self.scenarios + id.scenario) * self.regions.len() + l) * self.starts + id.start)
+    }
+
+    /// Every run, in order.
+    pub fn iter(&self) -> impl Iterator<Item = RunId> + Send + '_ {
+        (0..self.len()).map(|p| self.get(p))
+    }
+
+    /// The positions and runs of one shard, in list order.
+    pub fn shard(&self, shard: Shard) -> impl Iterator<Item = (usize, RunId)> + Send + '_ {
+        (shard.index - 1..self.len()).step_by(shard.count).map(|p| (p, self.get(p)))
+    }
+
+    /// The number of runs in a shard.
+    pub fn shard_len(&self, shard: Shard) -> usize {
+        self.len().saturating_sub(shard.index - 1).div_ceil(shard.count)
+    }
 }
 
-/// The runs of one shard, in list order.
-pub fn shard_runs(list: &[RunId], shard: Shard) -> Vec<RunId> {
-    list.iter().enumerate().filter(|(i, _)| shard.contains(*i)).map(|(_, r)| *r).collect()
-}
-
-/// An experiment resolved for running: every sweep point's config and prepared scenarios.
+/// An experiment checked for running: every sweep point's config. Scenarios are prepared (layer
+/// 1's partitions and density models) while their runs are run, and dropped after them.
 pub struct PreparedExperiment {
     pub points: Vec<SweepPoint>,
-    /// `scenarios[point][scenario]`, prepared only where some run needs it.
-    pub scenarios: Vec<Vec<Option<PreparedScenario>>>,
     pub plan: ExperimentPlan,
 }
 
+/// Runs taken ahead of the slowest one still running, per thread (bounds the records in memory).
+const WINDOW_PER_THREAD: usize = 2;
+
 impl PreparedExperiment {
-    /// Checks the plan against every sweep point and prepares what `runs` need.
-    pub fn new(points: Vec<SweepPoint>, plan: &ExperimentPlan, runs: &[RunId]) -> Result<PreparedExperiment> {
+    /// Checks the plan against every sweep point: starts, run length, scenario names and ℓ.
+    pub fn new(points: Vec<SweepPoint>, plan: &ExperimentPlan) -> Result<PreparedExperiment> {
         for p in &points {
             let c = &p.config;
             if plan.starts == 0 || plan.starts > c.start_count() {
@@ -323,27 +395,14 @@ impl PreparedExperiment {
                 }
             }
         }
-        let mut need = vec![vec![false; plan.scenarios.len()]; points.len()];
-        for r in runs {
-            need[r.point][r.scenario] = true;
-        }
-        let scenarios = points
-            .iter()
-            .zip(&need)
-            .map(|(p, need)| {
-                plan.scenarios
-                    .iter()
-                    .zip(need)
-                    .map(|(name, &n)| n.then(|| prepare(&p.config, name, &plan.regions)).transpose())
-                    .collect::<Result<Vec<_>>>()
-            })
-            .collect::<Result<Vec<_>>>()?;
-        Ok(PreparedExperiment { points, scenarios, plan: plan.clone() })
+        Ok(PreparedExperiment { points, plan: plan.clone() })
     }
 
-    /// The prepared scenario of a run (prepared by [`PreparedExperiment::new`] for its runs).
-    pub fn scenario(&self, id: RunId) -> Option<&PreparedScenario> {
-        self.scenarios.get(id.point)?.get(id.scenario)?.as_ref()
+    /// The seeds a run records (checked by [`PreparedExperiment::new`]: its scenario exists).
+    pub fn seeds(&self, id: RunId) -> Seeds {
+        let c = &self.points[id.point].config;
+        let sc = c.scenario(&self.plan.scenarios[id.scenario]).expect("checked by PreparedExperiment::new");
+        scenario_seeds(c, sc)
     }
 
     /// The run length of a sweep point.
@@ -351,114 +410,59 @@ impl PreparedExperiment {
         self.plan.duration_s.unwrap_or(self.points[point].config.simulation.duration_s)
     }
 
-    /// One run: its point's config, with the point's swept values in the record.
-    pub fn run(&self, id: RunId) -> RunRecord {
+    /// One run of a prepared scenario: its point's config, with the point's swept values in the record.
+    fn run(&self, id: RunId, sc: &PreparedScenario) -> RunRecord {
+        self.run_observed(id, sc, None)
+    }
+
+    /// [`PreparedExperiment::run`], shown to `observer` at every step.
+    pub fn run_observed(&self, id: RunId, sc: &PreparedScenario, observer: Option<&mut dyn RunObserver>) -> RunRecord {
         let p = &self.points[id.point];
-        let sc = self.scenario(id).expect("run prepared by PreparedExperiment::new");
-        let mut r = run_one(&p.config, sc, id.regions, id.start, self.duration_s(id.point));
+        let mut r = run_one_observed(&p.config, sc, id.regions, id.start, self.duration_s(id.point), observer);
         r.sweep = p.values.clone();
         r
     }
 
-    /// Runs `runs` on all cores; `sink` gets each record as it finishes (in any order).
-    pub fn run_all<E: Send>(
+    /// Runs `runs` on `threads` threads; `sink` gets each record on the calling thread as it
+    /// finishes (in any order). A (sweep point, scenario) is prepared when its first run starts
+    /// and dropped when its last one has finished, so with `runs` in list order each is prepared
+    /// once and at most a few are held at a time; at most `WINDOW_PER_THREAD` runs per thread
+    /// are in progress or waiting for `sink`. The first error of `sink` stops the runs.
+    pub fn run_all<E: Send + From<ExperimentError>>(
         &self,
-        runs: &[RunId],
-        sink: &(dyn Fn(RunId, RunRecord) -> std::result::Result<(), E> + Sync),
+        runs: impl Iterator<Item = RunId> + Send,
+        threads: usize,
+        sink: &mut dyn FnMut(RunId, RunRecord) -> std::result::Result<(), E>,
     ) -> std::result::Result<(), E> {
-        runs.par_iter().try_for_each(|&id| sink(id, self.run(id)))
-    }
-}
-
-/// Runs every (scenario, ℓ, start) of a config without a sweep on all cores; `tick` is called
-/// once per finished run. Records come back grouped by scenario, ordered by (ℓ, start).
-pub fn run_experiment(
-    config: &Config,
-    plan: &ExperimentPlan,
-    tick: &(dyn Fn(&RunRecord) + Sync),
-) -> Result<Vec<(String, Vec<RunRecord>)>> {
-    let points = vec![SweepPoint { values: BTreeMap::new(), config: config.clone() }];
-    let runs = run_list(plan, 1);
-    let ex = PreparedExperiment::new(points, plan, &runs)?;
-    let records = std::sync::Mutex::new(Vec::with_capacity(runs.len()));
-    ex.run_all::<std::convert::Infallible>(&runs, &|id, r| {
-        tick(&r);
-        records.lock().expect("no panics while holding the lock").push((id, r));
-        Ok(())
-    })
-    .unwrap_or_else(|e| match e {});
-    let mut records = records.into_inner().expect("no panics while holding the lock");
-    records.sort_by_key(|(id, _)| *id);
-    let mut out: Vec<(String, Vec<RunRecord>)> = plan.scenarios.iter().map(|s| (s.clone(), Vec::new())).collect();
-    for (id, r) in records {
-        out[id.scenario].1.push(r);
-    }
-    Ok(out)
-}
-
-/// Data of Fig. 8: density maps and trajectories of one run over its first seconds.
-#[derive(Clone, Debug)]
-pub struct Fig8Data {
-    pub scenario: String,
-    pub regions: usize,
-    pub field_min: [f64; 2],
-    pub field_max: [f64; 2],
-    pub grid_size_m: f64,
-    pub targets: Vec<[f64; 2]>,
-    pub hulls: Vec<Vec<[f64; 2]>>,
-    pub centroids: Vec<[f64; 2]>,
-    /// Raster geometry of each region.
-    pub geoms: Vec<crate::density::RasterGeom>,
-    /// φ of every cell of every region at the snapshot times.
-    pub snapshots: Vec<(f64, Vec<Vec<f64>>)>,
-    /// Positions per robot, every record interval, from t = 0.
-    pub trajectories: Vec<Vec<[f64; 2]>>,
-    pub radii: Vec<f64>,
-    pub robot_region: Vec<usize>,
-}
-
-/// Runs Fig. 8's example: the clustered heterogeneous scenario (or the config's last), ℓ from
-/// `allocation.regions`, start 0, for 45 s with snapshots at 0, 15, 30 and 45 s.
-pub fn fig8_example(config: &Config) -> Result<Option<Fig8Data>> {
-    let Some(sc) = config.scenario("clustered-heterogeneous").or(config.scenarios.last()) else { return Ok(None) };
-    let (l, _) = crate::auto_l::resolve(config, &sc.name, 0)?;
-    let prepared = prepare(config, &sc.name, &[l])?;
-    let (bases, a) = allocate_start(config, &prepared, l, 0);
-    let mut w = build_world(config, &prepared, l, &bases, &a);
-    let dt = config.simulation.dt_s;
-    let snap_every = (15.0 / dt).round() as u64;
-    let end = 3 * snap_every;
-    let every = config.simulation.record_every();
-    let field = config.field();
-    let mut snapshots = Vec::new();
-    let mut traj: Vec<Vec<[f64; 2]>> = vec![Vec::new(); bases.len()];
-    for k in 0..=end {
-        if k % snap_every == 0 {
-            snapshots.push((w.time_s(), w.densities().iter().map(|d| d.snapshot()).collect()));
-        }
-        if k % every == 0 {
-            for (i, p) in w.positions().iter().enumerate() {
-                traj[i].push([p.x, p.y]);
+        type Cell = Arc<OnceLock<std::result::Result<PreparedScenario, String>>>;
+        let mut current: Option<((usize, usize), Cell)> = None;
+        // Runs in order share one cell per (point, scenario); the cell is dropped with its last run.
+        let jobs = runs.map(move |id| {
+            let key = (id.point, id.scenario);
+            let cell = match &current {
+                Some((k, c)) if *k == key => c.clone(),
+                _ => {
+                    let c: Cell = Arc::new(OnceLock::new());
+                    current = Some((key, c.clone()));
+                    c
+                }
+            };
+            (id, cell)
+        });
+        let work = |(id, cell): (RunId, Cell)| -> Result<(RunId, RunRecord)> {
+            let sc = cell.get_or_init(|| {
+                prepare(&self.points[id.point].config, &self.plan.scenarios[id.scenario], &self.plan.regions)
+                    .map_err(|e| e.to_string())
+            });
+            match sc {
+                Ok(sc) => Ok((id, self.run(id, sc))),
+                Err(e) => Err(ExperimentError::Invalid(e.clone())),
             }
-        }
-        if k < end {
-            w.step();
-        }
+        };
+        let threads = threads.max(1);
+        crate::par::stream(jobs, threads, WINDOW_PER_THREAD * threads, crate::par::Order::Finished, &work, &mut |r| {
+            let (id, record) = r?;
+            sink(id, record)
+        })
     }
-    let pp = &prepared.partitions[&l];
-    Ok(Some(Fig8Data {
-        scenario: prepared.name.clone(),
-        regions: l,
-        field_min: [field.min.x, field.min.y],
-        field_max: [field.max.x, field.max.y],
-        grid_size_m: field.grid_size,
-        targets: prepared.targets.iter().map(|c| field.cell_centre(*c)).map(|h| [h.x, h.y]).collect(),
-        hulls: pp.partition.regions.iter().map(|r| r.hull.vertices.clone()).collect(),
-        centroids: pp.partition.regions.iter().map(|r| [r.centroid.x, r.centroid.y]).collect(),
-        geoms: pp.models.iter().map(|m| m.geom).collect(),
-        snapshots,
-        trajectories: traj,
-        radii: prepared.radii.clone(),
-        robot_region: a.maco.region_of_robot.clone(),
-    }))
 }

@@ -253,8 +253,8 @@ mod tests {
     #[test]
     fn spec_rejects_unknown_fields() {
         let yaml = "count: 80\nseed: 1\nspread_m: 3.0\ncorner_inset_m: 1.0\n";
-        let s: ClusteredSpec = serde_yaml::from_str(yaml).unwrap();
+        let s: ClusteredSpec = serde_norway::from_str(yaml).unwrap();
         assert_eq!(s.spread_m, 3.0);
-        assert!(serde_yaml::from_str::<ClusteredSpec>(&format!("{yaml}spread: 2\n")).is_err());
+        assert!(serde_norway::from_str::<ClusteredSpec>(&format!("{yaml}spread: 2\n")).is_err());
     }
 }
