@@ -6,7 +6,7 @@
 //! `type` for serde), so the same structs can also read JSON or YAML written by ROS tooling.
 //!
 //! Modules mirror ROS packages: [`builtin_interfaces`], [`std_msgs`], [`geometry_msgs`],
-//! [`rosgraph_msgs`], [`nav_msgs`], [`sensor_msgs`], [`visualization_msgs`], and the project's own
+//! [`rosgraph_msgs`], [`rmw_dds_common`], [`nav_msgs`], [`sensor_msgs`], [`visualization_msgs`], and the project's own
 //! [`coverage_swarm_msgs`] (whose `.msg` files live in this crate's `msg/` folder as a buildable
 //! rosidl package).
 //!
@@ -27,13 +27,14 @@ pub mod coverage_swarm_msgs;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod nav_msgs;
+pub mod rmw_dds_common;
 pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod type_hash;
 pub mod visualization_msgs;
 
-mod validate;
+pub(crate) mod validate;
 
 pub use validate::{Validate, ValidationError};
 

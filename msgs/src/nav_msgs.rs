@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use crate::builtin_interfaces::Time;
 use crate::geometry_msgs::Pose;
 use crate::std_msgs::Header;
+use crate::Validate;
 
 /// `nav_msgs/msg/MapMetaData`: grid geometry. 80 bytes.
 ///
@@ -30,3 +31,14 @@ pub struct OccupancyGrid {
 
 crate::ros_message!(MapMetaData, "nav_msgs", "MapMetaData");
 crate::ros_message!(OccupancyGrid, "nav_msgs", "OccupancyGrid");
+
+/// Finite geometry, a valid stamp, and one cell per `width × height`.
+impl Validate for OccupancyGrid {
+    fn validate(&self) -> Result<(), crate::ValidationError> {
+        use crate::validate::{finite, nested, same_len};
+        nested("header", self.header.validate())?;
+        finite("info.resolution", f64::from(self.info.resolution))?;
+        nested("info.origin", self.info.origin.validate())?;
+        same_len("data", self.info.width as usize * self.info.height as usize, self.data.len())
+    }
+}

@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::builtin_interfaces::Time;
+use crate::{Validate, ValidationError};
 
 /// `rosgraph_msgs/msg/Clock`: the current simulated time. 8 bytes.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
@@ -14,3 +15,9 @@ pub struct Clock {
 }
 
 crate::ros_message!(Clock, "rosgraph_msgs", "Clock");
+
+impl Validate for Clock {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.clock.validate()
+    }
+}

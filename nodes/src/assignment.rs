@@ -98,7 +98,7 @@ pub fn controller_params_of(a: &RegionAssignment) -> ControllerParams {
 }
 
 /// The step clock of an assignment (dt must be a whole number of nanoseconds).
-pub fn clock_of(a: &RegionAssignment) -> Result<StepClock, String> {
+pub fn clock_of(a: &RegionAssignment) -> Result<StepClock, crate::conv::ClockError> {
     StepClock::new(a.dt_s)
 }
 
@@ -154,29 +154,56 @@ fn same_plan(a: &RegionAssignment, b: &RegionAssignment) -> bool {
     a.optimum_efficiency.to_bits() == b.optimum_efficiency.to_bits() && strip(a) == strip(b)
 }
 
+/// Why a set of assignment samples is not one plan.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum AssignmentError {
+    #[error("no assignment")]
+    Empty,
+    #[error("region {region}: its plan fields differ from region {first}'s")]
+    PlanDiffers { region: u32, first: u32 },
+    #[error("region_index {region} is not in 1..={l}")]
+    RegionIndex { region: u32, l: usize },
+    #[error("region {0} appears twice")]
+    RegionTwice(u32),
+    #[error("regions {missing:?} of {l} are missing")]
+    RegionsMissing { missing: Vec<usize>, l: usize },
+    #[error("robot id {id} is not in 1..={n}")]
+    RobotId { id: u32, n: usize },
+    #[error("robot {0} is assigned to two regions")]
+    RobotTwice(u32),
+    #[error("grid index {index} is not below {m}")]
+    GridIndex { index: u32, m: usize },
+    #[error("grid {0} is in two regions")]
+    GridTwice(u32),
+    #[error("robot {0} is in no region")]
+    RobotUnassigned(usize),
+    #[error("grid {0} is in no region")]
+    GridUnassigned(usize),
+    #[error("{0}")]
+    Clock(#[from] crate::conv::ClockError),
+}
+
 /// The whole plan from the ℓ samples of one plan version (validated samples, any order):
 /// every region once, the plan fields equal in all, every robot in exactly one region, every
 /// target in exactly one region.
-pub fn plan_from(assignments: &[RegionAssignment]) -> Result<Layer1Plan, String> {
-    let Some(first) = assignments.first() else { return Err("no assignment".into()) };
+pub fn plan_from(assignments: &[RegionAssignment]) -> Result<Layer1Plan, AssignmentError> {
+    use AssignmentError as E;
+    let Some(first) = assignments.first() else { return Err(E::Empty) };
     let l = first.region_count as usize;
     let key = plan_key(first);
     let mut by_region: Vec<Option<&RegionAssignment>> = vec![None; l];
     for a in assignments {
         if !same_plan(&plan_key(a), &key) {
-            return Err(format!(
-                "region {}: its plan fields differ from region {}'s",
-                a.region_index, first.region_index
-            ));
+            return Err(E::PlanDiffers { region: a.region_index, first: first.region_index });
         }
-        let j = index_of(a.region_index).filter(|&j| j < l).ok_or(format!("region_index {}", a.region_index))?;
+        let j = index_of(a.region_index).filter(|&j| j < l).ok_or(E::RegionIndex { region: a.region_index, l })?;
         if by_region[j].replace(a).is_some() {
-            return Err(format!("region {} appears twice", a.region_index));
+            return Err(E::RegionTwice(a.region_index));
         }
     }
     let missing: Vec<usize> = (0..l).filter(|&j| by_region[j].is_none()).map(|j| j + 1).collect();
     if !missing.is_empty() {
-        return Err(format!("regions {missing:?} of {l} are missing"));
+        return Err(E::RegionsMissing { missing, l });
     }
     let regions_msgs: Vec<&RegionAssignment> = by_region.into_iter().flatten().collect();
     let n = first.robot_count as usize;
@@ -188,30 +215,27 @@ pub fn plan_from(assignments: &[RegionAssignment]) -> Result<Layer1Plan, String>
     let mut regions = Vec::with_capacity(l);
     for (j, a) in regions_msgs.iter().enumerate() {
         for (k, &id) in a.robot_ids.iter().enumerate() {
-            let i = index_of(id).filter(|&i| i < n).ok_or(format!("robot id {id} is not in 1..={n}"))?;
+            let i = index_of(id).filter(|&i| i < n).ok_or(E::RobotId { id, n })?;
             if region_of_robot[i] != usize::MAX {
-                return Err(format!("robot {id} is assigned to two regions"));
+                return Err(E::RobotTwice(id));
             }
             region_of_robot[i] = j;
             radii[i] = a.robot_radii_m[k];
             bases[i] = vec2(&a.robot_bases[k]);
         }
         for (&g, c) in a.grid_indices.iter().zip(&a.grid_centres) {
-            let slot = targets.get_mut(g as usize).ok_or(format!("grid index {g} is not below {m}"))?;
+            let slot = targets.get_mut(g as usize).ok_or(E::GridIndex { index: g, m })?;
             if slot.replace(vec2(c)).is_some() {
-                return Err(format!("grid {g} is in two regions"));
+                return Err(E::GridTwice(g));
             }
         }
         regions.push(region_of(a));
     }
     if let Some(i) = region_of_robot.iter().position(|&j| j == usize::MAX) {
-        return Err(format!("robot {} is in no region", i + 1));
+        return Err(E::RobotUnassigned(i + 1));
     }
-    let targets: Vec<Vec2> = targets
-        .into_iter()
-        .enumerate()
-        .map(|(g, t)| t.ok_or(format!("grid {g} is in no region")))
-        .collect::<Result<_, _>>()?;
+    let targets: Vec<Vec2> =
+        targets.into_iter().enumerate().map(|(g, t)| t.ok_or(E::GridUnassigned(g))).collect::<Result<_, _>>()?;
     Ok(Layer1Plan {
         scenario: first.scenario.clone(),
         start: first.start as usize,
@@ -279,18 +303,18 @@ mod tests {
     fn incomplete_or_inconsistent_sets_are_refused() {
         let (_, plan) = paper_plan(3);
         let msgs = assignment_messages(&plan, Time::ZERO);
-        assert!(plan_from(&msgs[..2]).unwrap_err().contains("[3]"));
+        assert!(plan_from(&msgs[..2]).unwrap_err().to_string().contains("[3]"));
         let twice = vec![msgs[0].clone(), msgs[0].clone(), msgs[1].clone()];
-        assert!(plan_from(&twice).unwrap_err().contains("twice"));
+        assert!(plan_from(&twice).unwrap_err().to_string().contains("twice"));
         let mut other = msgs.clone();
         other[1].barrier_gain = 11.0;
-        assert!(plan_from(&other).unwrap_err().contains("differ"));
+        assert!(plan_from(&other).unwrap_err().to_string().contains("differ"));
         let mut moved = msgs.clone();
         let id = moved[0].robot_ids[0];
         moved[1].robot_ids.push(id);
         moved[1].robot_radii_m.push(1.0);
         moved[1].robot_bases.push(Default::default());
-        assert!(plan_from(&moved).unwrap_err().contains("two regions"));
+        assert!(plan_from(&moved).unwrap_err().to_string().contains("two regions"));
         assert!(plan_from(&[]).is_err());
     }
 

@@ -22,10 +22,10 @@ pub struct StepClock {
 
 impl StepClock {
     /// `dt_s` must be a whole number of nanoseconds (20 ms is).
-    pub fn new(dt_s: f64) -> Result<StepClock, String> {
+    pub fn new(dt_s: f64) -> Result<StepClock, ClockError> {
         let ns = dt_s * 1e9;
         if !(ns.is_finite() && ns >= 1.0 && (ns - ns.round()).abs() < 1e-6) {
-            return Err(format!("simulation.dt_s = {dt_s} is not a whole number of nanoseconds"));
+            return Err(ClockError::NotWholeNanos(dt_s));
         }
         Ok(StepClock { dt_ns: ns.round() as i64 })
     }
@@ -174,25 +174,80 @@ pub fn patch_msg(p: &Patch, g: &RasterGeom, step: u64, stamp: Time, robot: usize
 
 /// The raster geometry and patch a message carries, after checks beyond `validate()`:
 /// raster size positive and within i32, window inside the raster (or empty).
-pub fn patch_from_msg(m: &DensityPatch) -> Result<(RasterGeom, Patch), String> {
+pub fn patch_from_msg(m: &DensityPatch) -> Result<(RasterGeom, Patch), PatchError> {
     let (Ok(nx), Ok(ny)) = (i32::try_from(m.raster_nx), i32::try_from(m.raster_ny)) else {
-        return Err("raster_nx/raster_ny exceed i32".into());
+        return Err(PatchError::RasterTooLarge);
     };
     if nx < 1 || ny < 1 {
-        return Err(format!("raster size {nx}×{ny} is empty"));
+        return Err(PatchError::EmptyRaster { nx, ny });
     }
     let g = RasterGeom { origin: [m.origin_x, m.origin_y], res: m.resolution_m, nx, ny };
     if m.width > 0 && m.height > 0 {
         let x1 = i64::from(m.ix0) + i64::from(m.width);
         let y1 = i64::from(m.iy0) + i64::from(m.height);
         if m.ix0 < 0 || m.iy0 < 0 || x1 > i64::from(nx) || y1 > i64::from(ny) {
-            return Err(format!(
-                "window {}×{} at ({}, {}) is outside the {nx}×{ny} raster",
-                m.width, m.height, m.ix0, m.iy0
-            ));
+            return Err(PatchError::WindowOutside { width: m.width, height: m.height, ix0: m.ix0, iy0: m.iy0, nx, ny });
         }
     }
     Ok((g, Patch { ix0: m.ix0, iy0: m.iy0, width: m.width, height: m.height, values: m.values.clone() }))
+}
+
+/// Why a sim step cannot be put on a ROS stamp.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ClockError {
+    #[error("simulation.dt_s = {0} is not a whole number of nanoseconds")]
+    NotWholeNanos(f64),
+}
+
+/// Why a density patch does not fit its raster.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PatchError {
+    #[error("raster_nx/raster_ny exceed i32")]
+    RasterTooLarge,
+    #[error("raster size {nx}×{ny} is empty")]
+    EmptyRaster { nx: i32, ny: i32 },
+    #[error("window {width}×{height} at ({ix0}, {iy0}) is outside the {nx}×{ny} raster")]
+    WindowOutside { width: u32, height: u32, ix0: i32, iy0: i32, nx: i32, ny: i32 },
+}
+
+/// Why a targets map does not fit the field.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MapError {
+    #[error("header.frame_id '{0}' is not '{FRAME}'")]
+    Frame(String),
+    #[error("info.width × info.height = {width} × {height}, expected the field's {nx} × {ny} grids")]
+    Size { width: u32, height: u32, nx: i32, ny: i32 },
+    #[error("info.resolution = {got} m, expected the grid size {grid_size} m")]
+    Resolution { got: f32, grid_size: f64 },
+    #[error("info.origin.position = ({}, {}, {}), expected the field's corner ({}, {}, 0)", got[0], got[1], got[2], corner[0], corner[1])]
+    Origin { got: [f64; 3], corner: [f64; 2] },
+    #[error("info.origin.orientation = ({}, {}, {}, {}) is not the identity (a rotated map)", .0[0], .0[1], .0[2], .0[3])]
+    Rotated([f64; 4]),
+    #[error("data has {got} cells, expected {nx} × {ny} = {}", (*nx).max(0) as usize * (*ny).max(0) as usize)]
+    Cells { got: usize, nx: i32, ny: i32 },
+    #[error("data[{index}] = {value} is outside -1..=100")]
+    Value { index: usize, value: i8 },
+    #[error("no targeted cell (value 100)")]
+    NoTarget,
+}
+
+/// `/region_J/status` of region index `region` at step k: ζ^j with ∫φ and ∫φ̂ over H^j of the
+/// state's φ (before the step's update).
+pub fn region_status(
+    state: &coverage_core::density::DensityState,
+    region: usize,
+    k: u64,
+    stamp: Time,
+) -> coverage_msgs::coverage_swarm_msgs::RegionStatus {
+    let (a, b) = state.coverage_integrals();
+    coverage_msgs::coverage_swarm_msgs::RegionStatus {
+        header: Header::new(stamp, FRAME),
+        step: k,
+        region_index: id_of(region),
+        coverage_ratio: coverage_core::world::zeta(&[(a, b)]).0,
+        density_integral: a,
+        model_integral: b,
+    }
 }
 
 /// Positions of a pose array (x, y).
@@ -228,42 +283,33 @@ pub fn targets_map(field: &Field, targets: &[GridCell], stamp: Time) -> Occupanc
 /// grid square (width × height = the field's grids, resolution = its grid size, origin = its
 /// lower-left corner, not rotated), every value in -1..=100, at least one [`TARGETED`] cell.
 /// The error names what is wrong.
-pub fn targets_of_map(m: &OccupancyGrid, field: &Field) -> Result<Vec<GridCell>, String> {
+pub fn targets_of_map(m: &OccupancyGrid, field: &Field) -> Result<Vec<GridCell>, MapError> {
     let (nx, ny) = field.grid_dims();
     let i = &m.info;
     if m.header.frame_id != FRAME {
-        return Err(format!("header.frame_id '{}' is not '{FRAME}'", m.header.frame_id));
+        return Err(MapError::Frame(m.header.frame_id.clone()));
     }
     if i64::from(i.width) != i64::from(nx) || i64::from(i.height) != i64::from(ny) {
-        return Err(format!(
-            "info.width × info.height = {} × {}, expected the field's {nx} × {ny} grids",
-            i.width, i.height
-        ));
+        return Err(MapError::Size { width: i.width, height: i.height, nx, ny });
     }
     let res = f64::from(i.resolution);
     if !(res.is_finite() && (res - field.grid_size).abs() <= 1e-6 * field.grid_size) {
-        return Err(format!("info.resolution = {} m, expected the grid size {} m", i.resolution, field.grid_size));
+        return Err(MapError::Resolution { got: i.resolution, grid_size: field.grid_size });
     }
     let (o, q) = (&i.origin.position, &i.origin.orientation);
     let tol = 1e-6 * field.grid_size;
     if !((o.x - field.min.x).abs() <= tol && (o.y - field.min.y).abs() <= tol && o.z.abs() <= tol) {
-        return Err(format!(
-            "info.origin.position = ({}, {}, {}), expected the field's corner ({}, {}, 0)",
-            o.x, o.y, o.z, field.min.x, field.min.y
-        ));
+        return Err(MapError::Origin { got: [o.x, o.y, o.z], corner: [field.min.x, field.min.y] });
     }
     if !(q.x.abs() <= 1e-9 && q.y.abs() <= 1e-9 && q.z.abs() <= 1e-9 && (q.w.abs() - 1.0).abs() <= 1e-9) {
-        return Err(format!(
-            "info.origin.orientation = ({}, {}, {}, {}) is not the identity (a rotated map)",
-            q.x, q.y, q.z, q.w
-        ));
+        return Err(MapError::Rotated([q.x, q.y, q.z, q.w]));
     }
     let cells = nx.max(0) as usize * ny.max(0) as usize;
     if m.data.len() != cells {
-        return Err(format!("data has {} cells, expected {nx} × {ny} = {cells}", m.data.len()));
+        return Err(MapError::Cells { got: m.data.len(), nx, ny });
     }
     if let Some(k) = m.data.iter().position(|&v| !(-1..=100).contains(&v)) {
-        return Err(format!("data[{k}] = {} is outside -1..=100", m.data[k]));
+        return Err(MapError::Value { index: k, value: m.data[k] });
     }
     let targets: Vec<GridCell> = m
         .data
@@ -273,7 +319,7 @@ pub fn targets_of_map(m: &OccupancyGrid, field: &Field) -> Result<Vec<GridCell>,
         .map(|(k, _)| GridCell { ix: (k % nx as usize) as i32, iy: (k / nx as usize) as i32 })
         .collect();
     if targets.is_empty() {
-        return Err("no targeted cell (value 100)".into());
+        return Err(MapError::NoTarget);
     }
     Ok(targets)
 }
@@ -322,7 +368,7 @@ mod tests {
             let mut m = good.clone();
             edit(&mut m);
             let e = targets_of_map(&m, &f).unwrap_err();
-            assert!(e.contains(why), "{e} (expected: {why})");
+            assert!(e.to_string().contains(why), "{e} (expected: {why})");
         }
         assert!(targets_of_map(&good, &f).is_ok());
     }
@@ -386,7 +432,7 @@ mod tests {
         assert_eq!(p2, p);
         let mut bad = m.clone();
         bad.ix0 = 39;
-        assert!(patch_from_msg(&bad).unwrap_err().contains("outside"));
+        assert!(patch_from_msg(&bad).unwrap_err().to_string().contains("outside"));
         bad = m.clone();
         bad.raster_nx = 0;
         assert!(patch_from_msg(&bad).is_err());

@@ -136,15 +136,15 @@ impl Inbox {
 /// with the number of occurrences since the last line.
 #[derive(Debug, Default)]
 pub struct RateLimited {
-    last_line: Option<Instant>,
+    last_line: Option<crate::time::Moment>,
     pending: u64,
 }
 
 impl RateLimited {
     /// Logs `msg` at WARN if due; returns the line logged.
-    pub fn warn(&mut self, now: Instant, msg: impl FnOnce() -> String) -> Option<String> {
+    pub fn warn(&mut self, now: crate::time::Moment, msg: impl FnOnce() -> String) -> Option<String> {
         self.pending += 1;
-        if self.last_line.is_some_and(|t| now.duration_since(t) < WARN_PERIOD) {
+        if self.last_line.is_some_and(|t| now.saturating_duration_since(t) < WARN_PERIOD) {
             return None;
         }
         let line =
@@ -203,7 +203,7 @@ mod tests {
     #[test]
     fn repeated_states_are_reported_at_a_limited_rate() {
         let mut r = RateLimited::default();
-        let t0 = Instant::now();
+        let t0 = crate::time::Moment::ZERO;
         let n = (0..100).filter_map(|i| r.warn(t0 + Duration::from_millis(i * 30), || "late".into())).count();
         assert_eq!(n, 3, "0 s, ~1 s and ~2 s");
     }

@@ -22,23 +22,27 @@
 
 pub mod allocator;
 pub mod assignment;
+pub mod bag;
 pub mod bin_support;
 pub mod cli;
 pub mod controller;
 pub mod conv;
 pub mod density_server;
 pub mod diagnostics;
+pub mod driver;
 pub mod error;
 pub mod inbox;
 pub mod keystore;
 pub mod params;
 pub mod plan;
 pub mod qos;
+pub mod refusal;
 pub mod ros;
 pub mod security;
 pub mod sim;
 #[cfg(test)]
 mod test_support;
+pub mod time;
 pub mod topics;
 pub mod viz;
 pub mod window;

@@ -394,16 +394,14 @@ pub fn plan_specs() -> Vec<ParamSpec> {
     ]
 }
 
-/// Publishes the plan fields of `a` as the learned values of [`plan_specs`].
-pub fn learn_plan(
-    table: &ParamTable,
-    node: &ros2_client::Node,
-    a: &coverage_msgs::coverage_swarm_msgs::RegionAssignment,
-) {
-    table.learn(node, "scenario", ParameterValue::String(a.scenario.clone()));
-    table.learn(node, "regions", ParameterValue::Integer(i64::from(a.region_count)));
-    table.learn(node, "start", ParameterValue::Integer(i64::from(a.start)));
-    table.learn(node, "dt_s", ParameterValue::Double(a.dt_s));
+/// The plan fields of `a` as the learned values of [`plan_specs`].
+pub fn plan_values(a: &coverage_msgs::coverage_swarm_msgs::RegionAssignment) -> [(&'static str, ParameterValue); 4] {
+    [
+        ("scenario", ParameterValue::String(a.scenario.clone())),
+        ("regions", ParameterValue::Integer(i64::from(a.region_count))),
+        ("start", ParameterValue::Integer(i64::from(a.start))),
+        ("dt_s", ParameterValue::Double(a.dt_s)),
+    ]
 }
 
 /// The scenario selection as read-only parameters (every node has them).

@@ -64,7 +64,7 @@ impl Selection {
         if l < 1 || l > robots {
             return Err(NodeError::Plan(format!("--regions {l}: must be between 1 and the team size {robots}")));
         }
-        let clock = StepClock::new(config.simulation.dt_s).map_err(NodeError::Plan)?;
+        let clock = StepClock::new(config.simulation.dt_s).map_err(|e| NodeError::Plan(e.to_string()))?;
         Ok(Selection { scenario: scenario.to_owned(), robots, regions: l, start, clock, config })
     }
 

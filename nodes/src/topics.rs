@@ -19,9 +19,36 @@ pub const DIAGNOSTICS: &str = "/diagnostics";
 /// readers and writers (`rmw_dds_common/msg/ParticipantEntitiesInfo`).
 pub const ROS_DISCOVERY_INFO: &str = "ros_discovery_info";
 
+/// Node names (namespace, name): the nodes' defaults, the launch specs' and the security
+/// enclaves' (`--ros-args -r __ns:=… -r __node:=…` override them).
+pub const TASK_ALLOCATOR_NODE: (&str, &str) = ("/", "task_allocator");
+pub const SWARM_SIM_NODE: (&str, &str) = ("/", "swarm_sim");
+pub const SWARM_VIZ_NODE: (&str, &str) = ("/", "swarm_viz");
+
+/// Robot N's controller: `/robot_N` `coverage_controller`.
+pub fn controller_node_name(robot: usize) -> (String, String) {
+    (format!("/robot_{robot}"), "coverage_controller".to_owned())
+}
+
+/// Region J's density server: `/region_J` `density_server`.
+pub fn density_server_node(region: usize) -> (String, String) {
+    (format!("/region_{region}"), "density_server".to_owned())
+}
+
+/// A static (namespace, name) as owned strings.
+pub fn node_name((ns, name): (&str, &str)) -> (String, String) {
+    (ns.to_owned(), name.to_owned())
+}
+
+/// `/ns/name` as ROS prints it.
+pub fn fully_qualified((ns, name): (&str, &str)) -> String {
+    format!("{}/{name}", ns.trim_end_matches('/'))
+}
+
 /// The node that commands robot N: `/robot_N/coverage_controller`.
 pub fn controller_node(robot: usize) -> String {
-    format!("/robot_{robot}/coverage_controller")
+    let (ns, name) = controller_node_name(robot);
+    fully_qualified((&ns, &name))
 }
 
 /// `/robot_N/pose`.

@@ -5,7 +5,7 @@ mod common;
 use common::next_version;
 
 use common::*;
-use coverage_core::battery::{BatteryConfig, BatteryModel};
+use coverage_core::battery::BatteryConfig;
 use coverage_msgs::coverage_swarm_msgs::RegionAssignment;
 use coverage_msgs::sensor_msgs::BatteryState;
 use coverage_nodes::controller::{ControllerOptions, PoseSource, SyncPolicy};
@@ -23,7 +23,7 @@ async fn battery_state_carries_the_drain_of_the_applied_commands() {
     let duration_s = 4.0;
     let mut config = config(duration_s);
     config.adaptive.battery = BatteryConfig { enabled: true, ..Default::default() };
-    let model = BatteryModel::of_config(&config);
+    let model = config.battery_model();
     let plan = plan(config, 3, 0);
     let n = plan.selection.robots;
     let final_step = (duration_s / plan.selection.dt_s()).round() as u64;
@@ -115,7 +115,7 @@ async fn a_low_robot_flies_home_its_region_is_reallocated_and_it_comes_back_char
     cfg.adaptive.battery = BatteryConfig { enabled: true, capacity_wh: 0.3, ..Default::default() };
     cfg.validate().unwrap();
     let battery = cfg.adaptive.battery.clone();
-    let model = BatteryModel::of_config(&cfg);
+    let model = cfg.battery_model();
     let plan = plan(cfg, l, 0);
     let n = plan.selection.robots;
     let low = n as u32;

@@ -85,8 +85,8 @@ where
     let c_alloc = sctx(domain, ks, &Role::Allocator).unwrap();
     let alloc = spawn_allocator(&c_alloc, &plan, &stop);
     let c_dens: Vec<_> = (1..=REGIONS).map(|j| sctx(domain, ks, &Role::DensityServer(j)).unwrap()).collect();
-    // Density servers under the launch specs' names (`/region_J/density_server`), which their
-    // permissions name (the in-process default is `density_server_J` in `/`).
+    // Density servers under the names their permissions give (`/region_J/density_server`), set
+    // explicitly as a launch spec does.
     let dens: Vec<_> = c_dens
         .iter()
         .enumerate()

@@ -12,15 +12,15 @@
 //! [`Reallocator::retarget`] (the function the headless runner calls) makes the next version.
 
 use crate::conv::{index_of, positions, targets_of_map, FRAME};
-use crate::inbox::DropKind;
 use crate::plan::Plan;
-use coverage_core::adaptive::{Layer1Inputs, Reallocator};
+use crate::refusal::Refusal;
+use crate::time::Moment;
+use coverage_core::adaptive::{Layer1Inputs, Reallocator, TargetsError};
 use coverage_core::geom::{Field, Vec2};
 use coverage_core::layer1::Layer1Plan;
 use coverage_msgs::coverage_swarm_msgs::ControllerStatus;
 use coverage_msgs::geometry_msgs::PoseArray;
 use coverage_msgs::nav_msgs::OccupancyGrid;
-use std::time::Instant;
 
 /// Counters of the allocator's online part.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -41,7 +41,7 @@ pub struct AllocatorCounters {
 pub struct AllocatorCore {
     re: Reallocator,
     field: Field,
-    t0: Instant,
+    t0: Moment,
     positions: Vec<Vec2>,
     /// Least time between two plans made from maps (`adaptive.reallocation.min_interval_s`), so a
     /// publisher flooding distinct maps cannot keep layer 1 re-planning.
@@ -53,7 +53,7 @@ pub struct AllocatorCore {
 
 impl AllocatorCore {
     /// From the node's plan (version 1), at wall time `now`.
-    pub fn new(plan: &Plan, now: Instant) -> AllocatorCore {
+    pub fn new(plan: &Plan, now: Moment) -> AllocatorCore {
         let s = &plan.selection;
         let c = &s.config;
         let layer1 = plan.layer1();
@@ -79,7 +79,7 @@ impl AllocatorCore {
         }
     }
 
-    fn secs(&self, now: Instant) -> f64 {
+    fn secs(&self, now: Moment) -> f64 {
         now.saturating_duration_since(self.t0).as_secs_f64()
     }
 
@@ -94,10 +94,10 @@ impl AllocatorCore {
     }
 
     /// A validated controller status.
-    pub fn on_status(&mut self, s: &ControllerStatus, now: Instant) -> Result<(), (DropKind, String)> {
+    pub fn on_status(&mut self, s: &ControllerStatus, now: Moment) -> Result<(), Refusal> {
         let n = self.positions.len();
         let Some(i) = index_of(s.robot_id).filter(|&i| i < n) else {
-            return Err((DropKind::Invalid, format!("robot_id {} is not in 1..={n}", s.robot_id)));
+            return Err(Refusal::RobotId { id: s.robot_id, n });
         };
         self.counters.statuses += 1;
         let t = self.secs(now);
@@ -106,13 +106,13 @@ impl AllocatorCore {
     }
 
     /// A validated `/swarm/poses` sample: the robots' latest positions.
-    pub fn on_poses(&mut self, p: &PoseArray) -> Result<(), (DropKind, String)> {
+    pub fn on_poses(&mut self, p: &PoseArray) -> Result<(), Refusal> {
         let n = self.positions.len();
         if p.poses.len() != n {
-            return Err((DropKind::Invalid, format!("{} poses, expected {n}", p.poses.len())));
+            return Err(Refusal::PoseCount { got: p.poses.len(), expected: n });
         }
         if p.header.frame_id != FRAME {
-            return Err((DropKind::Invalid, format!("frame_id '{}' is not '{FRAME}'", p.header.frame_id)));
+            return Err(Refusal::Frame(p.header.frame_id.clone()));
         }
         self.positions = positions(p);
         self.counters.poses += 1;
@@ -122,10 +122,9 @@ impl AllocatorCore {
     /// A targets map: the next plan version for its targeted grids, or None when they are the
     /// current ones (a map repeated by `ros2 topic pub` changes nothing). A bad map is an error
     /// naming what is wrong, and changes nothing.
-    pub fn on_map(&mut self, m: &OccupancyGrid, now: Instant) -> Result<Option<Layer1Plan>, (DropKind, String)> {
-        let bad = |why: String| (DropKind::Invalid, why);
-        let targets = targets_of_map(m, &self.field).map_err(bad)?;
-        let sorted = coverage_core::adaptive::normalise_targets(&self.field, &targets).map_err(bad)?;
+    pub fn on_map(&mut self, m: &OccupancyGrid, now: Moment) -> Result<Option<Layer1Plan>, Refusal> {
+        let targets = targets_of_map(m, &self.field)?;
+        let sorted = coverage_core::adaptive::normalise_targets(&self.field, &targets)?;
         let mut current = self.re.targets().to_vec();
         current.sort_by_key(|g| (g.iy, g.ix));
         if sorted == current {
@@ -140,10 +139,10 @@ impl AllocatorCore {
             self.counters.maps_deferred += 1;
             return Ok(None);
         }
-        self.take_map(t, &targets).map(Some).map_err(bad)
+        Ok(Some(self.take_map(t, &targets)?))
     }
 
-    fn take_map(&mut self, t: f64, targets: &[coverage_core::geom::GridCell]) -> Result<Layer1Plan, String> {
+    fn take_map(&mut self, t: f64, targets: &[coverage_core::geom::GridCell]) -> Result<Layer1Plan, TargetsError> {
         self.pending_map = None;
         self.last_map_t = Some(t);
         let (p, _) = self.re.retarget(t, targets, &self.positions)?;
@@ -164,7 +163,7 @@ impl AllocatorCore {
     }
 
     /// The periodic check: a new plan version to publish, if membership changed.
-    pub fn on_tick(&mut self, now: Instant) -> Option<Layer1Plan> {
+    pub fn on_tick(&mut self, now: Moment) -> Option<Layer1Plan> {
         let t = self.secs(now);
         if self.last_map_t.is_none_or(|last| t - last >= self.map_interval_s) {
             if let Some(targets) = self.pending_map.take() {
@@ -183,6 +182,7 @@ impl AllocatorCore {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::driver::Refused;
     use coverage_core::adaptive::UNASSIGNED;
     use std::time::Duration;
 
@@ -200,7 +200,7 @@ mod tests {
     fn a_silent_controller_is_reallocated_and_a_returning_one_taken_back() {
         let p = plan();
         let cfg = p.selection.config.adaptive.reallocation.clone();
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let mut c = AllocatorCore::new(&p, t0);
         let at = |s: f64| t0 + Duration::from_secs_f64(s);
         let mut v2 = None;
@@ -238,7 +238,7 @@ mod tests {
         assert!(pl.region_of_robot.iter().all(|&j| j < 3));
         assert_eq!(c.counters.reallocations, 2);
         // Bad samples are refused by name.
-        assert!(c.on_status(&status(7), at(t)).unwrap_err().1.contains("robot_id 7"));
+        assert!(c.on_status(&status(7), at(t)).unwrap_err().to_string().contains("robot_id 7"));
     }
 
     #[test]
@@ -248,7 +248,7 @@ mod tests {
         let mut p = plan();
         p.selection.config.adaptive.reallocation.enabled = false;
         let c0 = &p.selection.config;
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let mut c = AllocatorCore::new(&p, t0);
         let new = c0.targets("uniform").unwrap();
         let f = c0.field();
@@ -256,8 +256,8 @@ mod tests {
         let mut bad = targets_map(&f, &new, Time::ZERO);
         bad.info.resolution = 0.25;
         let e = c.on_map(&bad, t0).unwrap_err();
-        assert_eq!(e.0, DropKind::Invalid);
-        assert!(e.1.contains("info.resolution = 0.25"), "{}", e.1);
+        assert_eq!(e.kind(), crate::inbox::DropKind::Invalid);
+        assert!(e.to_string().contains("info.resolution = 0.25"), "{e}");
         assert_eq!((c.plan().version, c.targets()), (1, &p.prepared.targets[..]));
         // The current targets again: nothing to do.
         assert_eq!(c.on_map(&targets_map(&f, &p.prepared.targets, Time::ZERO), t0).unwrap(), None);
@@ -294,7 +294,7 @@ mod tests {
         let p = plan();
         let c0 = &p.selection.config;
         let interval = Duration::from_secs_f64(c0.adaptive.reallocation.min_interval_s);
-        let (f, t0) = (c0.field(), Instant::now());
+        let (f, t0) = (c0.field(), Moment::ZERO);
         let mut c = AllocatorCore::new(&p, t0);
         let a = c0.targets("uniform").unwrap();
         let b = a[1..].to_vec();

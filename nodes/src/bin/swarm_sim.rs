@@ -41,6 +41,10 @@ struct Cli {
     /// Record every step (not every simulation.record_interval_s) in --record.
     #[arg(long)]
     record_every_step: bool,
+    /// Record the run's topics into a rosbag2 (MCAP) directory DIR, which must not exist (''
+    /// = off; see docs/bags.md). In lockstep /diagnostics then follows sim time.
+    #[arg(long, value_name = "DIR")]
+    bag: Option<String>,
     /// How long to wait for every node to answer step 0, s (default 60, at most 86400).
     #[arg(long, value_name = "S", conflicts_with = "startup_timeout")]
     startup_timeout_s: Option<f64>,
@@ -86,6 +90,7 @@ fn main() -> ExitCode {
         startup_timeout: duration_from_secs(startup_timeout_s),
         lockstep_timeout: duration_from_secs(lockstep_timeout_s),
         record_every_step: cli.record_every_step,
+        bag: cli.bag.clone().filter(|d| !d.is_empty()).map(PathBuf::from),
         rate_hz,
         clock_every: cli.clock_every,
         progress: cli.progress && !quiet,
@@ -115,12 +120,13 @@ fn main() -> ExitCode {
             }
             check_run_length("--duration-s", d, dt, sel.robots).map_err(|e| NodeError::Usage(e.to_string()))?;
             let expect = Some((sel.scenario.clone(), sel.regions, sel.start));
-            let battery = sel
-                .config
-                .adaptive
-                .battery
-                .enabled
-                .then(|| coverage_core::battery::BatteryModel::of_config(&sel.config));
+            let battery = sel.config.adaptive.battery.enabled.then(|| sel.config.battery_model());
+            if let Some(dir) = opts.bag.as_ref().filter(|d| d.exists()) {
+                return Err(NodeError::Usage(format!(
+                    "--bag {}: already exists (a bag directory is never overwritten); choose another or remove it",
+                    dir.display()
+                )));
+            }
             let opts = SimOptions { duration_s: d, expect, battery, ..opts };
             // Flags that are parameters (--rate-hz) and every `--ros-args -p`, by their rules.
             sim_param_table(&opts)?;

@@ -15,7 +15,8 @@
 use super::{PoseSource, SyncPolicy};
 use crate::assignment::{clock_of, controller_params_of, task_of};
 use crate::conv::{patch_from_msg, positions, twist_stamped, vec2, StepClock, FRAME};
-use crate::inbox::DropKind;
+use crate::refusal::Refusal;
+use crate::time::Moment;
 use crate::window::{StepWindow, Verdict};
 use coverage_core::battery::{home_control, BatteryConfig, BatteryModel, HomeFlight, Mode};
 use coverage_core::cbf::CbfStats;
@@ -28,7 +29,7 @@ use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
 use coverage_msgs::sensor_msgs::BatteryState;
 use coverage_msgs::std_msgs::Header;
 use std::collections::VecDeque;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Inputs kept per step (a few steps, so out-of-order arrival across topics still matches).
 const RING: usize = 8;
@@ -72,6 +73,19 @@ pub struct GainOverrides {
 pub enum ControllerOutput {
     Cmd(TwistStamped),
     Status(ControllerStatus),
+}
+
+/// Why a controller cannot fly an assignment meant for it: its robot must not fly on it, so the
+/// node stops with the reason.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum AssignmentRefused {
+    #[error(
+        "robot {robot}: parameter {name} = {given} but the assignment of region {region} plans {planned}: \
+         fix the parameter or the allocator's config"
+    )]
+    FactDiffers { robot: u32, name: &'static str, given: f64, region: u32, planned: f64 },
+    #[error("{0}")]
+    Clock(#[from] crate::conv::ClockError),
 }
 
 /// The accepted assignment, as the shell needs it to publish its learned parameters.
@@ -118,12 +132,12 @@ fn ring_latest<T>(r: &VecDeque<(u64, T)>, k: u64) -> Option<&T> {
 
 /// The patch step k is answered with under `sync`.
 fn patch_for(
-    patches: &VecDeque<(u64, (RasterGeom, Patch, Instant))>,
+    patches: &VecDeque<(u64, (RasterGeom, Patch, Moment))>,
     sync: SyncPolicy,
     stale_after: Duration,
     k: u64,
-    now: Instant,
-) -> Option<&(RasterGeom, Patch, Instant)> {
+    now: Moment,
+) -> Option<&(RasterGeom, Patch, Moment)> {
     match sync {
         SyncPolicy::Step => ring_get(patches, k),
         // Never a patch older than the staleness limit: the stale check has commanded zero.
@@ -144,11 +158,11 @@ pub struct ControllerCore {
     facts: HardwareFacts,
     gains: GainOverrides,
     task: Option<Task>,
-    own: VecDeque<(u64, (Vec2, Instant))>,
+    own: VecDeque<(u64, (Vec2, Moment))>,
     all: VecDeque<(u64, Vec<Vec2>)>,
-    patches: VecDeque<(u64, (RasterGeom, Patch, Instant))>,
-    last_pose_rx: Option<Instant>,
-    last_patch_rx: Option<Instant>,
+    patches: VecDeque<(u64, (RasterGeom, Patch, Moment))>,
+    last_pose_rx: Option<Moment>,
+    last_patch_rx: Option<Moment>,
     latest_pose_step: Option<u64>,
     answered: Option<(u64, Vec2)>,
     stale: bool,
@@ -165,7 +179,7 @@ pub struct ControllerCore {
     /// The newest complete plan version leaves this robot out: it reports a heartbeat status
     /// (so the allocator hears it and can take it back in).
     excluded: Option<u32>,
-    last_heartbeat: Option<Instant>,
+    last_heartbeat: Option<Moment>,
     /// Batteries: the return rule on `/robot_N/battery_state` (None: off).
     battery: Option<CtlBattery>,
     pub out: ControllerOutcome,
@@ -237,15 +251,15 @@ impl ControllerCore {
     }
 
     /// `/robot_N/battery_state`: the energy (percentage × capacity) and, landed, whether full.
-    pub fn on_battery(&mut self, m: &BatteryState) -> Result<(), (DropKind, String)> {
+    pub fn on_battery(&mut self, m: &BatteryState) -> Result<(), Refusal> {
         let Some(t) = self.task.as_ref() else { return Ok(()) };
         let Some(k) = t.clock.step(&m.header.stamp) else {
-            return Err((DropKind::Invalid, format!("stamp {:?} is not a step", m.header.stamp)));
+            return Err(Refusal::NotAStep(m.header.stamp));
         };
         let id = self.id;
         let Some(b) = self.battery.as_mut() else { return Ok(()) };
         if !m.percentage.is_finite() {
-            return Err((DropKind::Invalid, "percentage is not a number".into()));
+            return Err(Refusal::Percentage);
         }
         if b.energy.is_none_or(|(_, s)| k >= s) {
             b.energy = Some((f64::from(m.percentage) * b.cfg.capacity_j(), k));
@@ -373,7 +387,7 @@ impl ControllerCore {
     /// A newer plan version (adaptive re-allocation) replaces the task: the robot approaches its
     /// new region as in the paper. A complete newer version without this robot leaves the task as
     /// it is and makes the robot report a heartbeat status every [`HEARTBEAT`].
-    pub fn on_assignment(&mut self, a: &RegionAssignment) -> Result<Option<Accepted>, String> {
+    pub fn on_assignment(&mut self, a: &RegionAssignment) -> Result<Option<Accepted>, AssignmentRefused> {
         let current = self.task.as_ref().map(|t| t.version);
         if current.is_some_and(|v| a.plan_version <= v) {
             return Ok(None);
@@ -389,12 +403,14 @@ impl ControllerCore {
             ("collision_distance_m", self.facts.collision_distance_m, plan.cbf.collision_distance_m),
         ];
         for (name, given, planned) in checks {
-            if let Some(g) = given.filter(|g| *g != planned) {
-                return Err(format!(
-                    "robot {}: parameter {name} = {g} but the assignment of region {} plans {planned}: \
-                     fix the parameter or the allocator's config",
-                    self.id, a.region_index
-                ));
+            if let Some(given) = given.filter(|g| *g != planned) {
+                return Err(AssignmentRefused::FactDiffers {
+                    robot: self.id,
+                    name,
+                    given,
+                    region: a.region_index,
+                    planned,
+                });
             }
         }
         let clock = clock_of(a)?;
@@ -464,7 +480,7 @@ impl ControllerCore {
     }
 
     /// After an assignment: answer the newest pose if its inputs are already in.
-    pub fn after_assignment(&mut self, now: Instant) -> Vec<ControllerOutput> {
+    pub fn after_assignment(&mut self, now: Moment) -> Vec<ControllerOutput> {
         match self.latest_pose_step {
             Some(k) => self.try_answer(k, true, now),
             None => Vec::new(),
@@ -477,24 +493,24 @@ impl ControllerCore {
 
     /// The step of a stamp; None before the assignment (the step clock is not known yet: the
     /// sample is ignored, and the simulator re-sends a step until every robot has answered it).
-    fn step_of(&self, stamp: &Time) -> Result<Option<u64>, (DropKind, String)> {
+    fn step_of(&self, stamp: &Time) -> Result<Option<u64>, Refusal> {
         let Some(t) = self.task.as_ref() else {
             log::debug!("robot {}: a sample before the assignment, ignored", self.id);
             return Ok(None);
         };
-        t.clock.step(stamp).map(Some).ok_or((DropKind::Invalid, format!("stamp {stamp:?} is not a step")))
+        t.clock.step(stamp).map(Some).ok_or(Refusal::NotAStep(*stamp))
     }
 
-    fn saw_pose(&mut self, k: u64, p: Vec2, now: Instant) {
+    fn saw_pose(&mut self, k: u64, p: Vec2, now: Moment) {
         self.last_pose_rx = Some(now);
         self.latest_pose_step = Some(self.latest_pose_step.map_or(k, |s| s.max(k)));
         ring_push(&mut self.own, k, (p, now));
     }
 
     /// `/robot_N/pose` (with [`PoseSource::Topic`]).
-    pub fn on_pose(&mut self, p: &PoseStamped, now: Instant) -> Result<Vec<ControllerOutput>, (DropKind, String)> {
+    pub fn on_pose(&mut self, p: &PoseStamped, now: Moment) -> Result<Vec<ControllerOutput>, Refusal> {
         if p.header.frame_id != FRAME {
-            return Err((DropKind::Invalid, format!("frame_id '{}' is not '{FRAME}'", p.header.frame_id)));
+            return Err(Refusal::Frame(p.header.frame_id.clone()));
         }
         let Some(k) = self.step_of(&p.header.stamp)? else { return Ok(Vec::new()) };
         self.follow_run(k);
@@ -503,15 +519,15 @@ impl ControllerCore {
     }
 
     /// `/swarm/poses` (with [`PoseSource::Swarm`] or [`PoseSource::Topic`]).
-    pub fn on_poses(&mut self, p: &PoseArray, now: Instant) -> Result<Vec<ControllerOutput>, (DropKind, String)> {
+    pub fn on_poses(&mut self, p: &PoseArray, now: Moment) -> Result<Vec<ControllerOutput>, Refusal> {
         if p.header.frame_id != FRAME {
-            return Err((DropKind::Invalid, format!("frame_id '{}' is not '{FRAME}'", p.header.frame_id)));
+            return Err(Refusal::Frame(p.header.frame_id.clone()));
         }
         let Some(k) = self.step_of(&p.header.stamp)? else { return Ok(Vec::new()) };
         self.follow_run(k);
         let n = self.task.as_ref().map_or(0, |t| t.n);
         if p.poses.len() != n {
-            return Err((DropKind::Invalid, format!("{} poses, expected {n}", p.poses.len())));
+            return Err(Refusal::PoseCount { got: p.poses.len(), expected: n });
         }
         let ps = positions(p);
         if self.pose_source == PoseSource::Swarm {
@@ -522,24 +538,23 @@ impl ControllerCore {
     }
 
     /// `/robot_N/density_patch`.
-    pub fn on_patch(&mut self, m: &DensityPatch, now: Instant) -> Result<Vec<ControllerOutput>, (DropKind, String)> {
+    pub fn on_patch(&mut self, m: &DensityPatch, now: Moment) -> Result<Vec<ControllerOutput>, Refusal> {
         let Some(t) = self.task.as_ref() else {
             log::debug!("robot {}: a patch before the assignment, ignored", self.id);
             return Ok(Vec::new());
         };
         let n = t.n;
-        let checked = if m.robot_id != self.id {
-            Err(format!("robot_id {} is not {}", m.robot_id, self.id))
+        let (g, p) = if m.robot_id != self.id {
+            return Err(Refusal::NotMine { got: m.robot_id, me: self.id });
         } else if m.region_index as usize != t.task.region + 1 {
-            Err(format!("region_index {} is not this robot's region {}", m.region_index, t.task.region + 1))
+            return Err(Refusal::OtherRegion { got: m.region_index, mine: t.task.region + 1 });
         } else if m.header.frame_id != FRAME {
-            Err(format!("frame_id '{}' is not '{FRAME}'", m.header.frame_id))
+            return Err(Refusal::Frame(m.header.frame_id.clone()));
         } else if self.pose_source == PoseSource::Patch && m.robot_positions.len() != n {
-            Err(format!("{} robot_positions, expected {n}", m.robot_positions.len()))
+            return Err(Refusal::RobotPositions { got: m.robot_positions.len(), expected: n });
         } else {
-            patch_from_msg(m)
+            patch_from_msg(m)?
         };
-        let (g, p) = checked.map_err(|w| (DropKind::Invalid, w))?;
         self.last_patch_rx = Some(now);
         let k = m.step;
         if self.pose_source == PoseSource::Patch {
@@ -562,7 +577,7 @@ impl ControllerCore {
     }
 
     /// The staleness check (the shell calls it a few times per `stale_after`).
-    pub fn on_tick(&mut self, now: Instant) -> Vec<ControllerOutput> {
+    pub fn on_tick(&mut self, now: Moment) -> Vec<ControllerOutput> {
         let battery_mode = self.battery.as_ref().map(|b| b.mode);
         if matches!(battery_mode, Some(Mode::Returning | Mode::Charging)) {
             // Away: silent (the allocator loses it), and it needs no patch.
@@ -616,13 +631,13 @@ impl ControllerCore {
         ]
     }
 
-    fn patch_of(&self, k: u64, now: Instant) -> Option<&(RasterGeom, Patch, Instant)> {
+    fn patch_of(&self, k: u64, now: Moment) -> Option<&(RasterGeom, Patch, Moment)> {
         patch_for(&self.patches, self.sync, self.stale_after, k, now)
     }
 
     /// Answers step `k` if its inputs are in (`may_replay`: a step already answered is answered
     /// again, as a re-sent step at start-up or at the end of a run).
-    fn try_answer(&mut self, k: u64, may_replay: bool, now: Instant) -> Vec<ControllerOutput> {
+    fn try_answer(&mut self, k: u64, may_replay: bool, now: Moment) -> Vec<ControllerOutput> {
         let Some(params) = self.params() else { return Vec::new() };
         if let Some(outs) = self.battery_answer(k, &params) {
             return outs;
@@ -711,6 +726,7 @@ mod tests {
     use crate::assignment::assignment_messages;
     use crate::conv::{pose_array, velocity};
     use crate::density_server::DensityCore;
+    use crate::driver::Refused;
     use crate::window::StepWindow;
     use coverage_core::config::Config;
     use coverage_core::experiment::{allocate_start, build_world};
@@ -757,7 +773,7 @@ mod tests {
             }
         }
         let clock = StepClock::new(plan.dt_s).unwrap();
-        let now = Instant::now();
+        let now = Moment::ZERO;
         for k in 0..40u64 {
             let poses = pose_array(w.positions(), clock.stamp(k));
             let mut us = [None; 6];
@@ -789,7 +805,7 @@ mod tests {
             c.on_assignment(m).unwrap();
         }
         let clock = StepClock::new(plan.dt_s).unwrap();
-        let now = Instant::now();
+        let now = Moment::ZERO;
         let poses = pose_array(&plan.bases, clock.stamp(0));
         let patch = server.on_poses(poses.clone()).unwrap().unwrap().patches[0].1.clone();
         let first = c.on_patch(&patch, now).unwrap();
@@ -830,7 +846,7 @@ mod tests {
         let clock = StepClock::new(plan.dt_s).unwrap();
         let poses = pose_array(&plan.bases, clock.stamp(0));
         let patch = server.on_poses(poses.clone()).unwrap().unwrap().patches[0].1.clone();
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         assert!(cmds(&c.on_patch(&patch, t0).unwrap()).is_empty(), "no poses yet");
         // Step 0 re-sent: its patch again 550 ms later, the poses at last 600 ms after the first.
         assert!(cmds(&c.on_patch(&patch, t0 + Duration::from_millis(550)).unwrap()).is_empty(), "no poses yet");
@@ -848,7 +864,7 @@ mod tests {
         let mut c = core(id, Duration::from_millis(500));
         c.on_assignment(&msgs[0]).unwrap();
         let clock = StepClock::new(plan.dt_s).unwrap();
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         for k in 0..3 {
             let p = server.on_poses(pose_array(&plan.bases, clock.stamp(k))).unwrap().unwrap().patches[0].1.clone();
             assert_eq!(cmds(&c.on_patch(&p, t0).unwrap()).len(), 1);
@@ -877,7 +893,7 @@ mod tests {
         let mut c = core(id, Duration::from_secs(60));
         c.on_assignment(&msgs[0]).unwrap();
         let clock = StepClock::new(plan.dt_s).unwrap();
-        let now = Instant::now();
+        let now = Moment::ZERO;
         let run = |steps: std::ops::Range<u64>, c: &mut ControllerCore| {
             let mut server = DensityCore::new(1, StepWindow::default());
             server.on_assignment(&msgs[0]).unwrap();
@@ -919,7 +935,7 @@ mod tests {
         );
         assert_eq!(c.on_assignment(&msgs[0]).unwrap(), None, "another region's");
         let e = c.on_assignment(&msgs[1]).unwrap_err();
-        assert!(e.contains("radius_m = 9") && e.contains("region 2"), "{e}");
+        assert!(e.to_string().contains("radius_m = 9") && e.to_string().contains("region 2"), "{e}");
         // Matching facts are accepted; operator gains win over the assignment's.
         let facts = HardwareFacts { radius_m: Some(plan.radii[id as usize - 1]), ..HardwareFacts::default() };
         let gains = GainOverrides { approach_gain_per_s: Some(0.5), barrier_gain: None };
@@ -941,16 +957,16 @@ mod tests {
         c.on_assignment(&msgs[0]).unwrap();
         let clock = StepClock::new(plan.dt_s).unwrap();
         let good = server.on_poses(pose_array(&plan.bases, clock.stamp(0))).unwrap().unwrap().patches[0].1.clone();
-        let now = Instant::now();
+        let now = Moment::ZERO;
         let mut other = good.clone();
         other.robot_id = id + 1;
-        assert_eq!(c.on_patch(&other, now).unwrap_err().0, DropKind::Invalid);
+        assert_eq!(c.on_patch(&other, now).unwrap_err().kind(), crate::inbox::DropKind::Invalid);
         let mut wrong_region = good.clone();
         wrong_region.region_index = 2;
-        assert!(c.on_patch(&wrong_region, now).unwrap_err().1.contains("region_index 2"));
+        assert!(c.on_patch(&wrong_region, now).unwrap_err().to_string().contains("region_index 2"));
         let mut mars = good.clone();
         mars.header.frame_id = "map_of_mars".into();
-        assert!(c.on_patch(&mars, now).unwrap_err().1.contains("map_of_mars"));
+        assert!(c.on_patch(&mars, now).unwrap_err().to_string().contains("map_of_mars"));
         assert_eq!(cmds(&c.on_patch(&good, now).unwrap()).len(), 1);
     }
 
@@ -986,7 +1002,7 @@ mod tests {
         let base = plan.bases[0];
         let mut pos = plan.bases.clone();
         pos[0] = base + v2(3.0, 4.0); // 5 m from its base
-        let now = Instant::now();
+        let now = Moment::ZERO;
         // Full: no patch yet, so no command (the coverage path needs one).
         c.on_battery(&battery(1.0, BatteryState::POWER_SUPPLY_STATUS_DISCHARGING, 0, clock)).unwrap();
         assert!(c.on_poses(&pose_array(&pos, clock.stamp(1)), now).unwrap().is_empty());
@@ -1043,7 +1059,7 @@ mod tests {
         assert_eq!(acc.region as usize, other + 1);
         assert_ne!(acc.region, r1);
         assert_eq!(c.on_assignment(&msgs[plan.region_of_robot[0]]).unwrap(), None, "older version ignored");
-        assert!(c.on_tick(Instant::now()).is_empty(), "no heartbeat while in the plan");
+        assert!(c.on_tick(Moment::ZERO).is_empty(), "no heartbeat while in the plan");
         // A version 3 without robot 1: once all its regions are seen, a heartbeat every second.
         let mut v3 = plan.clone();
         v3.version = 3;
@@ -1055,7 +1071,7 @@ mod tests {
         assert_eq!(c.excluded(), None, "not yet complete");
         c.on_assignment(m3.last().unwrap()).unwrap();
         assert_eq!(c.excluded(), Some(3));
-        let t = Instant::now();
+        let t = Moment::ZERO;
         let outs = c.on_tick(t);
         assert_eq!(cmds(&outs).len(), 1, "holds still");
         assert_eq!(statuses(&outs).len(), 1);

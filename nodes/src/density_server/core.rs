@@ -14,16 +14,15 @@
 
 use crate::assignment::{clock_of, density_model_of, field_of};
 use crate::conv::{id_of, index_of, patch_msg, positions, vec2, StepClock, FRAME};
-use crate::inbox::DropKind;
+use crate::refusal::Refusal;
 use crate::window::{StepWindow, Verdict};
 use coverage_core::adaptive::carry_states_fresh;
 use coverage_core::density::{DensityState, Patch, RasterGeom};
 use coverage_core::geom::GridCell;
 use coverage_core::geom::Vec2;
-use coverage_core::world::{step_region, zeta};
+use coverage_core::world::step_region;
 use coverage_msgs::coverage_swarm_msgs::{DensityPatch, RegionAssignment, RegionStatus};
 use coverage_msgs::geometry_msgs::PoseArray;
-use coverage_msgs::std_msgs::Header;
 use std::collections::BTreeSet;
 use std::sync::Arc;
 
@@ -92,7 +91,7 @@ pub struct DensityCore {
 
 /// Whether `b` is a later version of `a`'s run: the same scenario, start, team, field, step and
 /// model (the partition, the allocation and the targeted grids — a new map — may change).
-fn same_run(a: &RegionAssignment, b: &RegionAssignment) -> Result<(), String> {
+fn same_run(a: &RegionAssignment, b: &RegionAssignment) -> bool {
     let key = |x: &RegionAssignment| {
         (
             x.scenario.clone(),
@@ -110,11 +109,7 @@ fn same_run(a: &RegionAssignment, b: &RegionAssignment) -> Result<(), String> {
             .map(f64::to_bits),
         )
     };
-    if key(a) == key(b) {
-        Ok(())
-    } else {
-        Err("its scenario, start, team, field, step or density model differs from the served plan's".into())
-    }
+    key(a) == key(b)
 }
 
 impl DensityCore {
@@ -160,15 +155,14 @@ impl DensityCore {
     /// A validated assignment sample. Ok(Some(robot ids)) when it is this region's and the server
     /// starts serving it (the shell creates their patch publishers); Ok(None) when it is another
     /// region's or the one already served; Err for one this server cannot serve.
-    pub fn on_assignment(&mut self, a: &RegionAssignment) -> Result<Option<Vec<u32>>, (DropKind, String)> {
-        let invalid = |w: String| Err((DropKind::Invalid, w));
+    pub fn on_assignment(&mut self, a: &RegionAssignment) -> Result<Option<Vec<u32>>, Refusal> {
         if let Some(s) = &self.served {
             if a.plan_version <= s.assignment.plan_version {
                 return Ok(None);
             }
             // A newer version (adaptive re-allocation) of the same plan only.
-            if let Err(why) = same_run(&s.assignment, a) {
-                return invalid(format!("plan version {}: {why}; ignored", a.plan_version));
+            if !same_run(&s.assignment, a) {
+                return Err(Refusal::OtherRun(a.plan_version));
             }
             if a.region_count < self.region {
                 log::info!(
@@ -188,10 +182,7 @@ impl DensityCore {
         } else if self.retired.is_some_and(|v| a.plan_version <= v) || a.region_index != self.region {
             return Ok(None);
         }
-        let clock = match clock_of(a) {
-            Ok(c) => c,
-            Err(e) => return invalid(e),
-        };
+        let clock = clock_of(a)?;
         let n = a.robot_count as usize;
         let robots: Vec<(usize, f64)> = a
             .robot_ids
@@ -200,7 +191,7 @@ impl DensityCore {
             .filter_map(|(&id, &r)| index_of(id).filter(|&i| i < n).map(|i| (i, r)))
             .collect();
         if robots.len() != a.robot_ids.len() || robots.windows(2).any(|w| w[0].0 >= w[1].0) {
-            return invalid(format!("region {}: robot ids {:?} not ascending in 1..={n}", a.region_index, a.robot_ids));
+            return Err(Refusal::RobotIds { region: a.region_index, ids: a.robot_ids.clone(), n });
         }
         let margin_m = std::f64::consts::SQRT_2 * a.max_speed_mps * a.dt_s;
         let state = match self.served.take() {
@@ -252,19 +243,19 @@ impl DensityCore {
 
     /// A validated `/swarm/poses` sample. Ok(None): nothing to send (waiting for the assignment,
     /// or a stale step). Err: dropped, with the kind and reason (the shell counts and logs it).
-    pub fn on_poses(&mut self, p: PoseArray) -> Result<Option<StepOutput>, (DropKind, String)> {
+    pub fn on_poses(&mut self, p: PoseArray) -> Result<Option<StepOutput>, Refusal> {
         let Some(sv) = self.served.as_mut() else {
             self.pending = Some(p);
             return Ok(None);
         };
         if p.poses.len() != sv.n {
-            return Err((DropKind::Invalid, format!("{} poses, expected {}", p.poses.len(), sv.n)));
+            return Err(Refusal::PoseCount { got: p.poses.len(), expected: sv.n });
         }
         if p.header.frame_id != FRAME {
-            return Err((DropKind::Invalid, format!("frame_id '{}' is not '{FRAME}'", p.header.frame_id)));
+            return Err(Refusal::Frame(p.header.frame_id.clone()));
         }
         let Some(k) = sv.clock.step(&p.header.stamp) else {
-            return Err((DropKind::Invalid, format!("stamp {:?} is not a step", p.header.stamp)));
+            return Err(Refusal::NotAStep(p.header.stamp));
         };
         let s = sv.state.step_index();
         let pos = positions(&p);
@@ -283,10 +274,7 @@ impl DensityCore {
             }
             Verdict::OutOfWindow => {
                 self.counters.out_of_window += 1;
-                return Err((
-                    DropKind::OutOfWindow,
-                    format!("step {k} is outside the window of step {s} (at most {} ahead)", self.window.ahead),
-                ));
+                return Err(Refusal::OutOfWindow { step: k, own: s, ahead: self.window.ahead });
             }
             Verdict::Ahead(gap) => {
                 let prev = self.last_pos.clone().unwrap_or_else(|| pos.clone());
@@ -303,7 +291,7 @@ impl DensityCore {
                 let from = sv.state.step_index();
                 if to > from && !sv.state.skip(to - from) {
                     self.counters.out_of_window += 1;
-                    return Err((DropKind::OutOfWindow, format!("step {to} is beyond the raster's step range")));
+                    return Err(Refusal::BeyondRaster(to));
                 }
                 if s > 0 || to > 0 {
                     self.counters.resyncs += 1;
@@ -329,17 +317,7 @@ impl DensityCore {
             core_patches.push(patch);
             patches.push((id_of(i), m));
         }
-        let status = k.is_multiple_of(sv.record_every).then(|| {
-            let (a, b) = sv.state.coverage_integrals();
-            RegionStatus {
-                header: Header::new(stamp, FRAME),
-                step: k,
-                region_index: id_of(sv.j),
-                coverage_ratio: zeta(&[(a, b)]).0,
-                density_integral: a,
-                model_integral: b,
-            }
-        });
+        let status = k.is_multiple_of(sv.record_every).then(|| crate::conv::region_status(&sv.state, sv.j, k, stamp));
         let refs: Vec<&Patch> = core_patches.iter().collect();
         step_region(&mut sv.state, &sv.robots, &pos, &refs);
         self.counters.steps += 1;
@@ -355,6 +333,8 @@ mod tests {
     use super::*;
     use crate::assignment::assignment_messages;
     use crate::conv::pose_array;
+    use crate::driver::Refused;
+    use crate::inbox::DropKind;
     use coverage_core::config::Config;
     use coverage_core::experiment::build_world;
     use coverage_core::layer1::Layer1Plan;
@@ -417,9 +397,9 @@ mod tests {
         assert_eq!(c.on_poses(at(1)).unwrap().unwrap().step, 1);
         // A stamp thousands of steps ahead, and one ~1e9 s ahead: dropped at once.
         let before = c.state().unwrap().snapshot();
-        assert_eq!(c.on_poses(at(5_000)).unwrap_err().0, DropKind::OutOfWindow);
+        assert_eq!(c.on_poses(at(5_000)).unwrap_err().kind(), DropKind::OutOfWindow);
         let far = pose_array(&plan.bases, Time::new(1_000_000_000, 0));
-        assert_eq!(c.on_poses(far).unwrap_err().0, DropKind::OutOfWindow);
+        assert_eq!(c.on_poses(far).unwrap_err().kind(), DropKind::OutOfWindow);
         assert_eq!(c.state().unwrap().step_index(), 2);
         assert_eq!(c.state().unwrap().snapshot(), before);
         // The real run goes on.
@@ -466,11 +446,11 @@ mod tests {
         assert_eq!(c.on_poses(p).unwrap().unwrap().step, 0);
         let mut wrong = pose_array(&plan.bases, clock.stamp(1));
         wrong.header.frame_id = "map_of_mars".into();
-        assert_eq!(c.on_poses(wrong).unwrap_err().0, DropKind::Invalid);
+        assert_eq!(c.on_poses(wrong).unwrap_err().kind(), DropKind::Invalid);
         let short = pose_array(&plan.bases[..2], clock.stamp(1));
-        assert_eq!(c.on_poses(short).unwrap_err().0, DropKind::Invalid);
+        assert_eq!(c.on_poses(short).unwrap_err().kind(), DropKind::Invalid);
         let off = pose_array(&plan.bases, Time::new(0, 1));
-        assert_eq!(c.on_poses(off).unwrap_err().0, DropKind::Invalid);
+        assert_eq!(c.on_poses(off).unwrap_err().kind(), DropKind::Invalid);
     }
 
     /// The next plan version of `plan` with the members `keep` (0-based), from the bases.
@@ -527,7 +507,7 @@ mod tests {
         let mut fake = assignment_messages(&v2, Time::ZERO)[0].clone();
         fake.plan_version = 9;
         fake.scenario = "elsewhere".into();
-        assert!(cores[0].on_assignment(&fake).unwrap_err().1.contains("differs"));
+        assert!(cores[0].on_assignment(&fake).unwrap_err().to_string().contains("differs"));
         // Two members left: ℓ' = 2. Server 3 retires; servers 1 and 2 carry φ to the merged regions.
         let mut v3 = next_version(&config, &sc, &plan, &[4, 5], 2);
         v3.version = 3;

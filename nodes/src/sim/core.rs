@@ -18,7 +18,9 @@
 
 use super::Mode;
 use crate::conv::{velocity, StepClock};
-use crate::inbox::{DropKind, RateLimited};
+use crate::inbox::RateLimited;
+use crate::refusal::Refusal;
+use crate::time::Moment;
 use coverage_core::cbf::CbfStats;
 use coverage_core::experiment::Recorder;
 use coverage_core::geom::{v2, Vec2};
@@ -27,7 +29,7 @@ use coverage_core::record::RunRecord;
 use coverage_core::world::{integrate, min_pairwise_distance, zeta};
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionStatus};
 use coverage_msgs::geometry_msgs::TwistStamped;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// What a run produced.
 #[derive(Clone, Debug)]
@@ -70,6 +72,17 @@ pub struct SimOutcome {
     pub landed_steps: Vec<u64>,
 }
 
+/// Why a run cannot be set up.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SimSetupError {
+    #[error("{0}")]
+    Clock(#[from] crate::conv::ClockError),
+    #[error("--duration-s {duration_s}: must be at least one step ({dt_s} s)")]
+    TooShort { duration_s: f64, dt_s: f64 },
+    #[error("--duration-s {duration_s}: {steps} steps of {dt_s} s exceed {}", crate::window::MAX_STEP)]
+    TooLong { duration_s: f64, dt_s: f64, steps: f64 },
+}
+
 /// Lockstep: what the shell does while a step waits ([`SimCore::lockstep_wait`]).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Wait {
@@ -96,7 +109,7 @@ pub struct RobotState {
     pub speed_mps: f64,
     pub clamped: u64,
     pub cmd_timeouts: u64,
-    pub last_cmd_rx: Option<Instant>,
+    pub last_cmd_rx: Option<Moment>,
 }
 
 /// The simulator without I/O.
@@ -122,13 +135,13 @@ pub struct SimCore {
     cmds: Vec<Option<Vec2>>,
     status_seen: Vec<bool>,
     /// Real time: the latest command per robot (step, u, when).
-    latest_cmd: Vec<Option<(u64, Vec2, Instant)>>,
+    latest_cmd: Vec<Option<(u64, Vec2, Moment)>>,
     answered_step: Vec<Option<u64>>,
-    sent_at: std::collections::VecDeque<(u64, Instant)>,
+    sent_at: std::collections::VecDeque<(u64, Moment)>,
     /// Lockstep: when step k was published and last re-requested; whether its command timeout
     /// was already counted.
-    step_sent: Instant,
-    last_request: Instant,
+    step_sent: Moment,
+    last_request: Moment,
     timeout_counted: bool,
     pub robots: Vec<RobotState>,
     rec: Recorder,
@@ -160,19 +173,16 @@ impl SimCore {
         duration_s: f64,
         record_every_step: bool,
         keep_trajectory: bool,
-        now: Instant,
-    ) -> Result<SimCore, String> {
+        now: Moment,
+    ) -> Result<SimCore, SimSetupError> {
         let clock = StepClock::new(plan.dt_s)?;
         let dt = plan.dt_s;
         if !(duration_s.is_finite() && duration_s >= dt) {
-            return Err(format!("--duration-s {duration_s}: must be at least one step ({dt} s)"));
+            return Err(SimSetupError::TooShort { duration_s, dt_s: dt });
         }
         let steps = (duration_s / dt).round();
         if steps > crate::window::MAX_STEP as f64 {
-            return Err(format!(
-                "--duration-s {duration_s}: {steps} steps of {dt} s exceed {}",
-                crate::window::MAX_STEP
-            ));
+            return Err(SimSetupError::TooLong { duration_s, dt_s: dt, steps });
         }
         let steps = steps as u64;
         let (n, l) = (plan.robots(), plan.l());
@@ -287,22 +297,16 @@ impl SimCore {
     }
 
     /// Robot `i`'s (0-based) decoded command.
-    pub fn on_cmd(&mut self, i: usize, m: &TwistStamped, now: Instant) -> Result<(), (DropKind, String)> {
+    pub fn on_cmd(&mut self, i: usize, m: &TwistStamped, now: Moment) -> Result<(), Refusal> {
         let Some(s) = self.clock.step(&m.header.stamp) else {
-            return Err((DropKind::Invalid, format!("stamp {:?} is not a step", m.header.stamp)));
+            return Err(Refusal::NotAStep(m.header.stamp));
         };
         if m.header.frame_id != crate::conv::FRAME {
-            return Err((
-                DropKind::Invalid,
-                format!("frame_id '{}' is not '{}'", m.header.frame_id, crate::conv::FRAME),
-            ));
+            return Err(Refusal::Frame(m.header.frame_id.clone()));
         }
         if s > self.k {
             self.out.future_cmds += 1;
-            return Err((
-                DropKind::OutOfWindow,
-                format!("command for step {s}, which is not published yet (now {})", self.k),
-            ));
+            return Err(Refusal::FutureCommand { step: s, now: self.k });
         }
         self.robots[i].last_cmd_rx = Some(now);
         let mut u = velocity(m);
@@ -380,7 +384,7 @@ impl SimCore {
     /// caches) once `resend` has passed since it was published or last re-requested; count and
     /// warn once the command timeout has passed; fail once `give_up` has passed, naming what
     /// is missing. A missing command is never replaced by another one.
-    pub fn lockstep_wait(&mut self, now: Instant, resend: Duration, cmd_timeout: Duration, give_up: Duration) -> Wait {
+    pub fn lockstep_wait(&mut self, now: Moment, resend: Duration, cmd_timeout: Duration, give_up: Duration) -> Wait {
         if self.mode != Mode::Lockstep || self.complete() {
             return Wait::Nothing;
         }
@@ -481,7 +485,7 @@ impl SimCore {
     }
 
     /// Lockstep: how long step k has waited.
-    pub fn waited(&self, now: Instant) -> Duration {
+    pub fn waited(&self, now: Moment) -> Duration {
         now.saturating_duration_since(self.step_sent)
     }
 
@@ -502,7 +506,7 @@ impl SimCore {
     /// Integrates step k → k + 1 with this step's commands (lockstep) or the latest ones (real
     /// time, zero once older than `cmd_timeout`); returns the new step k + 1, whose poses the
     /// shell publishes.
-    pub fn advance(&mut self, cmd_timeout: Duration, now: Instant) -> u64 {
+    pub fn advance(&mut self, cmd_timeout: Duration, now: Moment) -> u64 {
         let n = self.n();
         let us: Vec<Vec2> = match self.mode {
             // Only complete steps advance in lockstep: every command is there.
@@ -558,7 +562,7 @@ impl SimCore {
     }
 
     /// The safety checks of the current positions: a pair closer than D, a robot outside F.
-    fn check_safety(&mut self, now: Instant) {
+    fn check_safety(&mut self, now: Moment) {
         let dmin = self.plan.control.cbf.collision_distance_m;
         let d = min_pairwise_distance(&self.pos);
         let k = self.k;
@@ -626,6 +630,7 @@ impl SimCore {
 mod tests {
     use super::*;
     use crate::conv::twist_stamped;
+    use crate::driver::Refused;
 
     fn plan() -> Layer1Plan {
         crate::test_support::paper(3, 0).2
@@ -643,7 +648,7 @@ mod tests {
 
     #[test]
     fn lockstep_waits_for_every_command_and_the_record_interval_statuses() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let mut c = SimCore::new(Mode::Lockstep, plan(), 0.2, false, false, t0).unwrap();
         let stamp = |k| c.clock.stamp(k);
         let (s0, s1) = (stamp(0), stamp(1));
@@ -675,11 +680,14 @@ mod tests {
 
     #[test]
     fn a_command_for_a_step_not_yet_published_is_refused_and_changes_nothing() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         for mode in [Mode::Lockstep, Mode::Realtime] {
             let mut c = SimCore::new(mode, plan(), 1.0, false, false, t0).unwrap();
             let far = c.clock.stamp(5_000_000);
-            assert_eq!(c.on_cmd(0, &twist_stamped(v2(1.0, 0.0), far), t0).unwrap_err().0, DropKind::OutOfWindow);
+            assert_eq!(
+                c.on_cmd(0, &twist_stamped(v2(1.0, 0.0), far), t0).unwrap_err().kind(),
+                crate::inbox::DropKind::OutOfWindow
+            );
             assert_eq!(c.out.future_cmds, 1);
             // The real command of step 0 still counts.
             c.on_cmd(0, &twist_stamped(v2(0.5, 0.0), c.clock.stamp(0)), t0).unwrap();
@@ -697,7 +705,7 @@ mod tests {
 
     #[test]
     fn real_time_hold_stops_the_robot_at_once() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let mut c = SimCore::new(Mode::Realtime, plan(), 10.0, false, false, t0).unwrap();
         for i in 0..6 {
             c.on_cmd(i, &twist_stamped(v2(0.5, 0.5), c.clock.stamp(0)), t0).unwrap();
@@ -722,7 +730,7 @@ mod tests {
     /// publication.
     #[test]
     fn real_time_latencies_leave_out_the_start_up_step() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let mut c = SimCore::new(Mode::Realtime, plan(), 10.0, false, false, t0).unwrap();
         let late = t0 + Duration::from_millis(900);
         for i in 0..6 {
@@ -737,7 +745,7 @@ mod tests {
 
     #[test]
     fn pairs_closer_than_d_and_robots_outside_the_field_are_counted() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let mut p = plan();
         p.bases[1] = p.bases[0] + v2(0.1, 0.0);
         p.bases[2] = v2(p.field.max.x + 1.0, 0.0);
@@ -748,7 +756,7 @@ mod tests {
 
     #[test]
     fn the_final_counts_are_those_of_the_status_after_the_last_step() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let mut c = SimCore::new(Mode::Lockstep, plan(), 0.02, false, false, t0).unwrap();
         assert_eq!(c.steps, 1);
         let st = |step, solves| ControllerStatus { step, qp_solves: solves, qp_clamped: solves, ..Default::default() };
@@ -766,7 +774,7 @@ mod tests {
     }
 
     /// Step 0 with every robot but `silent` commanded `u` and every region's status in.
-    fn all_but(c: &mut SimCore, silent: &[usize], u: Vec2, t: Instant) {
+    fn all_but(c: &mut SimCore, silent: &[usize], u: Vec2, t: Moment) {
         let s = c.clock.stamp(c.k);
         for i in (0..c.n()).filter(|i| !silent.contains(i)) {
             c.on_cmd(i, &twist_stamped(u, s), t).unwrap();
@@ -778,7 +786,7 @@ mod tests {
 
     #[test]
     fn lockstep_never_substitutes_a_missing_command_it_re_requests_the_step() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let ms = Duration::from_millis;
         let (resend, timeout, give_up) = (ms(250), ms(2000), ms(10_000));
         let mut c = SimCore::new(Mode::Lockstep, plan(), 1.0, false, false, t0).unwrap();
@@ -805,7 +813,7 @@ mod tests {
 
     #[test]
     fn lockstep_gives_up_after_its_timeout_naming_the_silent_controller() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let ms = Duration::from_millis;
         let p = plan();
         // A robot of a region with several robots.
@@ -829,7 +837,7 @@ mod tests {
 
     #[test]
     fn a_region_none_of_whose_robots_answered_names_its_density_server() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let ms = Duration::from_millis;
         let p = plan();
         let j = (0..p.l()).find(|&j| p.region_of_robot.iter().filter(|&&r| r == j).count() > 1).expect("shared");
@@ -851,7 +859,7 @@ mod tests {
 
     #[test]
     fn real_time_keeps_its_command_timeout() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let ms = Duration::from_millis;
         let mut c = SimCore::new(Mode::Realtime, plan(), 10.0, false, false, t0).unwrap();
         for i in 0..6 {
@@ -869,9 +877,9 @@ mod tests {
 
     #[test]
     fn an_unrepresentable_duration_is_refused() {
-        let t0 = Instant::now();
+        let t0 = Moment::ZERO;
         let e = SimCore::new(Mode::Lockstep, plan(), 1e300, false, false, t0).err().expect("refused");
-        assert!(e.contains("--duration-s"), "{e}");
+        assert!(e.to_string().contains("--duration-s"), "{e}");
         assert!(SimCore::new(Mode::Lockstep, plan(), 0.001, false, false, t0).is_err());
     }
 }

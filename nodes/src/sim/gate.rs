@@ -10,8 +10,9 @@
 //! told apart without DDS Security (docs/ros2.md, threat model).
 
 use coverage_msgs::geometry_msgs::TwistStamped;
-use ros2_client::Gid;
-use serde::Deserialize;
+pub use coverage_msgs::rmw_dds_common::{
+    Gid, NodeEntitiesInfo as NodeInfo, ParticipantEntitiesInfo as ParticipantInfo,
+};
 use std::collections::{BTreeMap, HashMap};
 
 /// Nodes one participant may announce before the announcement is refused.
@@ -19,47 +20,13 @@ pub const MAX_NODES_PER_PARTICIPANT: usize = 4096;
 /// Writers one node may announce before the announcement is refused.
 pub const MAX_WRITERS_PER_NODE: usize = 65_536;
 
-/// `rmw_dds_common/msg/NodeEntitiesInfo` (the fields the gate needs, in wire order).
-#[derive(Clone, Debug, Deserialize, serde::Serialize)]
-pub struct NodeInfo {
-    pub node_namespace: String,
-    pub node_name: String,
-    pub reader_gid_seq: Vec<Gid>,
-    pub writer_gid_seq: Vec<Gid>,
-}
-
-/// `rmw_dds_common/msg/ParticipantEntitiesInfo`, as published on `ros_discovery_info`.
-#[derive(Clone, Debug, Deserialize, serde::Serialize)]
-pub struct ParticipantInfo {
-    pub gid: Gid,
-    pub node_entities_info_seq: Vec<NodeInfo>,
-}
-
-impl NodeInfo {
-    /// `/ns/name` as ROS prints it.
-    pub fn fully_qualified_name(&self) -> String {
-        let ns = self.node_namespace.trim_end_matches('/');
-        format!("{ns}/{}", self.node_name)
-    }
-}
-
-/// The 12-byte GUID prefix: which participant an entity belongs to.
-fn prefix(g: &Gid) -> [u8; 12] {
-    let b = g.to_bytes16();
-    let mut p = [0u8; 12];
-    p.copy_from_slice(&b[..12]);
-    p
-}
-
-/// A GID as the hex string DDS tools print.
-pub fn gid_hex(g: &Gid) -> String {
-    g.to_bytes16().iter().map(|b| format!("{b:02x}")).collect()
-}
-
 /// Why an announcement was not taken.
-#[derive(Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum InfoRefused {
-    TooLarge(String),
+    #[error("participant {participant} announces {nodes} nodes (at most {MAX_NODES_PER_PARTICIPANT})")]
+    TooManyNodes { participant: Gid, nodes: usize },
+    #[error("node {node} announces {writers} writers (at most {MAX_WRITERS_PER_NODE})")]
+    TooManyWriters { node: String, writers: usize },
 }
 
 /// Writer GID → the fully qualified name of the node that announced it.
@@ -79,26 +46,21 @@ impl NodeWriters {
     pub fn update(&mut self, info: &ParticipantInfo) -> Result<Vec<String>, InfoRefused> {
         log::debug!(
             "ros_discovery_info from {}: {:?}",
-            gid_hex(&info.gid),
+            info.gid,
             info.node_entities_info_seq
                 .iter()
                 .map(|n| (n.fully_qualified_name(), n.writer_gid_seq.len()))
                 .collect::<Vec<_>>()
         );
-        let p = prefix(&info.gid);
+        let p = info.gid.prefix();
         if info.node_entities_info_seq.len() > MAX_NODES_PER_PARTICIPANT {
-            return Err(InfoRefused::TooLarge(format!(
-                "participant {} announces {} nodes (at most {MAX_NODES_PER_PARTICIPANT})",
-                gid_hex(&info.gid),
-                info.node_entities_info_seq.len()
-            )));
+            return Err(InfoRefused::TooManyNodes { participant: info.gid, nodes: info.node_entities_info_seq.len() });
         }
         if let Some(n) = info.node_entities_info_seq.iter().find(|n| n.writer_gid_seq.len() > MAX_WRITERS_PER_NODE) {
-            return Err(InfoRefused::TooLarge(format!(
-                "node {} announces {} writers (at most {MAX_WRITERS_PER_NODE})",
-                n.fully_qualified_name(),
-                n.writer_gid_seq.len()
-            )));
+            return Err(InfoRefused::TooManyWriters {
+                node: n.fully_qualified_name(),
+                writers: n.writer_gid_seq.len(),
+            });
         }
         for g in self.by_participant.remove(&p).unwrap_or_default() {
             self.owner.remove(&g);
@@ -108,7 +70,7 @@ impl NodeWriters {
         for n in &info.node_entities_info_seq {
             let name = n.fully_qualified_name();
             // A participant can only speak for its own writers.
-            for g in n.writer_gid_seq.iter().filter(|g| prefix(g) == p) {
+            for g in n.writer_gid_seq.iter().filter(|g| g.prefix() == p) {
                 self.owner.insert(*g, name.clone());
                 mine.push(*g);
             }
@@ -132,10 +94,10 @@ pub enum Gated {
     /// From the robot's controller: pass it to the simulator.
     Pass(usize, TwistStamped),
     /// From another node's writer: drop, naming it.
-    Foreign { robot: usize, writer: String, node: String },
+    Foreign { robot: usize, writer: Gid, node: String },
     /// Held until its writer is announced; a command held before from an unannounced writer
     /// was displaced (dropped), named here.
-    Displaced { robot: usize, writer: String },
+    Displaced { robot: usize, writer: Gid },
 }
 
 /// The per-robot gate.
@@ -165,7 +127,7 @@ impl CmdGate {
             Some(node) if node == self.expected[i] => vec![Gated::Pass(i, m)],
             Some(node) => {
                 self.foreign += 1;
-                vec![Gated::Foreign { robot: i, writer: gid_hex(&w), node: node.to_owned() }]
+                vec![Gated::Foreign { robot: i, writer: w, node: node.to_owned() }]
             }
             // A newer command from the same writer replaces its held one, as the simulator keeps
             // only a robot's newest command (a controller answering a re-sent step before its
@@ -173,7 +135,7 @@ impl CmdGate {
             None => match self.held[i].replace((w, m)) {
                 Some((old, _)) if old != w => {
                     self.displaced += 1;
-                    vec![Gated::Displaced { robot: i, writer: gid_hex(&old) }]
+                    vec![Gated::Displaced { robot: i, writer: old }]
                 }
                 _ => Vec::new(),
             },
@@ -208,7 +170,7 @@ mod tests {
         let mut b = [0u8; 16];
         b[..12].fill(participant);
         b[15] = entity;
-        Gid::from(b)
+        Gid::new(b)
     }
 
     fn info(participant: u8, nodes: &[(&str, &str, &[u8])]) -> ParticipantInfo {
@@ -262,7 +224,7 @@ mod tests {
         assert!(matches!(&g.on_cmd(0, gid(3, 7), cmd(), &w)[..], [Gated::Displaced { robot: 0, .. }]));
         assert_eq!(g.displaced, 1);
         assert!(
-            matches!(&g.on_cmd(0, gid(1, 7), cmd(), &w)[..], [Gated::Displaced { writer, .. }] if *writer == gid_hex(&gid(3, 7)))
+            matches!(&g.on_cmd(0, gid(1, 7), cmd(), &w)[..], [Gated::Displaced { writer, .. }] if *writer == gid(3, 7))
         );
         assert_eq!(g.displaced, 2);
         w.update(&info(1, &[("/robot_1", "coverage_controller", &[7])])).unwrap();
@@ -303,7 +265,7 @@ mod tests {
         let mut big = info(1, &[]);
         big.node_entities_info_seq =
             vec![info(1, &[("/", "x", &[])]).node_entities_info_seq[0].clone(); MAX_NODES_PER_PARTICIPANT + 1];
-        assert!(matches!(w.update(&big), Err(InfoRefused::TooLarge(_))));
+        assert!(matches!(w.update(&big), Err(InfoRefused::TooManyNodes { .. })));
     }
 
     #[test]

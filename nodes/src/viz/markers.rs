@@ -1,35 +1,22 @@
-//! RViz topics: each region's φ as a `nav_msgs/OccupancyGrid` (published by `density_server`) and
-//! the `swarm_viz` node's `visualization_msgs/MarkerArray` on `/swarm/markers`.
-//!
-//! The builders are pure (state / assignments / positions → message), so they are tested without
-//! DDS; the geometry is coverage-core's (`region_row`, `voronoi_cell`). The node subscribes the
-//! assignments and poses, keeps the robots' recent positions, and at `rate_hz` of wall time
-//! publishes one MarkerArray — built only while a subscriber of the topic is discovered
-//! (`Node::subscription_count`, a look-up in the participant's discovery data; ros2-client's
-//! per-writer `Publisher::get_subscription_count` logs an error until the first match).
+//! The display messages' builders, pure (state / assignments / positions → message), so they
+//! are tested without DDS: each region's φ as a `nav_msgs/OccupancyGrid` (published by
+//! `density_server`) and swarm_viz's `visualization_msgs/MarkerArray`; the geometry is
+//! coverage-core's (`region_row`, `voronoi_cell`).
 
-use crate::cli::RosArgs;
-use crate::conv::{positions, vec2, FRAME};
-use crate::error::NodeError;
-use crate::inbox::{DropKind, Inbox};
-use crate::params::{as_f64, learn_plan, plan_specs, ParamSpec, ParamTable, Rule};
-use crate::qos;
-use crate::ros::{fuse_shutdown, publish, RosNode};
-use crate::topics::{self, ASSIGNMENTS as ASSIGNMENTS_TOPIC, MARKERS as MARKERS_TOPIC, POSES as POSES_TOPIC};
+use crate::conv::{vec2, FRAME};
 use coverage_core::coverage::{voronoi_cell, Sensor};
 use coverage_core::density::{region_row, DensityState};
 use coverage_core::geom::{v2, ConvexPolygon, Vec2};
 use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::coverage_swarm_msgs::RegionAssignment;
-use coverage_msgs::geometry_msgs::{Point, Pose, PoseArray, Vector3};
+use coverage_msgs::geometry_msgs::{Point, Pose, Vector3};
 use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use coverage_msgs::std_msgs::{ColorRGBA, Header};
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray};
-use coverage_msgs::Validate;
-use futures::StreamExt;
-use ros2_client::{Context, ParameterValue, Subscription};
 use std::collections::VecDeque;
-use std::future::Future;
+
+/// Trajectory points are kept this far apart in sim time (80 points for 20 s).
+pub const TRAIL_EVERY_S: f64 = 0.25;
 
 /// Display samples are kept below this (Fast DDS loses large samples): grids are downsampled,
 /// marker arrays above it are warned about.
@@ -327,195 +314,6 @@ pub fn swarm_markers(inp: &VizInput<'_>) -> MarkerArray {
 /// Rough CDR size of a MarkerArray (for the size warning; the unit tests measure it exactly).
 pub fn marker_array_bytes(m: &MarkerArray) -> usize {
     m.markers.iter().map(|k| 260 + k.ns.len() + 24 * k.points.len() + 16 * k.colors.len()).sum()
-}
-
-// ---- the swarm_viz node ----
-
-#[derive(Clone, Debug)]
-pub struct VizOptions {
-    /// MarkerArray publications per second of wall time.
-    pub rate_hz: f64,
-    /// Length of the trajectories (sim seconds).
-    pub trail_s: f64,
-    pub ros: RosArgs,
-}
-
-impl Default for VizOptions {
-    fn default() -> Self {
-        VizOptions { rate_hz: 5.0, trail_s: 20.0, ros: RosArgs::default() }
-    }
-}
-
-/// Trajectory points are kept this far apart in sim time (80 points for 20 s).
-pub const TRAIL_EVERY_S: f64 = 0.25;
-
-/// Pose samples kept between two ticks (older ones only thin the trajectories out).
-const POSES_DEPTH: usize = 128;
-
-/// Counters of one swarm_viz run.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct VizOutcome {
-    /// MarkerArrays published.
-    pub published: u64,
-    /// Ticks that built nothing because no subscriber was discovered.
-    pub unmatched_ticks: u64,
-    /// Malformed samples dropped (assignments, poses).
-    pub malformed: u64,
-}
-
-/// swarm_viz's ROS parameters: the marker rate is live, the trail length is read-only.
-pub fn viz_param_table(opts: &VizOptions) -> Result<ParamTable, NodeError> {
-    let mut specs = vec![
-        ParamSpec::live(
-            "rate_hz",
-            ParameterValue::Double(opts.rate_hz),
-            Rule::rate_hz(50.0),
-            "/swarm/markers publish rate (wall clock), Hz",
-        ),
-        ParamSpec::fixed_in(
-            "trail_s",
-            ParameterValue::Double(opts.trail_s),
-            Rule::positive_up_to(3600.0),
-            "trajectory length, sim s",
-        ),
-    ];
-    specs.extend(plan_specs());
-    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
-    t.apply_overrides(&opts.ros.params)?;
-    Ok(t)
-}
-
-/// Takes the pose samples received since the last tick (at most `POSES_DEPTH`): valid ones extend
-/// the trails and become the latest; others are dropped with a warning. Returns how many were taken.
-fn take_poses(
-    sub: &Subscription<PoseArray>,
-    n: usize,
-    trails: &mut Trails,
-    latest: &mut Option<(Time, Vec<Vec2>)>,
-    out: &mut VizOutcome,
-) -> usize {
-    let mut taken = 0;
-    while taken < POSES_DEPTH {
-        let p = match sub.take() {
-            Ok(None) => break,
-            Ok(Some((p, _))) => p,
-            Err(e) => {
-                taken += 1;
-                out.malformed += 1;
-                log::warn!("{POSES_TOPIC}: dropped a sample that does not decode: {e:?}");
-                continue;
-            }
-        };
-        taken += 1;
-        if let Err(e) = p.validate() {
-            out.malformed += 1;
-            log::warn!("{POSES_TOPIC}: dropped: {e}");
-        } else if p.poses.len() != n {
-            out.malformed += 1;
-            log::warn!("{POSES_TOPIC}: dropped: {} poses, expected {n}", p.poses.len());
-        } else {
-            let pos = positions(&p);
-            trails.push(p.header.stamp.to_secs_f64(), &pos);
-            *latest = Some((p.header.stamp, pos));
-        }
-    }
-    taken
-}
-
-/// The marker timer for a rate (validated > 0; an unrepresentable period ticks daily).
-fn marker_ticker(hz: f64) -> tokio::time::Interval {
-    let mut t = tokio::time::interval(crate::conv::period_from_hz(hz));
-    t.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    t
-}
-
-/// Runs `swarm_viz` until `shutdown`.
-pub async fn run_swarm_viz(
-    ctx: &Context,
-    mut opts: VizOptions,
-    shutdown: impl Future<Output = ()>,
-) -> Result<VizOutcome, NodeError> {
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    if !(positive(opts.rate_hz) && positive(opts.trail_s)) {
-        return Err(NodeError::Usage(format!(
-            "--rate-hz {} / --trail-s {}: must be positive numbers",
-            opts.rate_hz, opts.trail_s
-        )));
-    }
-    let mut shutdown = fuse_shutdown(shutdown);
-    let (ns, name) = opts.ros.node_name("/", "swarm_viz");
-    let table = viz_param_table(&opts)?;
-    opts.rate_hz = table.value("rate_hz").and_then(as_f64).unwrap_or(opts.rate_hz);
-    opts.trail_s = table.value("trail_s").and_then(as_f64).unwrap_or(opts.trail_s);
-    let (mut node, mut param_rx) = RosNode::with_params(ctx, &ns, &name, &table)?;
-    let assign_sub =
-        node.subscription::<RegionAssignment>(ASSIGNMENTS_TOPIC, &topics::qos_of(ASSIGNMENTS_TOPIC, 64))?;
-    // Sampled, not streamed: drained at each tick, so this node does not wake for every step.
-    let poses_sub = node.subscription::<PoseArray>(POSES_TOPIC, &qos::sampled(POSES_DEPTH))?;
-    let markers_pub = node.publisher::<MarkerArray>(MARKERS_TOPIC, &topics::qos_of(MARKERS_TOPIC, 1))?;
-    let mut assign_stream = Box::pin(assign_sub.async_stream());
-    let mut ticker = marker_ticker(opts.rate_hz);
-    let mut inbox = Inbox::default();
-    // n and ℓ from the first assignment.
-    let mut team: Option<(usize, usize)> = None;
-
-    let mut out = VizOutcome::default();
-    let mut assignments: Vec<RegionAssignment> = Vec::new();
-    let mut latest: Option<(Time, Vec<Vec2>)> = None;
-    let mut trails = Trails::new(opts.trail_s, TRAIL_EVERY_S);
-    let mut warned_size = false;
-    loop {
-        tokio::select! {
-            _ = &mut shutdown => break,
-            Some(u) = param_rx.recv() => {
-                if let ("rate_hz", Some(hz)) = (u.name.as_str(), as_f64(&u.value)) {
-                    opts.rate_hz = hz;
-                    ticker = marker_ticker(hz);
-                }
-            }
-            Some(r) = assign_stream.next() => {
-                let Some((a, _)) = inbox.accept(ASSIGNMENTS_TOPIC, r) else { continue };
-                let (n, l) = *team.get_or_insert_with(|| {
-                    learn_plan(&table, &node.node, &a);
-                    (a.robot_count as usize, a.region_count as usize)
-                });
-                if a.robot_count as usize != n || a.region_count as usize != l {
-                    inbox.drop(ASSIGNMENTS_TOPIC, DropKind::Invalid, &format!(
-                        "region {}: {} robots in {} regions, the plan has {n} in {l}", a.region_index, a.robot_count, a.region_count));
-                    continue;
-                }
-                if !assignments.iter().any(|b| b.region_index == a.region_index) {
-                    log::info!("region {}: robots {:?}", a.region_index, a.robot_ids);
-                }
-                assignments.retain(|b| b.region_index != a.region_index);
-                assignments.push(a);
-                assignments.sort_by_key(|b| b.region_index);
-            },
-            _ = ticker.tick() => {
-                let Some((n, _)) = team else { continue };
-                let taken = take_poses(&poses_sub, n, &mut trails, &mut latest, &mut out);
-                log::debug!("{POSES_TOPIC}: {taken} samples since the last tick, latest {:?}", latest.as_ref().map(|l| l.0));
-                if node.node.subscription_count(MARKERS_TOPIC) == 0 {
-                    out.unmatched_ticks += 1;
-                    continue;
-                }
-                let Some((stamp, pos)) = &latest else { continue };
-                let m = swarm_markers(&VizInput { stamp: *stamp, assignments: &assignments, positions: pos, trails: &trails });
-                if !warned_size && marker_array_bytes(&m) > SAMPLE_LIMIT_BYTES {
-                    warned_size = true;
-                    log::warn!("{MARKERS_TOPIC}: ~{} B per sample exceeds {SAMPLE_LIMIT_BYTES} B", marker_array_bytes(&m));
-                }
-                publish(&markers_pub, m, MARKERS_TOPIC);
-                out.published += 1;
-            }
-        }
-    }
-    out.malformed += inbox.dropped();
-    drop(assign_stream);
-    drop((assign_sub, poses_sub));
-    drop(markers_pub);
-    node.shutdown().await;
-    Ok(out)
 }
 
 #[cfg(test)]

@@ -1,0 +1,228 @@
+//! Typed endpoints behind [`super::io::Io`]'s untyped backend: a publisher or subscription of
+//! one message type, created on a [`RosNode`] when the core asks for it.
+
+use super::io::{Check, InputId, TopicKind};
+use crate::error::NodeError;
+use crate::inbox::{DropKind, Inbox};
+use crate::ros::RosNode;
+use coverage_msgs::rmw_dds_common::Gid;
+use coverage_msgs::{RosMessage, Validate};
+use futures::stream::{BoxStream, StreamExt};
+use ros2_client::{Context, MessageInfo, MessageTypeName, Publisher, QosProfile, Subscription};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::any::Any;
+use std::fmt::Debug;
+use std::marker::PhantomData;
+use std::sync::Arc;
+
+/// A received sample as the driver hands it on: the core's input, or why it was dropped.
+pub type Received<In> = Result<In, (DropKind, String)>;
+
+/// A publisher to create.
+pub trait MakePublisher: Send {
+    fn topic(&self) -> &str;
+    fn create(&self, node: &mut RosNode) -> Result<Box<dyn ErasedPub>, NodeError>;
+    /// The message in `msg` (an `Option<M>` of this publisher's type), boxed: for a backend that
+    /// keeps what is published (unit tests).
+    fn take_boxed(&self, msg: &mut dyn Any) -> Option<Box<dyn Any + Send>>;
+}
+
+/// A publisher of some type, fed an `Option<M>` of its type.
+pub trait ErasedPub: Send {
+    fn publish(&self, msg: &mut dyn Any);
+}
+
+/// A subscription to create: as a stream of inputs, or drained on demand.
+pub trait MakeSubscription<In>: Send {
+    fn topic(&self) -> &str;
+    fn create(
+        self: Box<Self>,
+        node: &mut RosNode,
+        ctx: &Context,
+        id: InputId,
+    ) -> Result<BoxStream<'static, (InputId, Received<In>)>, NodeError>;
+}
+
+/// A sampled subscription the core drains itself.
+pub trait PolledSubscription<In>: Send {
+    fn topic(&self) -> &str;
+    fn create(self: Box<Self>, node: &mut RosNode, ctx: &Context) -> Result<Box<dyn Drain<In>>, NodeError>;
+}
+
+/// A created polled subscription.
+pub trait Drain<In>: Send {
+    /// At most `max` samples received since the last drain; dropped ones counted in `inbox`.
+    fn drain(&self, max: usize, topic: &str, inbox: &mut Inbox) -> Vec<In>;
+}
+
+pub struct TypedPub<M> {
+    topic: String,
+    qos: QosProfile,
+    _m: PhantomData<fn(M)>,
+}
+
+impl<M> TypedPub<M> {
+    pub fn new(topic: &str, qos: QosProfile) -> TypedPub<M> {
+        TypedPub { topic: topic.to_owned(), qos, _m: PhantomData }
+    }
+}
+
+struct Pub<M: Serialize> {
+    publisher: Publisher<M>,
+    topic: String,
+}
+
+impl<M: Serialize + Debug + 'static> ErasedPub for Pub<M>
+where
+    Publisher<M>: Send,
+{
+    fn publish(&self, msg: &mut dyn Any) {
+        if let Some(m) = msg.downcast_mut::<Option<M>>().and_then(Option::take) {
+            crate::ros::publish(&self.publisher, m, &self.topic);
+        }
+    }
+}
+
+impl<M> MakePublisher for TypedPub<M>
+where
+    M: RosMessage + Serialize + Debug + Send + 'static,
+    Publisher<M>: Send,
+{
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn create(&self, node: &mut RosNode) -> Result<Box<dyn ErasedPub>, NodeError> {
+        let publisher = node.publisher::<M>(&self.topic, &self.qos)?;
+        Ok(Box::new(Pub { publisher, topic: self.topic.clone() }))
+    }
+    fn take_boxed(&self, msg: &mut dyn Any) -> Option<Box<dyn Any + Send>> {
+        msg.downcast_mut::<Option<M>>().and_then(Option::take).map(|m| Box::new(m) as Box<dyn Any + Send>)
+    }
+}
+
+pub struct TypedSub<M, F> {
+    topic: String,
+    qos: QosProfile,
+    kind: TopicKind,
+    check: Check,
+    f: F,
+    _m: PhantomData<fn(M)>,
+}
+
+impl<M, F> TypedSub<M, F> {
+    pub fn new(topic: &str, qos: QosProfile, kind: TopicKind, check: Check, f: F) -> TypedSub<M, F> {
+        TypedSub { topic: topic.to_owned(), qos, kind, check, f, _m: PhantomData }
+    }
+}
+
+fn gid_of(info: &MessageInfo) -> Gid {
+    Gid::new(info.publisher_gid().to_bytes16())
+}
+
+/// A decoded sample through the check, as the core's input.
+fn convert<M: Validate, In>(
+    r: Result<(M, MessageInfo), ros2_client::ReadError>,
+    check: Check,
+    f: &impl Fn(M, Gid) -> In,
+) -> Received<In> {
+    match r {
+        Err(e) => Err((DropKind::Undecodable, format!("{e:?}"))),
+        Ok((m, info)) => {
+            if check == Check::Validate {
+                m.validate().map_err(|e| (DropKind::Invalid, e.to_string()))?;
+            }
+            Ok(f(m, gid_of(&info)))
+        }
+    }
+}
+
+impl<M, F> TypedSub<M, F>
+where
+    M: RosMessage + DeserializeOwned + 'static,
+{
+    fn subscription(&self, node: &mut RosNode, ctx: &Context) -> Result<Subscription<M>, NodeError> {
+        match self.kind {
+            TopicKind::Ros => node.subscription::<M>(&self.topic, &self.qos),
+            TopicKind::Dds => {
+                let t = ctx
+                    .create_topic(self.topic.clone(), MessageTypeName::new(M::PACKAGE, M::NAME), &self.qos)
+                    .map_err(NodeError::ros)?;
+                node.node.create_subscription(&t, Some(self.qos.clone())).map_err(NodeError::ros)
+            }
+        }
+    }
+}
+
+impl<M, F, In> MakeSubscription<In> for TypedSub<M, F>
+where
+    M: RosMessage + DeserializeOwned + Validate + Send + Sync + 'static,
+    F: Fn(M, Gid) -> In + Send + Sync + 'static,
+    In: Send + 'static,
+    Subscription<M>: Send + Sync,
+{
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn create(
+        self: Box<Self>,
+        node: &mut RosNode,
+        ctx: &Context,
+        id: InputId,
+    ) -> Result<BoxStream<'static, (InputId, Received<In>)>, NodeError> {
+        let sub = Arc::new(self.subscription(node, ctx)?);
+        let (check, f) = (self.check, Arc::new(self.f));
+        // An owned stream over the subscription: each item is one `async_take`.
+        let s = futures::stream::unfold(sub, |s| async move {
+            let r = s.async_take().await;
+            Some((r, s))
+        })
+        .map(move |r| (id, convert(r, check, &*f)));
+        Ok(s.boxed())
+    }
+}
+
+struct Polled<M, F> {
+    sub: Subscription<M>,
+    check: Check,
+    f: F,
+}
+
+impl<M, F, In> Drain<In> for Polled<M, F>
+where
+    M: DeserializeOwned + Validate + 'static,
+    F: Fn(M, Gid) -> In + Send,
+    Subscription<M>: Send,
+{
+    fn drain(&self, max: usize, topic: &str, inbox: &mut Inbox) -> Vec<In> {
+        let mut out = Vec::new();
+        for _ in 0..max {
+            let r = match self.sub.take() {
+                Ok(None) => break,
+                Ok(Some(x)) => Ok(x),
+                Err(e) => Err(e),
+            };
+            match convert(r, self.check, &self.f) {
+                Ok(i) => out.push(i),
+                Err((kind, why)) => inbox.drop(topic, kind, &why),
+            }
+        }
+        out
+    }
+}
+
+impl<M, F, In> PolledSubscription<In> for TypedSub<M, F>
+where
+    M: RosMessage + DeserializeOwned + Validate + Send + 'static,
+    F: Fn(M, Gid) -> In + Send + 'static,
+    In: 'static,
+    Subscription<M>: Send,
+{
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn create(self: Box<Self>, node: &mut RosNode, ctx: &Context) -> Result<Box<dyn Drain<In>>, NodeError> {
+        let sub = self.subscription(node, ctx)?;
+        Ok(Box::new(Polled { sub, check: self.check, f: self.f }))
+    }
+}
