@@ -4,137 +4,14 @@
 //! test writes into, nodes that must live until stopped `exec cat` on the stdin pipe the launcher
 //! never writes.
 
-use std::path::{Path, PathBuf};
-use std::process::{ExitStatus, Stdio};
-use std::time::Duration;
-use tokio::io::{AsyncBufReadExt, BufReader};
-use tokio::process::{Child, Command};
-use tokio::sync::mpsc::{unbounded_channel, UnboundedReceiver};
+mod common;
 
-const WAIT: Duration = Duration::from_secs(30);
+use common::launcher::{gone, Launch};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/launch").join(name)
-}
-
-/// The launcher under test, with its stdout and stderr read line by line.
-struct Launch {
-    child: Child,
-    pid: i32,
-    out: UnboundedReceiver<String>,
-    err: UnboundedReceiver<String>,
-    seen_out: Vec<String>,
-    seen_err: Vec<String>,
-}
-
-fn lines<R: tokio::io::AsyncRead + Unpin + Send + 'static>(r: R) -> UnboundedReceiver<String> {
-    let (tx, rx) = unbounded_channel();
-    tokio::spawn(async move {
-        let mut l = BufReader::new(r).lines();
-        while let Ok(Some(line)) = l.next_line().await {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    rx
-}
-
-impl Launch {
-    fn start(args: &[&str]) -> Launch {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_swarm"))
-            .arg("launch")
-            .args(args)
-            .env_remove("LAUNCH_GRACE_MS")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .kill_on_drop(true)
-            .spawn()
-            .expect("spawn swarm");
-        let pid = child.id().unwrap() as i32;
-        let out = lines(child.stdout.take().unwrap());
-        let err = lines(child.stderr.take().unwrap());
-        Launch { child, pid, out, err, seen_out: Vec::new(), seen_err: Vec::new() }
-    }
-
-    /// Waits for a stdout (`stderr == false`) or stderr line satisfying `pred` (already seen, or yet to
-    /// come: lines of different nodes interleave in any order); returns it.
-    async fn expect(&mut self, stderr: bool, what: &str, pred: impl Fn(&str) -> bool) -> String {
-        let (rx, seen) = if stderr { (&mut self.err, &mut self.seen_err) } else { (&mut self.out, &mut self.seen_out) };
-        if let Some(l) = seen.iter().find(|l| pred(l)) {
-            return l.clone();
-        }
-        let found = tokio::time::timeout(WAIT, async {
-            while let Some(l) = rx.recv().await {
-                seen.push(l.clone());
-                if pred(&l) {
-                    return Some(l);
-                }
-            }
-            None
-        })
-        .await;
-        match found {
-            Ok(Some(l)) => l,
-            Ok(None) => panic!(
-                "the launcher closed {} before {what}; seen: {seen:#?}",
-                if stderr { "stderr" } else { "stdout" }
-            ),
-            Err(_) => panic!("timed out waiting for {what}; seen: {seen:#?}"),
-        }
-    }
-
-    async fn out_line(&mut self, exact: &str) -> String {
-        self.expect(false, &format!("stdout line {exact:?}"), |l| l == exact).await
-    }
-
-    /// Waits for a stdout line `[label] pid=N`, returns N.
-    async fn pid_of(&mut self, label: &str) -> i32 {
-        let p = format!("[{label}] pid=");
-        let l = self.expect(false, &format!("{p}N"), |l| l.starts_with(&p)).await;
-        l[p.len()..].parse().unwrap()
-    }
-
-    fn signal(&self, sig: i32) {
-        // SAFETY: kill(2) on the launcher we spawned and have not reaped yet.
-        assert_eq!(unsafe { libc::kill(self.pid, sig) }, 0);
-    }
-
-    /// Waits for the launcher to exit, then for the rest of its output.
-    async fn finish(&mut self) -> ExitStatus {
-        let st = match tokio::time::timeout(WAIT, self.child.wait()).await {
-            Ok(st) => st.unwrap(),
-            Err(_) => {
-                let _ = self.child.kill().await;
-                panic!(
-                    "the launcher did not exit within {WAIT:?}; stdout {:#?} stderr {:#?}",
-                    self.seen_out, self.seen_err
-                )
-            }
-        };
-        for (rx, seen) in [(&mut self.out, &mut self.seen_out), (&mut self.err, &mut self.seen_err)] {
-            while let Ok(Some(l)) = tokio::time::timeout(WAIT, rx.recv()).await {
-                seen.push(l);
-            }
-        }
-        st
-    }
-
-    fn stderr_has(&self, s: &str) -> bool {
-        self.seen_err.iter().any(|l| l.contains(s))
-    }
-
-    fn assert_stderr(&self, s: &str) {
-        assert!(self.stderr_has(s), "stderr lacks {s:?}: {:#?}", self.seen_err);
-    }
-}
-
-/// True if no process `pid` exists (the launcher reaps its children before it exits).
-fn gone(pid: i32) -> bool {
-    // SAFETY: signal 0 only checks for existence.
-    let r = unsafe { libc::kill(pid, 0) };
-    r != 0 && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH)
 }
 
 /// A FIFO a node blocks on (`read line < FIFO`) until [`release`] writes into it.
@@ -214,7 +91,7 @@ async fn sigint_stops_all_children_and_exits_zero() {
 }
 
 #[tokio::test]
-async fn a_failing_node_stops_the_others_and_fails_the_launch_naming_it() {
+async fn a_failing_on_exit_shutdown_node_stops_the_others_and_fails_the_launch_naming_it() {
     let fifo = Fifo::new("fail");
     let spec = fixture("fail.yaml");
     let mut l = Launch::start(&[spec.to_str().unwrap(), &fifo.arg()]);
@@ -225,10 +102,58 @@ async fn a_failing_node_stops_the_others_and_fails_the_launch_naming_it() {
     let st = l.finish().await;
     assert!(!st.success(), "the launcher exited 0; stderr: {:#?}", l.seen_err);
     l.assert_stderr("[bad] failing");
-    l.assert_stderr("[launch] node 'bad' exited with exit code 3");
+    l.assert_stderr("[launch] node 'bad' exited with exit code 3; it is on_exit: shutdown, so the launch ends");
+    l.assert_stderr("'bad' exited (on_exit: shutdown): stopping steady");
     l.assert_stderr("error: launch failed: node 'bad' exited with exit code 3");
     l.assert_stderr("node 'steady' stopped");
     assert!(gone(steady), "steady still runs");
+}
+
+/// Respawn as ROS 2 launch does it: a killed `respawn` node is started again after its delay, up to
+/// `respawn_max_retries` times; a plain node's failure is logged and the launch goes on (failing
+/// when it ends); every exit and restart is logged.
+#[tokio::test]
+async fn a_killed_respawn_node_is_started_again_after_its_delay_until_its_limit() {
+    let fifo = Fifo::new("respawn");
+    let spec = fixture("respawn.yaml");
+    let mut l = Launch::start(&[spec.to_str().unwrap(), &fifo.arg()]);
+    let steady = l.pid_of("steady").await;
+    let mut pids = vec![l.pid_of("victim").await];
+    for k in 1..=3 {
+        let old = *pids.last().unwrap();
+        let t_kill = std::time::Instant::now();
+        // SAFETY: kill(2) on a child of the launcher that printed its pid and runs `cat`.
+        assert_eq!(unsafe { libc::kill(old, libc::SIGKILL) }, 0);
+        let exited = "[launch] node 'victim' exited with signal 9 (SIGKILL)";
+        if k <= 2 {
+            let want = format!("{exited}; respawning in 0.2 s (respawn {k} of 2)");
+            l.expect(true, &want, |s| s == want).await;
+            let new = l.new_pid_of("victim", &pids).await;
+            // The new process starts no sooner than the delay after the exit (after the kill).
+            assert!(t_kill.elapsed() >= Duration::from_millis(200), "respawned {:?} after the kill", t_kill.elapsed());
+            let started = format!("[launch] respawned [victim] pid {new} (respawn {k} of 2): ");
+            l.expect(true, &started, |s| s.starts_with(&started)).await;
+            assert!(gone(old));
+            pids.push(new);
+        } else {
+            let want = format!("{exited}; respawn_max_retries (2) reached; the launch goes on and will fail");
+            l.expect(true, &want, |s| s == want).await;
+        }
+    }
+    // A plain node failing: logged, not restarted, and the others keep running.
+    l.out_line("[plain] waiting").await;
+    let _w = fifo.release();
+    let want = "[launch] node 'plain' exited with exit code 3; the launch goes on and will fail";
+    l.expect(true, want, |s| s == want).await;
+    assert!(!gone(steady), "steady must survive the other nodes' exits");
+    assert!(!l.stderr_has("stopping"), "nothing is stopped: {:#?}", l.seen_err);
+    l.signal(libc::SIGINT);
+    let st = l.finish().await;
+    assert_eq!(st.code(), Some(2), "stderr: {:#?}", l.seen_err);
+    l.assert_stderr("SIGINT received: stopping steady (SIGINT");
+    l.assert_stderr("error: launch failed: node 'victim' exited with signal 9 (SIGKILL) (and 1 more failure(s) above)");
+    assert_eq!(l.seen_err.iter().filter(|s| s.starts_with("[launch] respawned [victim]")).count(), 2);
+    assert!(gone(steady) && pids.iter().all(|&p| gone(p)));
 }
 
 #[tokio::test]
@@ -247,9 +172,9 @@ async fn a_node_ignoring_sigint_is_killed_after_the_grace_period() {
 }
 
 #[tokio::test]
-async fn exit_on_done_ends_the_launch_with_zero() {
+async fn on_exit_shutdown_ends_the_launch_with_zero() {
     let fifo = Fifo::new("done");
-    let spec = fixture("exit_on_done.yaml");
+    let spec = fixture("on_exit.yaml");
     let mut l = Launch::start(&[spec.to_str().unwrap(), &fifo.arg()]);
     let steady = l.pid_of("steady").await;
     l.out_line("[steady] ready").await;
@@ -258,8 +183,8 @@ async fn exit_on_done_ends_the_launch_with_zero() {
     let st = l.finish().await;
     assert_eq!(st.code(), Some(0), "stderr: {:#?}", l.seen_err);
     assert!(l.seen_out.iter().any(|s| s == "[sim] done"), "{:#?}", l.seen_out);
-    l.assert_stderr("node 'sim' finished (exit code 0); it is exit_on_done, so the launch ends");
-    l.assert_stderr("'sim' finished (exit_on_done): stopping steady");
+    l.assert_stderr("node 'sim' finished (exit code 0); it is on_exit: shutdown, so the launch ends");
+    l.assert_stderr("'sim' exited (on_exit: shutdown): stopping steady");
     l.assert_stderr("node 'steady' stopped");
     assert!(gone(steady));
 }

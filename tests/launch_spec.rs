@@ -4,11 +4,13 @@
 //! The fuzz test runs a short number of cases; a longer run: `PROPTEST_CASES=20000 cargo test --test
 //! launch_spec fuzz`.
 
+use coverage_swarm::launch::supervise::{OnExit, Policy};
 use coverage_swarm::launch::{
     parse_bytes, parse_cli_args, parse_str, resolve_programs, LaunchPlan, NodeProc, MAX_ENTRIES, MAX_EXPANDED_BYTES,
     MAX_NODES, MAX_SPEC_BYTES, MAX_SUBST_DEPTH, MAX_VALUE_BYTES, MAX_YAML_DEPTH,
 };
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/launch").join(name)
@@ -80,7 +82,7 @@ fn full_spec_gives_the_expected_argv_per_node() {
     assert_eq!(sim.name.as_deref(), Some("swarm_sim"));
     assert_eq!(sim.namespace.as_deref(), Some("/"));
     assert_eq!(sim.entry, "launch[6].node");
-    assert!(sim.exit_on_done);
+    assert_eq!(sim.policy.on_exit, OnExit::Shutdown, "exit_on_done: true is on_exit: shutdown");
     assert_eq!(
         sim.args,
         v(&[
@@ -114,7 +116,7 @@ fn full_spec_gives_the_expected_argv_per_node() {
     assert_eq!(sim.env, some_env(&[("SWARM_TAG", "run-6")]));
 
     let c1 = node(&p, "coverage_controller");
-    assert!(!c1.exit_on_done);
+    assert_eq!(c1.policy, Policy::default());
     assert_eq!(c1.entry, "launch[7].group[1].node");
     assert_eq!(c1.namespace.as_deref(), Some("/robot_1"));
     assert_eq!(
@@ -179,7 +181,7 @@ fn unknown_key_is_an_error_naming_file_entry_and_key() {
     let e = err(plan("unknown_key.yaml", &[]));
     assert!(e.contains("unknown_key.yaml"), "{e}");
     assert!(e.contains("launch[1].group[0].node"), "{e}");
-    assert!(e.contains("unknown field `respawn`"), "{e}");
+    assert!(e.contains("unknown field `required`"), "{e}");
 }
 
 #[test]
@@ -261,6 +263,59 @@ fn structural_errors() {
     // Validation covers entries after the first node too.
     let e = err(inline("launch:\n  - node: { exec: sh }\n  - node: { exec: sh, args: \"$(var nope)\" }\n", &[]));
     assert!(e.contains("launch[1].node"), "{e}");
+}
+
+#[test]
+fn supervision_keys_follow_ros2_launch() {
+    let p = inline(
+        r#"
+launch:
+  - arg: { name: "delay", default: "1.5" }
+  - let: { name: "yes", value: "1" }
+  - node: { exec: sh, name: plain }
+  - node: { exec: sh, name: again, respawn: true, respawn_delay: "$(var delay)", respawn_max_retries: 3 }
+  - node: { exec: sh, name: forever, respawn: "$(var yes)", respawn_max_retries: -1 }
+  - node: { exec: sh, name: vital, on_exit: shutdown }
+  - node: { exec: sh, name: old_spelling, exit_on_done: true }
+  - node: { exec: sh, name: off, respawn: false, respawn_delay: 2 }
+"#,
+        &["delay:=0.25"],
+    )
+    .unwrap();
+    let pol = |l: &str| node(&p, l).policy.clone();
+    assert_eq!(pol("plain"), Policy::default());
+    assert_eq!(pol("plain").on_exit, OnExit::Continue);
+    assert_eq!(
+        pol("again"),
+        Policy {
+            respawn: true,
+            respawn_delay: Duration::from_millis(250),
+            respawn_max_retries: Some(3),
+            on_exit: OnExit::Continue
+        }
+    );
+    assert_eq!(pol("forever"), Policy { respawn: true, ..Policy::default() }, "negative retries: no limit");
+    assert_eq!(pol("vital"), Policy { on_exit: OnExit::Shutdown, ..Policy::default() });
+    assert_eq!(pol("old_spelling"), pol("vital"), "exit_on_done: true is on_exit: shutdown");
+    assert_eq!(pol("off"), Policy { respawn_delay: Duration::from_secs(2), ..Policy::default() });
+
+    // Bad values name the entry and the key.
+    for (body, want) in [
+        ("respawn: maybe", "launch[0].node (exec 'sh'): respawn: expected true/false/1/0, got 'maybe'"),
+        ("respawn: true, respawn_delay: -1", "respawn_delay: expected seconds from 0 to 86400, got '-1'"),
+        ("respawn: true, respawn_delay: .nan", "respawn_delay: expected seconds (a number ≥ 0), got '.nan'"),
+        ("respawn: true, respawn_delay: 1e300", "respawn_delay: expected seconds from 0 to 86400"),
+        ("respawn: true, respawn_delay: soon", "respawn_delay: expected seconds (a number ≥ 0), got 'soon'"),
+        ("respawn: true, respawn_max_retries: 1.5", "respawn_max_retries: expected an integer"),
+        ("on_exit: restart", "on_exit: expected shutdown (the only action supported), got 'restart'"),
+        ("on_exit: shutdown, exit_on_done: true", "give on_exit: shutdown or its synonym exit_on_done: true, not both"),
+        ("on_exit: shutdown, respawn: true", "respawn: true and on_exit: shutdown exclude each other"),
+        ("exit_on_done: true, respawn: 1", "respawn: true and on_exit: shutdown exclude each other"),
+    ] {
+        let e = err(inline(&format!("launch:\n  - node: {{ exec: sh, {body} }}\n"), &[]));
+        assert!(e.contains(want), "{body}: {e}");
+        assert!(e.contains("inline.yaml: launch[0].node"), "{body}: {e}");
+    }
 }
 
 #[test]
@@ -379,7 +434,7 @@ fn spec(name: &str) -> PathBuf {
 
 /// The robots of `scenario` and `allocation.regions`, read from the config's YAML directly.
 fn config_facts(config: &Path, scenario: &str) -> (usize, usize) {
-    let y: serde_yaml::Value = serde_yaml::from_str(&std::fs::read_to_string(config).unwrap()).unwrap();
+    let y: serde_norway::Value = serde_norway::from_str(&std::fs::read_to_string(config).unwrap()).unwrap();
     let sc = y["scenarios"].as_sequence().unwrap().iter().find(|s| s["name"].as_str() == Some(scenario)).unwrap();
     let set = sc["robots"].as_str().unwrap();
     (
@@ -493,6 +548,75 @@ fn paper_and_demo_specs_start_one_density_server_per_region_and_one_controller_p
     assert_eq!(lines[lines.len() - 2].0, "swarm_viz");
 }
 
+/// Every spec in `launch_specs/`: one dead-man limit (swarm_sim's command timeout is the
+/// controllers' staleness limit, whatever `stale_after_ms:=` says), the simulator and the allocator
+/// end the launch when they exit, and the controllers, density servers and swarm_viz respawn as
+/// `respawn:=` says (by default in real time, not in lockstep).
+#[test]
+fn every_shipped_spec_has_one_dead_man_limit_and_supervises_its_nodes() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("launch_specs");
+    let mut specs: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+        .collect();
+    specs.sort();
+    assert!(specs.len() >= 2, "{specs:?}");
+    for file in &specs {
+        let load = |cli: &[&str]| {
+            let cli = parse_cli_args(&cli.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap();
+            coverage_swarm::launch::load(file, &cli).unwrap_or_else(|e| panic!("{}: {e:#}", file.display()))
+        };
+        let exe = |n: &NodeProc| Path::new(&n.exec).file_name().unwrap().to_string_lossy().into_owned();
+        let flag_of = |n: &NodeProc, f: &str| -> Option<String> {
+            n.args.iter().position(|w| w == f).map(|i| n.args[i + 1].clone())
+        };
+        let default_respawn = load(&[]).args.iter().find(|(k, _)| k == "respawn").map(|(_, v)| v == "true");
+        let realtime = load(&[]).nodes.iter().any(|n| flag_of(n, "--mode").as_deref() == Some("realtime"));
+        assert_eq!(default_respawn, Some(realtime), "{}: respawn by default in real time only", file.display());
+        for (cli, respawn) in [
+            (vec!["viz:=true"], realtime),
+            (vec!["viz:=true", "stale_after_ms:=750", "respawn:=true"], true),
+            (vec!["viz:=true", "stale_after_ms:=40", "respawn:=false", "respawn_delay:=2.5"], false),
+        ] {
+            let p = load(&cli);
+            let what = format!("{} {cli:?}", file.display());
+            let sim: Vec<&NodeProc> = p.nodes.iter().filter(|n| exe(n) == "swarm_sim").collect();
+            assert_eq!(sim.len(), 1, "{what}");
+            let timeout = flag_of(sim[0], "--cmd-timeout-ms")
+                .unwrap_or_else(|| panic!("{what}: swarm_sim has no --cmd-timeout-ms"));
+            if let Some(given) = cli.iter().find_map(|a| a.strip_prefix("stale_after_ms:=")) {
+                assert_eq!(timeout, given, "{what}");
+            }
+            let controllers: Vec<&NodeProc> = p.nodes.iter().filter(|n| exe(n) == "coverage_controller").collect();
+            assert!(!controllers.is_empty(), "{what}");
+            for c in &controllers {
+                assert_eq!(flag_of(c, "--stale-after-ms").as_deref(), Some(timeout.as_str()), "{what}: {}", c.label);
+            }
+            let delay = cli.iter().find_map(|a| a.strip_prefix("respawn_delay:=")).unwrap_or("1.0");
+            for n in &p.nodes {
+                match exe(n).as_str() {
+                    "swarm_sim" | "task_allocator" => {
+                        assert_eq!(
+                            n.policy,
+                            Policy { on_exit: OnExit::Shutdown, ..Policy::default() },
+                            "{what}: {}",
+                            n.label
+                        )
+                    }
+                    "coverage_controller" | "density_server" | "swarm_viz" => {
+                        assert_eq!(n.policy.on_exit, OnExit::Continue, "{what}: {}", n.label);
+                        assert_eq!(n.policy.respawn, respawn, "{what}: {}", n.label);
+                        assert_eq!(n.policy.respawn_delay.as_secs_f64(), delay.parse::<f64>().unwrap(), "{what}");
+                        assert_eq!(n.policy.respawn_max_retries, None, "{what}");
+                    }
+                    other => panic!("{what}: unexpected node {other}"),
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn paper_spec_names_an_unknown_scenario_or_config() {
     let e = err(parse_str(
@@ -501,7 +625,7 @@ fn paper_spec_names_an_unknown_scenario_or_config() {
         &parse_cli_args(&v(&["scenario:=nope"])).unwrap(),
         &env,
     ));
-    assert!(e.contains("launch[9].let: value: `$(scenario_robots ...)`: config"), "{e}");
+    assert!(e.contains("launch[11].let: value: `$(scenario_robots ...)`: config"), "{e}");
     assert!(e.contains("has no scenario 'nope' (it has: uniform-homogeneous, clustered-homogeneous"), "{e}");
     let e = err(parse_str(
         &std::fs::read_to_string(spec("paper.yaml")).unwrap(),
@@ -672,7 +796,7 @@ fn yaml_nesting_and_size_are_bounded() {
 mod fuzz {
     use super::*;
     use proptest::prelude::*;
-    use serde_yaml::{Mapping, Value};
+    use serde_norway::{Mapping, Value};
 
     /// `PROPTEST_CASES` if set (a longer run), else a short run for the test suite.
     fn config() -> ProptestConfig {
@@ -836,7 +960,7 @@ mod fuzz {
             ];
             all.extend(entries);
             let doc = map(vec![("launch", Value::Sequence(all))]);
-            let text = serde_yaml::to_string(&doc).unwrap();
+            let text = serde_norway::to_string(&doc).unwrap();
             check(parse(text.as_bytes(), &[]));
             check(parse(text.as_bytes(), &cli_a()));
         }

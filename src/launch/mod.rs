@@ -5,9 +5,10 @@
 //!   executable name, argv, environment) per node, in order. Nothing is started by these.
 //! * [`resolve_programs`] finds each node's executable (the directory of the running `swarm`, then
 //!   `$PATH`).
-//! * [`run::run`] starts and supervises the processes.
+//! * [`run::run`] starts and supervises the processes by the rules of [`supervise::Supervisor`].
 //!
-//! The supported subset and its limits are documented in `docs/launch.md`.
+//! The supported subset and its limits are documented in `docs/launch.md`, supervision in
+//! `docs/launch-spec-format.md`.
 //!
 //! Bounds: a spec's size, YAML nesting, substitution nesting and expanded text, the number of entries
 //! walked and of nodes are all limited (the `MAX_*` constants), so that any input is accepted or
@@ -16,6 +17,7 @@
 pub mod run;
 mod spec;
 pub mod subst;
+pub mod supervise;
 mod yaml_scan;
 
 pub use subst::{MAX_SUBST_DEPTH, MAX_VALUE_BYTES};
@@ -57,8 +59,9 @@ pub struct NodeProc {
     pub args: Vec<String>,
     /// Environment changes in order: `Some(v)` sets, `None` removes (from `set_env`, `unset_env`, node `env`).
     pub env: Vec<(String, Option<String>)>,
-    /// Non-standard: the launch ends (stopping the others cleanly) when this node exits 0.
-    pub exit_on_done: bool,
+    /// What the launcher does when the node exits on its own (`respawn`, `respawn_delay`,
+    /// `respawn_max_retries`, `on_exit`).
+    pub policy: supervise::Policy,
 }
 
 /// A validated spec.
@@ -103,8 +106,8 @@ pub fn parse_str(
     if let Some((line, col)) = yaml_scan::too_deep(text, MAX_YAML_DEPTH + 1) {
         bail!("{}:{line}:{col}: YAML nested more than {MAX_YAML_DEPTH} levels deep", file.display());
     }
-    let doc: serde_yaml::Value =
-        serde_yaml::from_str(text).with_context(|| format!("{}: not valid YAML", file.display()))?;
+    let doc: serde_norway::Value =
+        serde_norway::from_str(text).with_context(|| format!("{}: not valid YAML", file.display()))?;
     spec::check_depth(&doc, MAX_YAML_DEPTH).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
     spec::Walker::new(file, env).top(&doc, cli)
 }

@@ -4,13 +4,11 @@
 //!   terminal's Ctrl-C reaches only the launcher, which forwards one SIGINT, and programs that read
 //!   stdin simply block), stdout and stderr piped. Every line is printed as `[label] line` on the
 //!   launcher's stdout / stderr as it arrives. On Linux a node gets SIGTERM if the launcher dies.
-//! * SIGINT or SIGTERM to the launcher: SIGINT to every node's process group, then SIGKILL to those
-//!   still running after the grace period. A second signal kills at once.
-//! * A node exiting non-zero (or by a signal the launcher did not send) on its own stops the others
-//!   the same way, and the launch fails naming it. A node exiting 0 leaves the set; the launch ends
-//!   when all have exited, or when an `exit_on_done` node exits 0.
+//! * What happens on exits, signals and respawn timers is decided by [`Supervisor`] (the rules are
+//!   in `supervise.rs`); this shell starts the processes, sends the signals and passes the time.
 //! * Launcher messages go to stderr, prefixed `[launch]`.
 
+use super::supervise::{Action, Exit, LauncherSignal, Supervisor};
 use super::{display_command, LaunchPlan, NodeProc};
 use anyhow::{anyhow, Result};
 use std::io::{IsTerminal, Write};
@@ -58,30 +56,14 @@ impl RunOptions {
 
 /// Describes an exit status: `exit code 3`, `signal 9 (SIGKILL)`.
 pub fn describe(st: &ExitStatus) -> String {
-    if let Some(c) = st.code() {
-        format!("exit code {c}")
-    } else if let Some(s) = st.signal() {
-        format!("signal {s} ({})", signal_name(s))
-    } else {
-        st.to_string()
+    match exit_of(st) {
+        Some(e) => e.describe(),
+        None => st.to_string(),
     }
 }
 
-fn signal_name(s: i32) -> &'static str {
-    match s {
-        libc::SIGHUP => "SIGHUP",
-        libc::SIGINT => "SIGINT",
-        libc::SIGQUIT => "SIGQUIT",
-        libc::SIGILL => "SIGILL",
-        libc::SIGABRT => "SIGABRT",
-        libc::SIGBUS => "SIGBUS",
-        libc::SIGFPE => "SIGFPE",
-        libc::SIGKILL => "SIGKILL",
-        libc::SIGSEGV => "SIGSEGV",
-        libc::SIGPIPE => "SIGPIPE",
-        libc::SIGTERM => "SIGTERM",
-        _ => "signal",
-    }
+fn exit_of(st: &ExitStatus) -> Option<Exit> {
+    st.code().map(Exit::Code).or_else(|| st.signal().map(Exit::Signal))
 }
 
 enum Msg {
@@ -133,128 +115,6 @@ async fn pump<R: AsyncRead + Unpin>(r: R, prefix: String, tx: std::sync::mpsc::S
     }
 }
 
-struct Proc {
-    label: String,
-    pid: i32,
-    running: bool,
-    /// Signals the launcher sent to it.
-    sent: Vec<i32>,
-    exit_on_done: bool,
-}
-
-/// Signals a node's process group (falling back to the process if it left its group).
-fn send(pid: i32, sig: i32) {
-    // SAFETY: kill(2) has no memory-safety preconditions.
-    unsafe {
-        if libc::kill(-pid, sig) != 0 {
-            libc::kill(pid, sig);
-        }
-    }
-}
-
-#[derive(PartialEq)]
-enum Why {
-    Signal(&'static str),
-    Done(String),
-    Failed,
-}
-
-struct Supervisor {
-    procs: Vec<Proc>,
-    grace: Duration,
-    out: std::sync::mpsc::Sender<Msg>,
-    stopping: Option<Why>,
-    deadline: Option<Instant>,
-    killed: bool,
-    /// Failure messages, first = the reason the launch failed.
-    failures: Vec<String>,
-}
-
-impl Supervisor {
-    fn say(&self, s: String) {
-        let _ = self.out.send(Msg::Err(format!("[launch] {s}")));
-    }
-
-    fn running(&self) -> impl Iterator<Item = &Proc> {
-        self.procs.iter().filter(|p| p.running)
-    }
-
-    fn stop(&mut self, why: Why) {
-        if self.stopping.is_some() {
-            return;
-        }
-        let names: Vec<String> = self.running().map(|p| p.label.clone()).collect();
-        if !names.is_empty() {
-            let because = match &why {
-                Why::Signal(s) => format!("{s} received"),
-                Why::Done(n) => format!("'{n}' finished (exit_on_done)"),
-                Why::Failed => "a node failed".to_string(),
-            };
-            self.say(format!(
-                "{because}: stopping {} (SIGINT, then SIGKILL after {} ms)",
-                names.join(", "),
-                self.grace.as_millis()
-            ));
-        }
-        for p in self.procs.iter_mut().filter(|p| p.running) {
-            send(p.pid, libc::SIGINT);
-            p.sent.push(libc::SIGINT);
-        }
-        self.stopping = Some(why);
-        self.deadline = Some(Instant::now() + self.grace);
-    }
-
-    fn kill_rest(&mut self, why: &str) {
-        self.killed = true;
-        let names: Vec<String> = self.running().map(|p| p.label.clone()).collect();
-        if names.is_empty() {
-            return;
-        }
-        self.say(format!("{why}: sending SIGKILL to {}", names.join(", ")));
-        for p in self.procs.iter_mut().filter(|p| p.running) {
-            send(p.pid, libc::SIGKILL);
-            p.sent.push(libc::SIGKILL);
-        }
-    }
-
-    fn exited(&mut self, i: usize, st: std::io::Result<ExitStatus>) {
-        let p = &mut self.procs[i];
-        p.running = false;
-        let label = p.label.clone();
-        let st = match st {
-            Ok(st) => st,
-            Err(e) => {
-                self.failures.push(format!("node '{label}': waiting for it failed: {e}"));
-                self.stop(Why::Failed);
-                return;
-            }
-        };
-        let desc = describe(&st);
-        if !p.sent.is_empty() {
-            let ok = st.success() || st.code() == Some(130) || st.signal().is_some_and(|s| p.sent.contains(&s));
-            if ok {
-                self.say(format!("node '{label}' stopped ({desc})"));
-            } else {
-                let m = format!("node '{label}' exited with {desc} after SIGINT");
-                self.say(m.clone());
-                self.failures.push(m);
-            }
-        } else if st.success() {
-            if p.exit_on_done {
-                self.say(format!("node '{label}' finished ({desc}); it is exit_on_done, so the launch ends"));
-                self.stop(Why::Done(label));
-            } else {
-                self.say(format!("node '{label}' finished ({desc})"));
-            }
-        } else {
-            let m = format!("node '{label}' exited with {desc}");
-            self.say(m.clone());
-            self.failures.push(m);
-            self.stop(Why::Failed);
-        }
-    }
-}
-
 /// Starts the nodes of `plan` (`programs[i]` is node i's executable) and supervises them until the
 /// launch ends. Ok if it ended cleanly; the error names the node that failed.
 pub fn run(plan: &LaunchPlan, programs: &[PathBuf], opts: &RunOptions) -> Result<()> {
@@ -291,6 +151,91 @@ fn spawn(node: &NodeProc, program: &PathBuf) -> std::io::Result<tokio::process::
     cmd.spawn()
 }
 
+/// Signals a node's process group (falling back to the process if it left its group).
+fn send(pid: u32, sig: i32) {
+    let pid = pid as i32;
+    // SAFETY: kill(2) has no memory-safety preconditions.
+    unsafe {
+        if libc::kill(-pid, sig) != 0 {
+            libc::kill(pid, sig);
+        }
+    }
+}
+
+type Exits = tokio::sync::mpsc::UnboundedSender<(usize, std::io::Result<ExitStatus>)>;
+
+/// The shell around [`Supervisor`]: starts processes, pumps their output, delivers exits, signals
+/// and time.
+struct Shell<'a> {
+    plan: &'a LaunchPlan,
+    programs: &'a [PathBuf],
+    opts: &'a RunOptions,
+    out: std::sync::mpsc::Sender<Msg>,
+    exits: Exits,
+    pumps: Vec<tokio::task::JoinHandle<()>>,
+}
+
+impl Shell<'_> {
+    fn say(&self, s: &str) {
+        let _ = self.out.send(Msg::Err(format!("[launch] {s}")));
+    }
+
+    /// Carries out `actions` (and the ones they lead to).
+    fn apply(&mut self, sup: &mut Supervisor, mut actions: Vec<Action>) {
+        while !actions.is_empty() {
+            let mut next = Vec::new();
+            for a in actions {
+                match a {
+                    Action::Say(s) => self.say(&s),
+                    Action::Signal(i, sig) => {
+                        if let Some(pid) = sup.pid(i) {
+                            send(pid, sig);
+                        }
+                    }
+                    Action::Spawn(i) => next.extend(self.spawn(sup, i)),
+                }
+            }
+            actions = next;
+        }
+    }
+
+    fn spawn(&mut self, sup: &mut Supervisor, i: usize) -> Vec<Action> {
+        let (node, program) = (&self.plan.nodes[i], &self.programs[i]);
+        let cmdline = display_command(program, node);
+        let mut child = match spawn(node, program) {
+            Ok(c) => c,
+            Err(e) => return sup.spawn_failed(i, &cmdline, &e.to_string(), Instant::now().into_std()),
+        };
+        let pid = child.id().unwrap_or(0);
+        // Finished pumps are dropped, so respawning for hours keeps this list short.
+        self.pumps.retain(|p| !p.is_finished());
+        if let Some(o) = child.stdout.take() {
+            self.pumps.push(tokio::spawn(pump(
+                o,
+                prefix(&node.label, i, self.opts.color_stdout),
+                self.out.clone(),
+                false,
+            )));
+        }
+        if let Some(e) = child.stderr.take() {
+            self.pumps.push(tokio::spawn(pump(
+                e,
+                prefix(&node.label, i, self.opts.color_stderr),
+                self.out.clone(),
+                true,
+            )));
+        }
+        let stdin = child.stdin.take();
+        let tx = self.exits.clone();
+        tokio::spawn(async move {
+            let st = child.wait().await;
+            drop(stdin);
+            let _ = tx.send((i, st));
+        });
+        sup.started(i, pid, &cmdline)
+    }
+}
+
 async fn supervise(
     plan: &LaunchPlan,
     programs: &[PathBuf],
@@ -301,86 +246,42 @@ async fn supervise(
     let mut sigint = signal(SignalKind::interrupt())?;
     let mut sigterm = signal(SignalKind::terminate())?;
     let (exit_tx, mut exits) = tokio::sync::mpsc::unbounded_channel::<(usize, std::io::Result<ExitStatus>)>();
-    let mut sup = Supervisor {
-        procs: Vec::new(),
-        grace: opts.grace,
-        out: out.clone(),
-        stopping: None,
-        deadline: None,
-        killed: false,
-        failures: Vec::new(),
-    };
-    let mut pumps = Vec::new();
-    for (i, (node, program)) in plan.nodes.iter().zip(programs).enumerate() {
-        let cmdline = display_command(program, node);
-        let mut child = match spawn(node, program) {
-            Ok(c) => c,
-            Err(e) => {
-                let m = format!("node '{}' could not be started ({cmdline}): {e}", node.label);
-                sup.say(m.clone());
-                sup.failures.push(m);
-                sup.stop(Why::Failed);
-                break;
+    let mut sup = Supervisor::new(plan.nodes.iter().map(|n| (n.label.clone(), n.policy.clone())), opts.grace);
+    let mut shell = Shell { plan, programs, opts, out, exits: exit_tx, pumps: Vec::new() };
+    let first = sup.start();
+    shell.apply(&mut sup, first);
+    while !sup.finished() {
+        let deadline = sup.next_deadline().map(Instant::from_std);
+        let actions = tokio::select! {
+            _ = sigint.recv() => sup.signal(LauncherSignal::Int, Instant::now().into_std()),
+            _ = sigterm.recv() => sup.signal(LauncherSignal::Term, Instant::now().into_std()),
+            Some((i, st)) = exits.recv() => {
+                let now = Instant::now().into_std();
+                match st {
+                    Ok(st) => match exit_of(&st) {
+                        Some(e) => sup.exited(i, e, now),
+                        None => sup.wait_failed(i, &format!("unknown exit status {st}"), now),
+                    },
+                    Err(e) => sup.wait_failed(i, &e.to_string(), now),
+                }
+            }
+            _ = tokio::time::sleep_until(deadline.unwrap_or_else(Instant::now)), if deadline.is_some() => {
+                sup.tick(Instant::now().into_std())
             }
         };
-        let pid = child.id().map(|p| p as i32).unwrap_or(0);
-        sup.say(format!("started [{}] pid {pid}: {cmdline}", node.label));
-        if let Some(o) = child.stdout.take() {
-            pumps.push(tokio::spawn(pump(o, prefix(&node.label, i, opts.color_stdout), out.clone(), false)));
-        }
-        if let Some(e) = child.stderr.take() {
-            pumps.push(tokio::spawn(pump(e, prefix(&node.label, i, opts.color_stderr), out.clone(), true)));
-        }
-        let stdin = child.stdin.take();
-        let tx = exit_tx.clone();
-        tokio::spawn(async move {
-            let st = child.wait().await;
-            drop(stdin);
-            let _ = tx.send((i, st));
-        });
-        sup.procs.push(Proc {
-            label: node.label.clone(),
-            pid,
-            running: true,
-            sent: Vec::new(),
-            exit_on_done: node.exit_on_done,
-        });
-    }
-    drop(exit_tx);
-
-    while sup.running().next().is_some() {
-        let deadline = sup.deadline.filter(|_| !sup.killed);
-        tokio::select! {
-            _ = sigint.recv() => {
-                if sup.stopping.is_some() { sup.kill_rest("second signal (SIGINT)") } else { sup.stop(Why::Signal("SIGINT")) }
-            }
-            _ = sigterm.recv() => {
-                if sup.stopping.is_some() { sup.kill_rest("second signal (SIGTERM)") } else { sup.stop(Why::Signal("SIGTERM")) }
-            }
-            Some((i, st)) = exits.recv() => sup.exited(i, st),
-            _ = tokio::time::sleep_until(deadline.unwrap_or_else(Instant::now)), if deadline.is_some() => {
-                let ms = sup.grace.as_millis();
-                sup.kill_rest(&format!("still running {ms} ms after SIGINT"));
-            }
-        }
+        shell.apply(&mut sup, actions);
     }
     // Let the output of the exited nodes drain; a grandchild still holding a pipe must not hang us.
     let drain = async {
-        for p in pumps {
+        for p in shell.pumps.drain(..) {
             let _ = p.await;
         }
     };
     let _ = tokio::time::timeout(Duration::from_secs(2), drain).await;
-    match sup.failures.first() {
-        Some(f) => {
-            let more = sup.failures.len() - 1;
-            Err(anyhow!(
-                "launch failed: {f}{}",
-                if more > 0 { format!(" (and {more} more failure(s) above)") } else { String::new() }
-            ))
-        }
-        None => {
-            sup.say("all nodes have exited".to_string());
+    match sup.outcome() {
+        Err(f) => Err(anyhow!("launch failed: {f}")),
+        Ok(()) => {
+            shell.say("all nodes have exited");
             Ok(())
         }
     }

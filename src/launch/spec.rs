@@ -2,16 +2,18 @@
 //! substitution evaluated, before anything is started.
 
 use super::subst::{subst_text, subst_words, Lookup, MAX_VALUE_BYTES};
+use super::supervise::{OnExit, Policy};
 use super::{LaunchPlan, NodeProc, MAX_CONFIG_BYTES, MAX_ENTRIES, MAX_EXPANDED_BYTES, MAX_FOR_EACH_VALUES, MAX_NODES};
 use anyhow::{anyhow, bail, Result};
 use coverage_core::config::Config;
 use serde::de::DeserializeOwned;
 use serde::Deserialize;
-use serde_yaml::{Mapping, Value};
+use serde_norway::{Mapping, Value};
 use std::cell::{Cell, RefCell};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::rc::Rc;
+use std::time::Duration;
 
 /// A scalar read as text (YAML `3`, `true` and `"x"` are all accepted where a string is expected).
 #[derive(Debug, Clone)]
@@ -87,10 +89,17 @@ struct NodeEntry {
     #[serde(default)]
     env: Vec<NameValue>,
     exit_on_done: Option<Text>,
+    respawn: Option<Text>,
+    respawn_delay: Option<Text>,
+    respawn_max_retries: Option<Text>,
+    on_exit: Option<Text>,
     #[serde(rename = "if")]
     if_: Option<Text>,
     unless: Option<Text>,
 }
+
+/// The longest `respawn_delay`, seconds (a day).
+pub(super) const MAX_RESPAWN_DELAY_S: f64 = 86_400.0;
 
 /// A `group` without its `children` (read separately, so that they are not copied).
 #[derive(Deserialize)]
@@ -451,7 +460,7 @@ impl<'a> Walker<'a> {
     }
 
     fn typed<T: DeserializeOwned>(&self, path: &str, v: &Value) -> Result<T> {
-        serde_yaml::from_value(v.clone()).map_err(|e| self.err(path, e))
+        serde_norway::from_value(v.clone()).map_err(|e| self.err(path, e))
     }
 
     pub(super) fn top(&mut self, doc: &Value, cli: &[(String, String)]) -> Result<LaunchPlan> {
@@ -462,7 +471,7 @@ impl<'a> Walker<'a> {
                         bail!(
                             "{}: unknown top-level key `{}` (a spec is a map with the single key `launch`)",
                             self.file.display(),
-                            serde_yaml::to_string(k).unwrap_or_default().trim()
+                            serde_norway::to_string(k).unwrap_or_default().trim()
                         );
                     }
                 }
@@ -701,6 +710,63 @@ impl<'a> Walker<'a> {
         Ok(())
     }
 
+    /// `respawn`, `respawn_delay`, `respawn_max_retries`, `on_exit` and `exit_on_done` of a node.
+    fn policy(&self, p: &str, scope: &Scope, n: &NodeEntry) -> Result<Policy> {
+        let opt = |field: &str, t: &Option<Text>| t.as_ref().map(|t| self.text(p, field, scope, t)).transpose();
+        let flag = |field: &str, t: &Option<Text>| -> Result<Option<bool>> {
+            opt(field, t)?.map(|v| parse_bool(field, &v).map_err(|e| self.err(p, e))).transpose()
+        };
+        let respawn = flag("respawn", &n.respawn)?.unwrap_or(false);
+        let respawn_delay = match opt("respawn_delay", &n.respawn_delay)? {
+            None => Duration::ZERO,
+            Some(v) => {
+                let s: f64 = v
+                    .trim()
+                    .parse()
+                    .map_err(|_| self.err(p, format!("respawn_delay: expected seconds (a number ≥ 0), got '{v}'")))?;
+                if !(s.is_finite() && (0.0..=MAX_RESPAWN_DELAY_S).contains(&s)) {
+                    return Err(self.err(
+                        p,
+                        format!("respawn_delay: expected seconds from 0 to {MAX_RESPAWN_DELAY_S}, got '{v}'"),
+                    ));
+                }
+                Duration::from_secs_f64(s)
+            }
+        };
+        let respawn_max_retries = match opt("respawn_max_retries", &n.respawn_max_retries)? {
+            None => None,
+            Some(v) => {
+                let r: i64 = v.trim().parse().map_err(|_| {
+                    self.err(p, format!("respawn_max_retries: expected an integer (negative: no limit), got '{v}'"))
+                })?;
+                (r >= 0).then(|| u32::try_from(r).unwrap_or(u32::MAX))
+            }
+        };
+        let on_exit = match opt("on_exit", &n.on_exit)? {
+            None => None,
+            Some(v) if v.trim() == "shutdown" => Some(OnExit::Shutdown),
+            Some(v) => {
+                return Err(self.err(p, format!("on_exit: expected shutdown (the only action supported), got '{v}'")))
+            }
+        };
+        let on_exit = match (on_exit, flag("exit_on_done", &n.exit_on_done)?) {
+            (Some(_), Some(_)) => {
+                return Err(self.err(p, "give on_exit: shutdown or its synonym exit_on_done: true, not both"))
+            }
+            (Some(o), None) => o,
+            (None, Some(true)) => OnExit::Shutdown,
+            (None, Some(false) | None) => OnExit::Continue,
+        };
+        if respawn && on_exit == OnExit::Shutdown {
+            return Err(self.err(
+                p,
+                "respawn: true and on_exit: shutdown exclude each other (a node whose exit ends the launch is \
+                 not started again)",
+            ));
+        }
+        Ok(Policy { respawn, respawn_delay, respawn_max_retries, on_exit })
+    }
+
     fn node(&mut self, p: &str, scope: &Scope, n: NodeEntry) -> Result<()> {
         let exec = self.text(p, "exec", scope, &n.exec)?;
         let name = match &n.name {
@@ -768,12 +834,7 @@ impl<'a> Walker<'a> {
             let v = self.text(&ep, "value", scope, &e.value)?;
             set_env(&mut env, k, Some(v));
         }
-        let exit_on_done = match &n.exit_on_done {
-            Some(t) => {
-                parse_bool("exit_on_done", &self.text(p, "exit_on_done", scope, t)?).map_err(|e| self.err(p, e))?
-            }
-            None => false,
-        };
+        let policy = self.policy(p, scope, &n)?;
         let base = name.clone().unwrap_or_else(|| {
             Path::new(&exec).file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| exec.clone())
         });
@@ -793,7 +854,7 @@ impl<'a> Walker<'a> {
             namespace,
             args: argv,
             env,
-            exit_on_done,
+            policy,
         });
         Ok(())
     }
@@ -812,7 +873,7 @@ mod tests {
 
     #[test]
     fn value_depth() {
-        let v: serde_yaml::Value = serde_yaml::from_str("launch:\n- node: { param: [[1]] }\n").unwrap();
+        let v: serde_norway::Value = serde_norway::from_str("launch:\n- node: { param: [[1]] }\n").unwrap();
         assert_eq!(super::check_depth(&v, 5), Ok(()));
         assert_eq!(
             super::check_depth(&v, 4).unwrap_err(),

@@ -1,12 +1,12 @@
-//! A pre-pass over a spec's YAML tokens that bounds collection nesting before `serde_yaml` reads it.
+//! A pre-pass over a spec's YAML tokens that bounds collection nesting before `serde_norway` reads it.
 //!
-//! `serde_yaml` stops nesting at 128 levels, but only after libyaml has scanned the whole document,
+//! `serde_norway` stops nesting at 128 levels, but only after libyaml has scanned the whole document,
 //! and libyaml's scanner does work proportional to the flow nesting level for every token: a file of
 //! `[[[[…` runs for many minutes. This pass runs the same scanner token by token and stops at the
 //! first collection nested deeper than the limit, so its work is linear in the input.
 
 use std::mem::MaybeUninit;
-use unsafe_libyaml as unsafe_y;
+use unsafe_libyaml_norway as unsafe_y;
 
 /// Line and column (1-based) of the first collection nested more than `max` deep (block and flow
 /// collections counted alike, the top-level one as 1), or `None`. A syntax error ends the scan with

@@ -1,6 +1,8 @@
 //! What the `swarm` binary's end-to-end tests share.
 #![allow(dead_code)]
 
+pub mod launcher;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
