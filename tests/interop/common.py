@@ -131,12 +131,13 @@ class Procs:
 
 
 def start_system(procs: Procs, controllers=range(1, N_ROBOTS + 1), regions=range(1, N_REGIONS + 1),
-                 sim=True, allocator=True, sim_args=("--mode", "realtime", "--duration-s", "60")):
-    """The demo layout (launch_specs/demo.yaml) as separate processes, node names as the launch gives."""
+                 sim=True, allocator=True, sim_args=("--mode", "realtime", "--duration-s", "60"), density_args=()):
+    """The demo layout (launch_specs/demo.yaml) as separate processes, node names as the launch gives;
+    `density_args` go to every density server."""
     if allocator:
         procs.start("task_allocator", "task_allocator")
     for j in regions:
-        procs.start(f"density_server_{j}", "density_server", "--region", str(j),
+        procs.start(f"density_server_{j}", "density_server", "--region", str(j), *density_args,
                     "--ros-args", "-r", f"__ns:=/region_{j}", "-r", "__node:=density_server")
     for i in controllers:
         procs.start(f"coverage_controller_{i}", "coverage_controller", "--robot", str(i))

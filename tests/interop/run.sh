@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Interop tests: the Rust nodes (release binaries, separate processes) against real rclpy on Fast DDS.
 #   bash tests/interop/run.sh [test_name ...]     (default: every tests/interop/test_*.py)
-# Creates/reuses .venv (scripts/setup-venv.sh), builds the release binaries (a no-op when up to date;
+# Creates/reuses .venv (scripts/setup-venv.sh), builds the interface package coverage_swarm_msgs into
+# MSGS_PREFIX (default out/msgs; scripts/build-msgs.sh, a no-op when up to date) and sources its
+# setup.sh, builds the release binaries and the msgs_probe example (a no-op when up to date;
 # INTEROP_NO_BUILD=1 or BIN_DIR=<dir> skips it; INTEROP_PROFILE=debug uses target/debug), then runs
 # each test on its own ROS_DOMAIN_ID (INTEROP_DOMAIN_BASE, default 70 or 86 by PID, + the test's index)
 # with a 120 s timeout (a test file may set another with a line `# interop-timeout-s: N`).
@@ -11,10 +13,13 @@ ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 cd "$ROOT"
 t0=$(date +%s)
 bash scripts/setup-venv.sh
+MSGS_PREFIX="${MSGS_PREFIX:-$ROOT/out/msgs}"
+bash scripts/build-msgs.sh "$MSGS_PREFIX"
+. "$MSGS_PREFIX/setup.sh"
 profile="${INTEROP_PROFILE:-release}"   # or debug: the binaries `cargo test` already built
 if [[ "${INTEROP_NO_BUILD:-0}" != 1 && -z "${BIN_DIR:-}" ]]; then
-  if [[ "$profile" == release ]]; then cargo build --release --workspace --bins --quiet
-  else cargo build --workspace --bins --quiet; fi
+  if [[ "$profile" == release ]]; then cargo build --release --workspace --bins --example msgs_probe --quiet
+  else cargo build --workspace --bins --example msgs_probe --quiet; fi
 fi
 export BIN_DIR="${BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/$profile}"
 # Domains 70..101: below 102, so DDS ports stay out of Linux's ephemeral range (32768+); the cargo tests use 60..65.

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """(a) rclpy's graph API sees every Rust node (name + namespace) and the topics with standard type names;
 (b) every topic endpoint of the Rust nodes advertises a valid REP-2011 type hash (`RIHS01_…`, what
-`ros2 topic info -v` prints), equal to the one rclpy's own endpoints advertise for the same standard
-type and, for the project's own messages, to the one rosidl computes from msgs/msg/*.msg
-(tests/interop/type_hashes.py).
+`ros2 topic info -v` prints), equal to the one rclpy's own endpoints advertise for the same type (the
+project's own messages with the classes rosidl generated from msgs/msg/*.msg; the parameter services'
+request and response types from the Jazzy packages' descriptions, tests/interop/type_hashes.py).
 
 The listing is checked from an rclpy participant that joins after the nodes are up (like `ros2 node list`
 run against a running system); test_early_graph checks participants that existed before the nodes.
@@ -29,7 +29,7 @@ EXPECTED_TOPICS = {
 for i in range(1, N_ROBOTS + 1):
     EXPECTED_TOPICS[f"/robot_{i}/pose"] = "geometry_msgs/msg/PoseStamped"
     EXPECTED_TOPICS[f"/robot_{i}/cmd_vel"] = "geometry_msgs/msg/TwistStamped"
-# The project's own messages: rclpy can list them without their type support.
+# The project's own messages (coverage_swarm_msgs, built and sourced by run.sh).
 CUSTOM_TOPICS = {"/swarm/region_assignments": "coverage_swarm_msgs/msg/RegionAssignment"}
 for i in range(1, N_ROBOTS + 1):
     CUSTOM_TOPICS[f"/robot_{i}/density_patch"] = "coverage_swarm_msgs/msg/DensityPatch"
@@ -76,17 +76,15 @@ def check_type_hashes(node):
             eps += [(topic, i.topic_type.replace("::dds_::", "/").replace("::", "/").rstrip("_"),
                      f"{i.node_namespace.rstrip('/')}/{i.node_name}", kind, str(i.topic_type_hash))
                     for i in infos if not i.node_name.startswith("interop_")]
-    own = type_hashes.own_hashes()
     std = type_hashes.standard_hashes(sorted({e[1] for e in eps if "/srv/" in e[1]}))
     want, bad = {}, []
     for topic, typ, who, kind, h in sorted(eps):
         if typ not in want:
-            want[typ] = own[typ] if typ.startswith("coverage_swarm_msgs/") else std[typ] if "/srv/" in typ \
-                else rclpy_hash(node, typ)
+            want[typ] = std[typ] if "/srv/" in typ else rclpy_hash(node, typ)
         if h != want[typ]:
             bad.append(f"{who} {kind} {topic} [{typ}]: {h}, expected {want[typ]}")
     check(not bad, f"{len(bad)} of {len(eps)} Rust endpoints advertise a wrong type hash:\n  " + "\n  ".join(bad[:30]))
-    print(f"type hashes: {len(eps)} Rust endpoints of {len(want)} types, every hash equal to rclpy's / rosidl's")
+    print(f"type hashes: {len(eps)} Rust endpoints of {len(want)} types, every hash equal to rclpy's")
 
 
 def body(node, procs):

@@ -62,6 +62,24 @@ def body(node, procs):
               and int(r["qp_solves"]) >= 0 for r in mh), f"monitor.py health rows {mh[:2]}")
     check(max(int(r["qp_solves"]) for r in mh) > 0, "the controllers' QP counts never reached /diagnostics")
     check("ζ 0." in mon.stdout and "fb " in mon.stdout, f"monitor.py printed no ζ / fallback counts:\n{mon.stdout}")
+    # The project's own messages (run.sh sources the built coverage_swarm_msgs): region and controller statuses.
+    with open(tmp / "monitor-regions.csv") as f:
+        mr = list(csv.DictReader(f))
+    check({int(r["region"]) for r in mr} == {1, 2, 3}, f"monitor.py region statuses of regions {sorted({r['region'] for r in mr})}")
+    check(all(0.0 <= float(r["coverage_ratio"]) <= 1.0 and float(r["model_integral"]) > 0 for r in mr),
+          f"monitor.py region statuses {mr[:2]}")
+    check(all(abs(float(r["sim_s"]) - int(r["step"]) * DT) < 1e-6 for r in mr), "region status stamps are not step·dt")
+    with open(tmp / "monitor-controllers.csv") as f:
+        mc = list(csv.DictReader(f))
+    check({int(r["robot"]) for r in mc} == set(range(1, N_ROBOTS + 1)), "monitor.py controller statuses lack robots")
+    check(max(int(r["qp_solves"]) for r in mc) > 0 and all(int(r["qp_fallbacks"]) >= 0 for r in mc),
+          f"monitor.py controller statuses {mc[:2]}")
+    for i in range(1, N_ROBOTS + 1):
+        steps = [int(r["step"]) for r in mc if int(r["robot"]) == i]
+        # A controller reports on a change and at least every 50 steps.
+        gaps = [b - a for a, b in zip(steps, steps[1:])]
+        check(steps == sorted(steps) and len(set(steps)) >= 3 and max(gaps, default=0) <= 50,
+              f"robot {i}: controller status steps {steps[:10]}")
     png = (tmp / "monitor.png").read_bytes()
     check(png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000, "monitor.py did not write a PNG plot")
     check("m/s" in mon.stdout and "sim" in mon.stdout, f"monitor.py printed no live line:\n{mon.stdout}")
