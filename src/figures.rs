@@ -17,7 +17,7 @@
 //! viridis on φ ∈ [0, 1]. Text needs DejaVu Sans (Debian package `fonts-dejavu-core`), which is
 //! read at run time from [`FONT_PATH`].
 
-use crate::experiment::Fig8Data;
+use crate::fig8::Fig8Data;
 use crate::raster_bias::raster_note;
 use crate::record::RunRecord;
 use crate::summary::{MeanVar, ScenarioSummary, Summary};

@@ -5,16 +5,23 @@
 //! single write of the whole line, so a killed invocation keeps every finished run and at worst
 //! leaves a truncated last line, which the reader skips and reports. When a shard is complete its
 //! files are rewritten in run-list order (through a temporary file and a rename).
+//!
+//! Records are read one line at a time and never all at once: checking a directory keeps one bit
+//! per run of the list, sorting a file 16 bytes per record of that file, and merging directories
+//! 16 bytes per run (where its line is); the lines themselves are copied, not re-serialised.
 
-use crate::experiment::{ExperimentPlan, RunId, Shard};
-use crate::record::RunRecord;
+use crate::experiment::{ExperimentPlan, RunId, RunList, Shard};
+use crate::record::{RunRecord, Seeds, SweepValue};
 use anyhow::{bail, Context, Result};
 use coverage_core::config::{Config, SweepPoint};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
-use std::io::Write as _;
+use std::io::{BufRead as _, Read as _, Seek as _, Write as _};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+
+/// The longest record line read (1 GiB); a longer line is an error naming its file and line.
+pub const MAX_RECORD_BYTES: u64 = 1 << 30;
 
 /// File name of the manifest in an experiment directory.
 pub const MANIFEST: &str = "manifest.json";
@@ -132,30 +139,51 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
 }
 
+/// The identifying fields of a record line (the rest of the line is skipped, not decoded).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct RecordHead {
+    pub scenario: String,
+    pub regions: usize,
+    pub start: usize,
+    #[serde(default)]
+    pub sweep: BTreeMap<String, SweepValue>,
+    pub seeds: Seeds,
+    pub dt_s: f64,
+    pub duration_s: f64,
+}
+
 /// Resolves records to runs of a sweep: names to indices, swept values to sweep points.
 pub struct RunIndex<'a> {
     plan: &'a ExperimentPlan,
     points: &'a [SweepPoint],
+    /// Sweep point by label (`density.gain=0.3,…`).
+    by_label: HashMap<String, usize>,
+}
+
+fn label_of(values: &BTreeMap<String, SweepValue>) -> String {
+    values.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(",")
 }
 
 impl<'a> RunIndex<'a> {
     pub fn new(plan: &'a ExperimentPlan, points: &'a [SweepPoint]) -> Self {
-        RunIndex { plan, points }
+        let by_label = points.iter().enumerate().map(|(i, p)| (label_of(&p.values), i)).collect();
+        RunIndex { plan, points, by_label }
     }
 
     /// The run a record belongs to, or why it belongs to none of this sweep.
-    pub fn id(&self, r: &RunRecord) -> std::result::Result<RunId, String> {
+    pub fn id(&self, r: &RecordHead) -> std::result::Result<RunId, String> {
         let scenario = self
             .plan
             .scenarios
             .iter()
             .position(|s| *s == r.scenario)
             .ok_or_else(|| format!("scenario '{}' is not in the sweep", r.scenario))?;
-        let point = self
-            .points
-            .iter()
-            .position(|p| p.values == r.sweep)
-            .ok_or_else(|| format!("swept values {:?} are not a point of the sweep", r.sweep))?;
+        let point = match self.by_label.get(&label_of(&r.sweep)) {
+            Some(&i) if self.points[i].values == r.sweep => Some(i),
+            // Values equal as numbers but printed differently (0 and -0).
+            _ => self.points.iter().position(|p| p.values == r.sweep),
+        }
+        .ok_or_else(|| format!("swept values {:?} are not a point of the sweep", r.sweep))?;
         if !self.plan.regions.contains(&r.regions) {
             return Err(format!("ℓ = {} is not in the sweep", r.regions));
         }
@@ -177,38 +205,67 @@ impl<'a> RunIndex<'a> {
     }
 }
 
-/// One `runs/*.jsonl` file read back.
-pub struct RunFile {
-    pub path: PathBuf,
-    pub records: Vec<RunRecord>,
-    /// Bytes of a truncated last line (an interrupted write), skipped.
-    pub truncated_tail: Option<usize>,
+/// Where a line starts in its file: 1-based line number and byte offset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LineAt {
+    pub no: usize,
+    pub offset: u64,
 }
 
-/// Reads a records file; a last line without its newline that does not parse is skipped and
-/// reported in `truncated_tail`, any other bad line is an error naming file and line.
-pub fn read_run_file(path: &Path) -> Result<RunFile> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut records = Vec::new();
-    let mut truncated_tail = None;
-    let complete = text.ends_with('\n');
-    let lines: Vec<&str> = text.split_terminator('\n').collect();
-    for (i, line) in lines.iter().enumerate() {
-        if line.trim().is_empty() {
+/// Reads one line (without its newline) into `buf`; `Ok(None)` at the end of the file, else
+/// whether the line ended with a newline. Longer than [`MAX_RECORD_BYTES`]: an error.
+fn read_line(r: &mut impl std::io::BufRead, buf: &mut Vec<u8>, path: &Path, no: usize) -> Result<Option<bool>> {
+    buf.clear();
+    let n = r
+        .by_ref()
+        .take(MAX_RECORD_BYTES + 1)
+        .read_until(b'\n', buf)
+        .with_context(|| format!("reading {}", path.display()))?;
+    if n == 0 {
+        return Ok(None);
+    }
+    let terminated = buf.last() == Some(&b'\n');
+    if terminated {
+        buf.pop();
+    }
+    if buf.len() as u64 > MAX_RECORD_BYTES {
+        bail!("{}:{no}: a line longer than {MAX_RECORD_BYTES} bytes is not a run record", path.display());
+    }
+    Ok(Some(terminated))
+}
+
+/// What [`scan_records`] calls for each record line: (where, the line, the line parsed as T).
+pub type LineSink<'a, T> = dyn FnMut(LineAt, &[u8], T) -> Result<()> + 'a;
+
+/// What [`Locations::visit`] calls for each recorded run: (position, file, line number, line).
+pub type RecordVisitor<'a> = dyn FnMut(usize, &Path, usize, &[u8]) -> Result<()> + 'a;
+
+/// Calls `f` with every non-blank line of a records file, parsed as `T`, in file order. A last
+/// line without its newline that does not parse is skipped (an interrupted write) and its length
+/// returned; any other line that does not parse is an error naming file and line.
+pub fn scan_records<T: serde::de::DeserializeOwned>(path: &Path, f: &mut LineSink<'_, T>) -> Result<Option<usize>> {
+    let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut r = std::io::BufReader::with_capacity(1 << 16, file);
+    let mut buf = Vec::new();
+    let (mut no, mut offset) = (0, 0u64);
+    while let Some(terminated) = read_line(&mut r, &mut buf, path, no + 1)? {
+        no += 1;
+        let at = LineAt { no, offset };
+        offset += buf.len() as u64 + u64::from(terminated);
+        if buf.iter().all(u8::is_ascii_whitespace) {
             continue;
         }
-        match serde_json::from_str::<RunRecord>(line) {
-            Ok(r) => records.push(r),
-            Err(_) if !complete && i + 1 == lines.len() => truncated_tail = Some(line.len()),
-            Err(e) => bail!("{}:{}: not a run record: {e}", path.display(), i + 1),
+        match serde_json::from_slice::<T>(&buf) {
+            Ok(t) => f(at, &buf, t)?,
+            Err(_) if !terminated => return Ok(Some(buf.len())),
+            Err(e) => bail!("{}:{no}: not a run record: {e}", path.display()),
         }
     }
-    Ok(RunFile { path: path.to_path_buf(), records, truncated_tail })
+    Ok(None)
 }
 
-/// Reads every `runs/*.jsonl` of a directory (sorted by file name); truncated tails are reported
-/// on stderr.
-pub fn read_dir_runs(dir: &Path) -> Result<Vec<RunFile>> {
+/// The `runs/*.jsonl` files of a directory, sorted by name (none if `runs/` does not exist).
+pub fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let rd = dir.join("runs");
     let mut files: Vec<PathBuf> = match std::fs::read_dir(&rd) {
         Ok(entries) => entries
@@ -219,13 +276,45 @@ pub fn read_dir_runs(dir: &Path) -> Result<Vec<RunFile>> {
         Err(e) => return Err(e).with_context(|| format!("reading {}", rd.display())),
     };
     files.sort();
-    let out: Vec<RunFile> = files.iter().map(|f| read_run_file(f)).collect::<Result<_>>()?;
-    for f in &out {
-        if let Some(n) = f.truncated_tail {
-            eprintln!("warning: {}: skipped a truncated last line ({n} bytes, an interrupted write)", f.path.display());
-        }
+    Ok(files)
+}
+
+/// The warning for a truncated last line that a reader skipped.
+pub fn warn_truncated(path: &Path, bytes: usize) {
+    eprintln!("warning: {}: skipped a truncated last line ({bytes} bytes, an interrupted write)", path.display());
+}
+
+/// A set of run-list positions, one bit each.
+pub struct RunSet {
+    bits: Vec<u64>,
+    count: usize,
+}
+
+impl RunSet {
+    pub fn new(len: usize) -> RunSet {
+        RunSet { bits: vec![0; len.div_ceil(64)], count: 0 }
     }
-    Ok(out)
+
+    /// Adds `pos`; false if it was there.
+    pub fn insert(&mut self, pos: usize) -> bool {
+        let (w, b) = (pos / 64, 1u64 << (pos % 64));
+        let fresh = self.bits[w] & b == 0;
+        self.bits[w] |= b;
+        self.count += usize::from(fresh);
+        fresh
+    }
+
+    pub fn contains(&self, pos: usize) -> bool {
+        self.bits.get(pos / 64).is_some_and(|w| w & (1u64 << (pos % 64)) != 0)
+    }
+
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
 }
 
 /// Appends records to `runs/<scenario>.jsonl`, one write per line, from any thread.
@@ -262,31 +351,39 @@ impl RunWriter {
     }
 }
 
-/// Rewrites `runs/` of `dir` to hold exactly `records` (ordered by run), one file per scenario
-/// in `scenarios`; other `*.jsonl` files there are removed.
-pub fn write_sorted(dir: &Path, scenarios: &[String], records: &BTreeMap<RunId, RunRecord>) -> Result<()> {
-    let rd = dir.join("runs");
-    std::fs::create_dir_all(&rd).with_context(|| format!("creating {}", rd.display()))?;
-    let mut by_scenario: Vec<Vec<u8>> = vec![Vec::new(); scenarios.len()];
-    for (id, r) in records {
-        let buf = &mut by_scenario[id.scenario];
-        serde_json::to_writer(&mut *buf, r)?;
-        buf.push(b'\n');
-    }
-    for (name, bytes) in scenarios.iter().zip(&by_scenario) {
-        let p = rd.join(format!("{name}.jsonl"));
-        if bytes.is_empty() {
-            remove_if_present(&p)?;
-        } else {
-            write_atomic(&p, bytes)?;
+/// Removes every `runs/*.jsonl` of `dir`.
+pub fn clear_runs(dir: &Path) -> Result<()> {
+    run_files(dir)?.iter().try_for_each(|p| remove_if_present(p))
+}
+
+/// Rewrites every `runs/*.jsonl` of `dir` with its lines ordered by `position` (a record's
+/// position in the run list), without a truncated last line; a file left without records is
+/// removed. The lines are copied byte for byte.
+pub fn sort_runs(dir: &Path, position: &dyn Fn(&RecordHead) -> Result<usize>) -> Result<()> {
+    for path in run_files(dir)? {
+        let mut lines: Vec<(usize, u64)> = Vec::new();
+        scan_records(&path, &mut |at, _, head: RecordHead| {
+            let pos = position(&head).with_context(|| format!("{}:{}", path.display(), at.no))?;
+            lines.push((pos, at.offset));
+            Ok(())
+        })?;
+        if lines.is_empty() {
+            remove_if_present(&path)?;
+            continue;
         }
-    }
-    for e in std::fs::read_dir(&rd).with_context(|| format!("reading {}", rd.display()))? {
-        let p = e?.path();
-        let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-        if p.extension().is_some_and(|x| x == "jsonl") && !scenarios.iter().any(|s| s == stem) {
-            remove_if_present(&p)?;
+        lines.sort_unstable();
+        let tmp = path.with_extension("tmp");
+        let mut src = LineSource::open(&path)?;
+        let mut out =
+            std::io::BufWriter::new(std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?);
+        let mut buf = Vec::new();
+        for &(_, offset) in &lines {
+            src.read_at(offset, &mut buf)?;
+            buf.push(b'\n');
+            out.write_all(&buf).with_context(|| format!("writing {}", tmp.display()))?;
         }
+        out.into_inner().map_err(|e| e.into_error()).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     }
     Ok(())
 }
@@ -300,30 +397,156 @@ fn remove_if_present(p: &Path) -> Result<()> {
     }
 }
 
-/// Records of several directories of one sweep, checked: every record belongs to the sweep,
-/// no run appears twice. Returns the records by run and, per run, the directory it came from.
-pub fn collect(index: &RunIndex, dirs: Vec<(PathBuf, Vec<RunFile>)>) -> Result<BTreeMap<RunId, RunRecord>> {
-    let mut records = BTreeMap::new();
-    let mut from: BTreeMap<RunId, (PathBuf, usize)> = BTreeMap::new();
-    for (dir, files) in dirs {
-        for f in files {
-            for (i, r) in f.records.into_iter().enumerate() {
-                let id = index.id(&r).map_err(|e| {
-                    anyhow::anyhow!("{}:{}: the record does not belong to the sweep: {e}", f.path.display(), i + 1)
+/// A records file read at given line offsets (forward reads reuse the buffer).
+struct LineSource {
+    path: PathBuf,
+    reader: std::io::BufReader<std::fs::File>,
+    pos: u64,
+}
+
+impl LineSource {
+    fn open(path: &Path) -> Result<LineSource> {
+        let f = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+        Ok(LineSource { path: path.to_path_buf(), reader: std::io::BufReader::with_capacity(1 << 16, f), pos: 0 })
+    }
+
+    /// The line at byte `offset` (without its newline) into `buf`.
+    fn read_at(&mut self, offset: u64, buf: &mut Vec<u8>) -> Result<()> {
+        let ctx = || format!("reading {}", self.path.display());
+        if offset >= self.pos {
+            self.reader.seek_relative((offset - self.pos) as i64).with_context(ctx)?;
+        } else {
+            self.reader.seek(std::io::SeekFrom::Start(offset)).with_context(ctx)?;
+        }
+        let terminated = read_line(&mut self.reader, buf, &self.path, 0)?;
+        let Some(terminated) = terminated else { bail!("{}: changed while it was read", self.path.display()) };
+        self.pos = offset + buf.len() as u64 + u64::from(terminated);
+        Ok(())
+    }
+}
+
+/// Where each run of a sweep's list is recorded, over one or several directories.
+pub struct Locations {
+    files: Vec<PathBuf>,
+    /// Per run-list position; `file == u32::MAX`: not recorded.
+    at: Vec<Loc>,
+    found: usize,
+}
+
+#[derive(Clone, Copy)]
+struct Loc {
+    offset: u64,
+    file: u32,
+    /// 1-based line number (saturating), for messages.
+    line: u32,
+}
+
+const NOWHERE: Loc = Loc { offset: 0, file: u32::MAX, line: 0 };
+
+/// Finds every record of `dirs` in the run list, checking that each belongs to the sweep and
+/// that no run appears twice (naming both lines). Truncated last lines are skipped with a warning.
+pub fn locate(index: &RunIndex, list: &RunList, dirs: &[PathBuf]) -> Result<Locations> {
+    let mut locs = Locations { files: Vec::new(), at: vec![NOWHERE; list.len()], found: 0 };
+    for dir in dirs {
+        for path in run_files(dir)? {
+            let file = locs.files.len();
+            let torn = scan_records(&path, &mut |at, _, head: RecordHead| {
+                let belongs = index.id(&head).and_then(|id| {
+                    list.position(id).ok_or_else(|| format!("{} is not in the run list", index.describe(id)))
+                });
+                let pos = belongs.map_err(|e| {
+                    anyhow::anyhow!("{}:{}: the record does not belong to the sweep: {e}", path.display(), at.no)
                 })?;
-                if let Some((prev, line)) = from.insert(id, (f.path.clone(), i + 1)) {
+                let prev = locs.at[pos];
+                if prev.file != u32::MAX {
                     bail!(
-                        "run {} appears twice: {}:{line} and {}:{} (is {} a copy of another shard?)",
-                        index.describe(id),
-                        prev.display(),
-                        f.path.display(),
-                        i + 1,
+                        "run {} appears twice: {}:{} and {}:{} (is {} a copy of another shard?)",
+                        index.describe(list.get(pos)),
+                        locs.files[prev.file as usize].display(),
+                        prev.line,
+                        path.display(),
+                        at.no,
                         dir.display()
                     );
                 }
-                records.insert(id, r);
+                let line = u32::try_from(at.no).unwrap_or(u32::MAX);
+                locs.at[pos] = Loc { offset: at.offset, file: file as u32, line };
+                locs.found += 1;
+                Ok(())
+            })?;
+            if let Some(n) = torn {
+                warn_truncated(&path, n);
             }
+            locs.files.push(path);
         }
     }
-    Ok(records)
+    Ok(locs)
+}
+
+impl Locations {
+    /// Number of runs recorded.
+    pub fn found(&self) -> usize {
+        self.found
+    }
+
+    /// Positions of the runs not recorded, in list order.
+    pub fn missing(&self) -> impl Iterator<Item = usize> + '_ {
+        self.at.iter().enumerate().filter(|(_, l)| l.file == u32::MAX).map(|(p, _)| p)
+    }
+
+    /// Calls `f(position, file, line number, line)` for every recorded run, in list order.
+    pub fn visit(&self, f: &mut RecordVisitor<'_>) -> Result<()> {
+        let mut sources: Vec<Option<LineSource>> = self.files.iter().map(|_| None).collect();
+        let mut buf = Vec::new();
+        for (pos, l) in self.at.iter().enumerate().filter(|(_, l)| l.file != u32::MAX) {
+            let slot = &mut sources[l.file as usize];
+            let src = match slot {
+                Some(s) => s,
+                None => slot.insert(LineSource::open(&self.files[l.file as usize])?),
+            };
+            src.read_at(l.offset, &mut buf)?;
+            f(pos, &src.path, l.line as usize, &buf)?;
+        }
+        Ok(())
+    }
+
+    /// Writes every recorded run into `out/runs/<scenario>.jsonl` in list order (the lines copied
+    /// byte for byte), one file per scenario of `scenarios`; other `*.jsonl` files there are removed.
+    pub fn write_merged(&self, list: &RunList, out: &Path, scenarios: &[String]) -> Result<()> {
+        let rd = out.join("runs");
+        std::fs::create_dir_all(&rd).with_context(|| format!("creating {}", rd.display()))?;
+        let paths: Vec<PathBuf> = scenarios.iter().map(|s| rd.join(format!("{s}.jsonl"))).collect();
+        let mut writers: Vec<Option<std::io::BufWriter<std::fs::File>>> = paths.iter().map(|_| None).collect();
+        self.visit(&mut |pos, _, _, line| {
+            let s = list.get(pos).scenario;
+            let w = match &mut writers[s] {
+                Some(w) => w,
+                slot => {
+                    let tmp = paths[s].with_extension("tmp");
+                    let f = std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
+                    slot.insert(std::io::BufWriter::new(f))
+                }
+            };
+            w.write_all(line)
+                .and_then(|()| w.write_all(b"\n"))
+                .with_context(|| format!("writing {}", paths[s].display()))
+        })?;
+        for (w, p) in writers.into_iter().zip(&paths) {
+            match w {
+                Some(w) => {
+                    let tmp = p.with_extension("tmp");
+                    w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("writing {}", tmp.display()))?;
+                    std::fs::rename(&tmp, p)
+                        .with_context(|| format!("renaming {} to {}", tmp.display(), p.display()))?;
+                }
+                None => remove_if_present(p)?,
+            }
+        }
+        for p in run_files(out)? {
+            if !paths.contains(&p) {
+                remove_if_present(&p)?;
+            }
+        }
+        Ok(())
+    }
 }

@@ -1,9 +1,17 @@
 //! Reduces run records to the paper's tables and figures: Table 3 (region areas) and the
-//! means ± variance behind Figs 6 (φ^j), 7 (distances), 9 (ζ(t)) and 10 (travel).
+//! means ± variance behind Figs 6 (φ^j), 7 (distances), 9 (ζ(t)) and 10 (travel), and the
+//! confidence intervals over the starts.
+//!
+//! [`Aggregate`] computes them from a stream of records in two passes (the means, then the
+//! deviations from them), keeping per (group, ℓ) only sums: one value per region, robot and
+//! sample time, never a record. Every sum runs in the order the records come, from the same
+//! starting value as `Iterator::sum`, so the results are bit-identical to summing the same
+//! records held in memory in that order.
 
 use crate::record::RunRecord;
 use coverage_core::metrics::mean_var;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 /// Mean and population variance over the starts.
@@ -15,8 +23,70 @@ pub struct MeanVar {
 
 impl MeanVar {
     pub fn of(xs: &[f64]) -> MeanVar {
-        let (mean, var) = mean_var(xs);
-        MeanVar { mean, var }
+        let mut m = Moment::new();
+        xs.iter().for_each(|&x| m.add(x));
+        m.second_pass();
+        xs.iter().for_each(|&x| m.add_deviation_sq(x));
+        m.mean_var()
+    }
+}
+
+/// The value `Iterator::<f64>::sum` starts from (so that a running sum equals it bit for bit).
+fn sum_start() -> f64 {
+    std::iter::empty::<f64>().sum()
+}
+
+/// A mean and a sum of squared deviations from it, over two passes: [`Moment::add`] every value,
+/// [`Moment::second_pass`], then `add_deviation_*` every value again, in the same order.
+#[derive(Clone, Copy, Debug)]
+struct Moment {
+    n: usize,
+    sum: f64,
+    mean: f64,
+    dev: f64,
+}
+
+impl Moment {
+    fn new() -> Moment {
+        Moment { n: 0, sum: sum_start(), mean: f64::NAN, dev: sum_start() }
+    }
+
+    fn add(&mut self, x: f64) {
+        self.n += 1;
+        self.sum += x;
+    }
+
+    fn second_pass(&mut self) {
+        self.mean = self.sum / self.n as f64;
+    }
+
+    /// (x − m)·(x − m), as [`mean_var`] computes it.
+    fn add_deviation_sq(&mut self, x: f64) {
+        self.dev += (x - self.mean) * (x - self.mean);
+    }
+
+    /// (x − m)², as [`MeanCi`] computes it.
+    fn add_deviation_powi(&mut self, x: f64) {
+        self.dev += (x - self.mean).powi(2);
+    }
+
+    /// [`mean_var`]'s mean and population variance (NaN without values).
+    fn mean_var(&self) -> MeanVar {
+        if self.n == 0 {
+            let (mean, var) = mean_var(&[]);
+            return MeanVar { mean, var };
+        }
+        MeanVar { mean: self.mean, var: self.dev / self.n as f64 }
+    }
+
+    /// The mean with its confidence interval (see [`MeanCi`]).
+    fn mean_ci(&self) -> MeanCi {
+        let n = self.n;
+        let half_width = (n >= 2).then(|| {
+            let s2 = self.dev / (n - 1) as f64;
+            student_t_quantile(0.5 + CI_LEVEL / 2.0, (n - 1) as f64) * (s2 / n as f64).sqrt()
+        });
+        MeanCi { mean: if n == 0 { f64::NAN } else { self.sum / n as f64 }, half_width, n }
     }
 }
 
@@ -77,75 +147,397 @@ pub struct LSummary {
     pub qp_fallbacks: u64,
 }
 
-/// Summarises one scenario's records (ordered or not); `paper` is its Table 3 totals.
+/// Summarises one scenario's records held in memory (ordered or not); `paper` is its Table 3
+/// totals. The same as streaming them through an [`Aggregate`] of one group.
 pub fn summarise_scenario(name: &str, records: &[RunRecord], paper: Option<&[f64]>) -> ScenarioSummary {
-    let mut ls: Vec<usize> = records.iter().map(|r| r.regions).collect();
-    ls.sort_unstable();
-    ls.dedup();
-    let per_l = ls
-        .iter()
-        .map(|&l| {
-            let rs: Vec<&RunRecord> = records.iter().filter(|r| r.regions == l).collect();
-            summarise_l(l, &rs)
-        })
-        .collect();
-    ScenarioSummary { name: name.into(), paper_table3_totals: paper.map(|p| p.to_vec()), per_l }
-}
-
-fn per_index(rs: &[&RunRecord], n: usize, f: impl Fn(&RunRecord, usize) -> f64) -> Vec<MeanVar> {
-    (0..n).map(|i| MeanVar::of(&rs.iter().map(|r| f(r, i)).collect::<Vec<_>>())).collect()
-}
-
-fn summarise_l(l: usize, rs: &[&RunRecord]) -> LSummary {
-    let first = rs[0];
-    let areas: Vec<f64> = first.region_list.iter().map(|r| r.area_m2).collect();
-    let n = first.robots.len();
-    let samples = rs.iter().map(|r| r.samples.zeta.len()).min().unwrap_or(0);
-    let mut zeta_mean = Vec::with_capacity(samples);
-    let mut zeta_var = Vec::with_capacity(samples);
-    for k in 0..samples {
-        let mv = MeanVar::of(&rs.iter().map(|r| r.samples.zeta[k]).collect::<Vec<_>>());
-        zeta_mean.push(mv.mean);
-        zeta_var.push(mv.var);
-    }
-    let steady: Vec<f64> = rs
-        .iter()
-        .map(|r| {
-            let half = r.duration_s / 2.0;
-            let z: Vec<f64> =
-                r.samples.t_s.iter().zip(&r.samples.zeta).filter(|(t, _)| **t >= half).map(|(_, z)| *z).collect();
-            mean_var(&z).0
-        })
-        .collect();
-    let compared: Vec<(f64, f64)> =
-        rs.iter().filter_map(|r| r.efficiency_optimum.map(|o| (r.efficiency_maco, o))).collect();
-    let optimum_gap = (!compared.is_empty()).then(|| {
-        let ratios: Vec<f64> = compared.iter().map(|(m, o)| if *o > 0.0 { m / o } else { 1.0 }).collect();
-        OptimumGap {
-            equal: compared.iter().filter(|(m, o)| (m - o).abs() <= 1e-9 * o.abs().max(1e-12)).count(),
-            compared: compared.len(),
-            mean_ratio: mean_var(&ratios).0,
-            min_ratio: ratios.iter().copied().fold(f64::INFINITY, f64::min),
+    let mut agg = Aggregate::new(vec![(name.to_string(), paper.map(<[f64]>::to_vec))]);
+    let stats: Vec<RecordStats> = records.iter().map(RecordStats::from).collect();
+    for pass in 0..2 {
+        if pass == 1 {
+            agg.second_pass();
         }
-    });
-    LSummary {
-        regions: l,
-        starts: rs.len(),
-        total_area_m2: areas.iter().sum(),
-        areas_m2: areas,
-        occupancy: per_index(rs, l, |r, j| r.occupancy[j]),
-        centroid_distance_m: per_index(rs, n, |r, i| r.robots[i].centroid_distance_m),
-        deviation_m: per_index(rs, n, |r, i| r.robots[i].deviation_m),
-        travel_m: per_index(rs, n, |r, i| r.travel_m[i]),
-        zeta_t_s: first.samples.t_s[..samples].to_vec(),
-        zeta_mean,
-        zeta_var,
-        zeta_steady: MeanVar::of(&steady),
-        optimum_gap,
-        min_distance_m: rs.iter().map(|r| r.min_distance_m).fold(f64::INFINITY, f64::min),
-        qp_calls: rs.iter().flat_map(|r| r.qp.iter()).map(|q| q.solves).sum(),
-        qp_solved: rs.iter().flat_map(|r| r.qp.iter()).map(|q| q.solved + q.almost_solved).sum(),
-        qp_fallbacks: rs.iter().flat_map(|r| r.qp.iter()).map(|q| q.fallbacks).sum(),
+        for st in &stats {
+            // In-memory records of one scenario: a mismatch between them is a programming error.
+            agg.add(0, st).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+    }
+    agg.finish().unwrap_or_else(|e| panic!("{name}: {e}")).swap_remove(0).map_or_else(
+        || ScenarioSummary { name: name.into(), paper_table3_totals: paper.map(|p| p.to_vec()), per_l: Vec::new() },
+        |g| g.summary,
+    )
+}
+
+/// The fields of a record that the summary and the confidence intervals read. Read from a record
+/// line, the rest of the line (positions, per-region ζ, targets, hulls) is skipped, not decoded.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct RecordStats {
+    pub regions: usize,
+    pub duration_s: f64,
+    pub region_list: Vec<RegionArea>,
+    pub robots: Vec<RobotDistances>,
+    pub efficiency_maco: f64,
+    pub efficiency_optimum: Option<f64>,
+    pub occupancy: Vec<f64>,
+    pub samples: ZetaSamples,
+    pub travel_m: Vec<f64>,
+    /// JSON has no infinity: the +∞ of a run with one robot is written as `null`.
+    #[serde(deserialize_with = "null_is_infinite")]
+    pub min_distance_m: f64,
+    pub qp: Vec<QpCounts>,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct RegionArea {
+    pub area_m2: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct RobotDistances {
+    pub centroid_distance_m: f64,
+    pub deviation_m: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct ZetaSamples {
+    pub t_s: Vec<f64>,
+    pub zeta: Vec<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct QpCounts {
+    pub solves: u64,
+    pub solved: u64,
+    pub almost_solved: u64,
+    pub fallbacks: u64,
+    #[serde(default)]
+    pub binding_rows_total: u64,
+    #[serde(default)]
+    pub max_iterations: u32,
+}
+
+fn null_is_infinite<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+}
+
+impl From<&RunRecord> for RecordStats {
+    fn from(r: &RunRecord) -> RecordStats {
+        RecordStats {
+            regions: r.regions,
+            duration_s: r.duration_s,
+            region_list: r.region_list.iter().map(|g| RegionArea { area_m2: g.area_m2 }).collect(),
+            robots: r
+                .robots
+                .iter()
+                .map(|b| RobotDistances { centroid_distance_m: b.centroid_distance_m, deviation_m: b.deviation_m })
+                .collect(),
+            efficiency_maco: r.efficiency_maco,
+            efficiency_optimum: r.efficiency_optimum,
+            occupancy: r.occupancy.clone(),
+            samples: ZetaSamples { t_s: r.samples.t_s.clone(), zeta: r.samples.zeta.clone() },
+            travel_m: r.travel_m.clone(),
+            min_distance_m: r.min_distance_m,
+            qp: r
+                .qp
+                .iter()
+                .map(|q| QpCounts {
+                    solves: q.solves,
+                    solved: q.solved,
+                    almost_solved: q.almost_solved,
+                    fallbacks: q.fallbacks,
+                    binding_rows_total: q.binding_rows_total,
+                    max_iterations: q.max_iterations,
+                })
+                .collect(),
+        }
+    }
+}
+
+impl RecordStats {
+    /// ζ over the second half of the run (t ≥ duration / 2).
+    fn second_half(&self) -> Vec<f64> {
+        let half = self.duration_s / 2.0;
+        self.samples.t_s.iter().zip(&self.samples.zeta).filter(|(t, _)| **t >= half).map(|(_, z)| *z).collect()
+    }
+}
+
+/// The running sums of one (group, ℓ).
+struct LAcc {
+    /// Records added in the first pass, and in the second.
+    n: usize,
+    n_second: usize,
+    /// Of the group's first record of this ℓ: A(Q^j), robots, sample times.
+    areas: Vec<f64>,
+    robots: usize,
+    t_s: Vec<f64>,
+    /// Per sample time (over the shortest record): the sum of ζ; then its mean and the squared deviations.
+    zeta_sum: Vec<f64>,
+    zeta_mean: Vec<f64>,
+    zeta_dev: Vec<f64>,
+    occupancy: Vec<Moment>,
+    centroid: Vec<Moment>,
+    deviation: Vec<Moment>,
+    travel: Vec<Moment>,
+    steady: Moment,
+    compared: usize,
+    equal: usize,
+    ratio_sum: f64,
+    min_ratio: f64,
+    min_distance: f64,
+    qp_calls: u64,
+    qp_solved: u64,
+    qp_fallbacks: u64,
+    /// The confidence intervals' per-run values: steady ζ, ζ at the end, mean travel, mean
+    /// centroid distance, ε of M-ACO.
+    ci: [Moment; 5],
+}
+
+impl LAcc {
+    fn new(l: usize, first: &RecordStats) -> LAcc {
+        let robots = first.robots.len();
+        LAcc {
+            n: 0,
+            n_second: 0,
+            areas: first.region_list.iter().map(|r| r.area_m2).collect(),
+            robots,
+            t_s: first.samples.t_s.clone(),
+            zeta_sum: vec![sum_start(); first.samples.zeta.len()],
+            zeta_mean: Vec::new(),
+            zeta_dev: Vec::new(),
+            occupancy: vec![Moment::new(); l],
+            centroid: vec![Moment::new(); robots],
+            deviation: vec![Moment::new(); robots],
+            travel: vec![Moment::new(); robots],
+            steady: Moment::new(),
+            compared: 0,
+            equal: 0,
+            ratio_sum: sum_start(),
+            min_ratio: f64::INFINITY,
+            min_distance: f64::INFINITY,
+            qp_calls: 0,
+            qp_solved: 0,
+            qp_fallbacks: 0,
+            ci: [Moment::new(); 5],
+        }
+    }
+
+    /// Whether `r` has what this ℓ's sums index, named if not.
+    fn check(&self, r: &RecordStats) -> Result<(), String> {
+        let (t, z) = (r.samples.t_s.len(), r.samples.zeta.len());
+        if t != z {
+            return Err(format!("samples.t_s has {t} values but samples.zeta {z}"));
+        }
+        if r.occupancy.len() < self.occupancy.len() {
+            return Err(format!("occupancy has {} values for ℓ = {}", r.occupancy.len(), self.occupancy.len()));
+        }
+        if r.robots.len() < self.robots || r.travel_m.len() < self.robots {
+            return Err(format!(
+                "{} robots and {} travel distances, where the first record of ℓ = {} has {} robots",
+                r.robots.len(),
+                r.travel_m.len(),
+                self.occupancy.len(),
+                self.robots
+            ));
+        }
+        Ok(())
+    }
+
+    fn ci_values(r: &RecordStats, z: &[f64]) -> [f64; 5] {
+        [
+            mean_of(z),
+            r.samples.zeta.last().copied().unwrap_or(f64::NAN),
+            mean_of(&r.travel_m),
+            mean_of(&r.robots.iter().map(|b| b.centroid_distance_m).collect::<Vec<_>>()),
+            r.efficiency_maco,
+        ]
+    }
+
+    fn add_first(&mut self, r: &RecordStats) -> Result<(), String> {
+        self.check(r)?;
+        self.n += 1;
+        self.zeta_sum.truncate(r.samples.zeta.len());
+        for (s, z) in self.zeta_sum.iter_mut().zip(&r.samples.zeta) {
+            *s += z;
+        }
+        for (j, m) in self.occupancy.iter_mut().enumerate() {
+            m.add(r.occupancy[j]);
+        }
+        for i in 0..self.robots {
+            self.centroid[i].add(r.robots[i].centroid_distance_m);
+            self.deviation[i].add(r.robots[i].deviation_m);
+            self.travel[i].add(r.travel_m[i]);
+        }
+        let z = r.second_half();
+        self.steady.add(mean_var(&z).0);
+        if let Some(o) = r.efficiency_optimum {
+            let m = r.efficiency_maco;
+            let ratio = if o > 0.0 { m / o } else { 1.0 };
+            self.compared += 1;
+            self.equal += usize::from((m - o).abs() <= 1e-9 * o.abs().max(1e-12));
+            self.ratio_sum += ratio;
+            self.min_ratio = f64::min(self.min_ratio, ratio);
+        }
+        self.min_distance = f64::min(self.min_distance, r.min_distance_m);
+        self.qp_calls += r.qp.iter().map(|q| q.solves).sum::<u64>();
+        self.qp_solved += r.qp.iter().map(|q| q.solved + q.almost_solved).sum::<u64>();
+        self.qp_fallbacks += r.qp.iter().map(|q| q.fallbacks).sum::<u64>();
+        for (m, x) in self.ci.iter_mut().zip(Self::ci_values(r, &z)) {
+            m.add(x);
+        }
+        Ok(())
+    }
+
+    fn second_pass(&mut self) {
+        let n = self.n as f64;
+        self.zeta_mean = self.zeta_sum.iter().map(|s| s / n).collect();
+        self.zeta_dev = vec![sum_start(); self.zeta_sum.len()];
+        let all =
+            self.occupancy.iter_mut().chain(&mut self.centroid).chain(&mut self.deviation).chain(&mut self.travel);
+        all.chain(std::iter::once(&mut self.steady)).chain(&mut self.ci).for_each(Moment::second_pass);
+    }
+
+    fn add_second(&mut self, r: &RecordStats) -> Result<(), String> {
+        self.check(r)?;
+        self.n_second += 1;
+        for ((d, m), z) in self.zeta_dev.iter_mut().zip(&self.zeta_mean).zip(&r.samples.zeta) {
+            *d += (z - m) * (z - m);
+        }
+        for (j, m) in self.occupancy.iter_mut().enumerate() {
+            m.add_deviation_sq(r.occupancy[j]);
+        }
+        for i in 0..self.robots {
+            self.centroid[i].add_deviation_sq(r.robots[i].centroid_distance_m);
+            self.deviation[i].add_deviation_sq(r.robots[i].deviation_m);
+            self.travel[i].add_deviation_sq(r.travel_m[i]);
+        }
+        let z = r.second_half();
+        self.steady.add_deviation_sq(mean_var(&z).0);
+        for (m, x) in self.ci.iter_mut().zip(Self::ci_values(r, &z)) {
+            m.add_deviation_powi(x);
+        }
+        Ok(())
+    }
+
+    fn finish(self, l: usize) -> (LSummary, LConfidence) {
+        let n = self.n as f64;
+        let samples = self.zeta_sum.len();
+        let optimum_gap = (self.compared > 0).then(|| OptimumGap {
+            equal: self.equal,
+            compared: self.compared,
+            mean_ratio: self.ratio_sum / self.compared as f64,
+            min_ratio: self.min_ratio,
+        });
+        let per = |v: &[Moment]| v.iter().map(Moment::mean_var).collect::<Vec<_>>();
+        let summary = LSummary {
+            regions: l,
+            starts: self.n,
+            total_area_m2: self.areas.iter().sum(),
+            areas_m2: self.areas,
+            occupancy: per(&self.occupancy),
+            centroid_distance_m: per(&self.centroid),
+            deviation_m: per(&self.deviation),
+            travel_m: per(&self.travel),
+            zeta_t_s: self.t_s[..samples].to_vec(),
+            zeta_var: self.zeta_dev.iter().map(|d| d / n).collect(),
+            zeta_mean: self.zeta_mean,
+            zeta_steady: self.steady.mean_var(),
+            optimum_gap,
+            min_distance_m: self.min_distance,
+            qp_calls: self.qp_calls,
+            qp_solved: self.qp_solved,
+            qp_fallbacks: self.qp_fallbacks,
+        };
+        let [zeta_steady, zeta_end, mean_travel_m, mean_centroid_distance_m, efficiency_maco] =
+            self.ci.map(|m| m.mean_ci());
+        let confidence = LConfidence {
+            regions: l,
+            starts: self.n,
+            zeta_steady,
+            zeta_end,
+            mean_travel_m,
+            mean_centroid_distance_m,
+            efficiency_maco,
+        };
+        (summary, confidence)
+    }
+}
+
+/// One group's results: its summary and confidence intervals (both under the group's name).
+pub struct GroupResult {
+    pub records: usize,
+    pub summary: ScenarioSummary,
+    pub confidence: ScenarioConfidence,
+}
+
+/// The summary and confidence intervals of named groups of records (scenarios, or scenarios at
+/// one sweep point), from the records streamed twice in the same order: every record through
+/// [`Aggregate::add`], then [`Aggregate::second_pass`], then every record again.
+/// A group's name, its Table 3 totals of the paper (if any) and its accumulators per ℓ.
+type Group = (String, Option<Vec<f64>>, BTreeMap<usize, LAcc>);
+
+pub struct Aggregate {
+    groups: Vec<Group>,
+    second: bool,
+}
+
+impl Aggregate {
+    /// Groups by name, each with its Table 3 totals of the paper (if any).
+    pub fn new(groups: Vec<(String, Option<Vec<f64>>)>) -> Aggregate {
+        Aggregate { groups: groups.into_iter().map(|(n, p)| (n, p, BTreeMap::new())).collect(), second: false }
+    }
+
+    /// Whether the first pass has no record of group `g` with ℓ = `l` yet.
+    pub fn is_new(&self, g: usize, l: usize) -> bool {
+        !self.second && !self.groups[g].2.contains_key(&l)
+    }
+
+    /// Adds a record of group `g` in the current pass; an error names what in the record does
+    /// not fit its group (its samples, or fewer regions or robots than the group's first record).
+    pub fn add(&mut self, g: usize, r: &RecordStats) -> Result<(), String> {
+        let l = r.regions;
+        let per_l = &mut self.groups[g].2;
+        if self.second {
+            per_l.get_mut(&l).ok_or_else(|| format!("ℓ = {l} appears only in the second reading"))?.add_second(r)
+        } else {
+            per_l.entry(l).or_insert_with(|| LAcc::new(l, r)).add_first(r)
+        }
+    }
+
+    /// Ends the first pass (the means are known from here on).
+    pub fn second_pass(&mut self) {
+        self.second = true;
+        self.groups.iter_mut().flat_map(|g| g.2.values_mut()).for_each(LAcc::second_pass);
+    }
+
+    /// The results per group, in the order given to [`Aggregate::new`] (`None`: no records); an
+    /// error if the passes saw different numbers of records.
+    pub fn finish(self) -> Result<Vec<Option<GroupResult>>, String> {
+        self.groups
+            .into_iter()
+            .map(|(name, paper, per_l)| {
+                if per_l.is_empty() {
+                    return Ok(None);
+                }
+                let records = per_l.values().map(|a| a.n).sum();
+                let mut ls = Vec::new();
+                let mut cis = Vec::new();
+                for (l, a) in per_l {
+                    if a.n_second != a.n {
+                        return Err(format!(
+                            "{name} ℓ = {l}: {} records in the first reading but {} in the second (did the files change?)",
+                            a.n, a.n_second
+                        ));
+                    }
+                    let (s, c) = a.finish(l);
+                    ls.push(s);
+                    cis.push(c);
+                }
+                Ok(Some(GroupResult {
+                    records,
+                    summary: ScenarioSummary { name: name.clone(), paper_table3_totals: paper, per_l: ls },
+                    confidence: ScenarioConfidence { name, per_l: cis },
+                }))
+            })
+            .collect()
     }
 }
 
@@ -235,13 +627,11 @@ pub struct MeanCi {
 
 impl MeanCi {
     pub fn of(xs: &[f64]) -> MeanCi {
-        let n = xs.len();
-        let mean = xs.iter().sum::<f64>() / n.max(1) as f64;
-        let half_width = (n >= 2).then(|| {
-            let s2 = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-            student_t_quantile(0.5 + CI_LEVEL / 2.0, (n - 1) as f64) * (s2 / n as f64).sqrt()
-        });
-        MeanCi { mean: if n == 0 { f64::NAN } else { mean }, half_width, n }
+        let mut m = Moment::new();
+        xs.iter().for_each(|&x| m.add(x));
+        m.second_pass();
+        xs.iter().for_each(|&x| m.add_deviation_powi(x));
+        m.mean_ci()
     }
 }
 
@@ -373,46 +763,28 @@ fn mean_of(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
-/// Confidence intervals per (named group of records, ℓ); groups are scenarios or, in a sweep,
-/// scenarios at one sweep point.
+/// Confidence intervals per (named group of records held in memory, ℓ); groups are scenarios
+/// or, in a sweep, scenarios at one sweep point. The same as streaming them through an
+/// [`Aggregate`].
 pub fn confidence(groups: &[(String, &[RunRecord])]) -> Confidence {
-    let scenarios = groups
-        .iter()
-        .map(|(name, records)| {
-            let mut ls: Vec<usize> = records.iter().map(|r| r.regions).collect();
-            ls.sort_unstable();
-            ls.dedup();
-            let per_l = ls
-                .into_iter()
-                .map(|l| {
-                    let rs: Vec<&RunRecord> = records.iter().filter(|r| r.regions == l).collect();
-                    let ci = |f: &dyn Fn(&RunRecord) -> f64| MeanCi::of(&rs.iter().map(|r| f(r)).collect::<Vec<_>>());
-                    LConfidence {
-                        regions: l,
-                        starts: rs.len(),
-                        zeta_steady: ci(&|r| {
-                            let half = r.duration_s / 2.0;
-                            let z: Vec<f64> = r
-                                .samples
-                                .t_s
-                                .iter()
-                                .zip(&r.samples.zeta)
-                                .filter(|(t, _)| **t >= half)
-                                .map(|(_, z)| *z)
-                                .collect();
-                            mean_of(&z)
-                        }),
-                        zeta_end: ci(&|r| r.samples.zeta.last().copied().unwrap_or(f64::NAN)),
-                        mean_travel_m: ci(&|r| mean_of(&r.travel_m)),
-                        mean_centroid_distance_m: ci(&|r| {
-                            mean_of(&r.robots.iter().map(|b| b.centroid_distance_m).collect::<Vec<_>>())
-                        }),
-                        efficiency_maco: ci(&|r| r.efficiency_maco),
-                    }
-                })
-                .collect();
-            ScenarioConfidence { name: name.clone(), per_l }
-        })
+    let mut agg = Aggregate::new(groups.iter().map(|(name, _)| (name.clone(), None)).collect());
+    let stats: Vec<Vec<RecordStats>> =
+        groups.iter().map(|(_, records)| records.iter().map(RecordStats::from).collect()).collect();
+    for pass in 0..2 {
+        if pass == 1 {
+            agg.second_pass();
+        }
+        for (g, st) in stats.iter().enumerate() {
+            for r in st {
+                agg.add(g, r).unwrap_or_else(|e| panic!("{}: {e}", groups[g].0));
+            }
+        }
+    }
+    let results = agg.finish().unwrap_or_else(|e| panic!("{e}"));
+    let scenarios = results
+        .into_iter()
+        .zip(groups)
+        .map(|(g, (name, _))| g.map_or(ScenarioConfidence { name: name.clone(), per_l: Vec::new() }, |g| g.confidence))
         .collect();
     Confidence { level: CI_LEVEL, scenarios }
 }

@@ -6,7 +6,7 @@
 use coverage_core::cbf::CbfStats;
 use coverage_core::config::Config;
 use coverage_core::density::RasterGeom;
-use coverage_swarm::experiment::Fig8Data;
+use coverage_swarm::fig8::Fig8Data;
 use coverage_swarm::figures::{colour, write_figures};
 use coverage_swarm::record::{RegionRecord, RobotRecord, RunRecord, Samples, Seeds};
 use coverage_swarm::summary::{summarise_scenario, LSummary, MeanVar, ScenarioSummary, Summary};
@@ -31,7 +31,7 @@ impl Lcg {
 
 fn config() -> Config {
     // Parsed without `validate` (which generates target sets: not needed for the figures).
-    serde_yaml::from_str(include_str!("../config/paper.yaml")).expect("config/paper.yaml parses")
+    serde_norway::from_str(include_str!("../config/paper.yaml")).expect("config/paper.yaml parses")
 }
 
 /// 80 distinct grid centres in the 20 × 20 field: uniform, or clustered toward the corners.
