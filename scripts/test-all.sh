@@ -14,6 +14,9 @@ echo "== cargo test"
 cargo test --workspace --lib --bins --tests --examples
 echo "== doc tests"
 cargo test --workspace --doc
+echo "== Slurm (a one-node cluster of its own, as root: the job array of scripts/slurm/ and its merge; about 2 minutes)"
+# The swarm binary `cargo test` just built (debug).
+SWARM="${CARGO_TARGET_DIR:-target}/debug/swarm" bash tests/slurm/run.sh
 echo "== interop (rclpy on Fast DDS, the Jazzy wheels; installs .venv from PyPI on first use)"
 # The node binaries `cargo test` just built (debug); saves a release build of the workspace.
 INTEROP_PROFILE=debug bash tests/interop/run.sh

@@ -10,10 +10,10 @@ use coverage_core::adaptive::{
 use coverage_core::config::Config;
 use coverage_core::experiment::{layer1_plan, prepare, PreparedScenario};
 use coverage_core::layer1::Layer1Plan;
+use coverage_core::par::{stream, Order};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -61,11 +61,82 @@ pub struct MeanCurve {
     pub zeta: Vec<f64>,
 }
 
-fn mean_curve(runs: &[AdaptiveRun]) -> MeanCurve {
-    let len = runs.iter().map(|r| r.zeta.len()).min().unwrap_or(0);
-    let t_s = runs.first().map(|r| r.t_s[..len].to_vec()).unwrap_or_default();
-    let zeta = (0..len).map(|k| runs.iter().map(|r| r.zeta[k]).sum::<f64>() / runs.len() as f64).collect();
-    MeanCurve { t_s, zeta }
+/// What the summaries, curves and figures need of one variant's runs, summed as the runs come
+/// (in start order, so every mean equals the mean over the runs held in memory, bit for bit):
+/// ζ(t) summed per sample time over the shortest run, re-allocations, and per robot the battery
+/// figures. No run is kept.
+#[derive(Clone, Debug, Default)]
+pub struct Variant {
+    /// Runs added.
+    pub runs: usize,
+    /// The first run's sample times and last sample time.
+    t_s: Vec<f64>,
+    pub t_end_s: Option<f64>,
+    zeta_sum: Vec<f64>,
+    /// Re-allocations over all runs.
+    pub plans: usize,
+    /// Per robot (of the first run): Σ charging, Σ away, Σ flights home, least energy, least at
+    /// a landing, largest delay home.
+    battery: Vec<(f64, f64, f64, f64, f64, f64)>,
+    /// Least energy of any robot in any run (J).
+    pub least_energy_j: f64,
+}
+
+impl Variant {
+    pub fn new() -> Variant {
+        Variant { least_energy_j: f64::INFINITY, ..Variant::default() }
+    }
+
+    /// Adds the next run (in start order).
+    pub fn add(&mut self, r: &AdaptiveRun) {
+        let zero = std::iter::empty::<f64>().sum::<f64>();
+        if self.runs == 0 {
+            self.t_s = r.t_s.clone();
+            self.t_end_s = r.t_s.last().copied();
+            self.zeta_sum = vec![zero; r.zeta.len()];
+            self.battery =
+                r.battery.iter().map(|_| (zero, zero, zero, f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY)).collect();
+        }
+        self.runs += 1;
+        self.zeta_sum.truncate(r.zeta.len());
+        for (s, z) in self.zeta_sum.iter_mut().zip(&r.zeta) {
+            *s += z;
+        }
+        self.plans += r.plans.len();
+        for (acc, b) in self.battery.iter_mut().zip(&r.battery) {
+            acc.0 += b.charging_s;
+            acc.1 += b.away_s;
+            acc.2 += b.returns as f64;
+            acc.3 = f64::min(acc.3, b.min_energy_j);
+            acc.4 = f64::min(acc.4, b.min_landing_j);
+            acc.5 = f64::max(acc.5, b.worst_delay_s);
+        }
+        self.least_energy_j = r.battery.iter().map(|b| b.min_energy_j).fold(self.least_energy_j, f64::min);
+    }
+
+    /// The mean ζ(t) over the runs (over the shortest run's samples).
+    pub fn curve(&self) -> MeanCurve {
+        let len = self.zeta_sum.len().min(self.t_s.len());
+        let n = self.runs as f64;
+        MeanCurve { t_s: self.t_s[..len].to_vec(), zeta: self.zeta_sum[..len].iter().map(|s| s / n).collect() }
+    }
+
+    /// Re-allocations per run.
+    pub fn plans_per_run(&self) -> f64 {
+        self.plans as f64 / self.runs.max(1) as f64
+    }
+}
+
+/// Runs `jobs` on all cores and adds each run to `variants[v]` (`v` from the job) in job order,
+/// holding only the runs in progress or waiting for an earlier one.
+fn run_into<J: Sync>(jobs: &[J], variants: &mut [Variant], run: &(dyn Fn(&J) -> (usize, AdaptiveRun) + Sync)) {
+    let threads = rayon::current_num_threads();
+    let work = |j: &J| run(j);
+    let sink = &mut |(v, r): (usize, AdaptiveRun)| {
+        variants[v].add(&r);
+        Ok::<(), std::convert::Infallible>(())
+    };
+    let Ok(()) = stream(jobs.iter(), threads, 2 * threads, Order::Items, &work, sink);
 }
 
 /// Mean of ζ over `t ∈ [a, b]`.
@@ -75,12 +146,12 @@ pub fn window_mean(c: &MeanCurve, a: f64, b: f64) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
-/// One experiment's result: the runs of both variants.
+/// One experiment's result: both variants over the starts.
 pub struct ExperimentResult {
     pub name: &'static str,
     pub title: &'static str,
-    pub static_runs: Vec<AdaptiveRun>,
-    pub adaptive_runs: Vec<AdaptiveRun>,
+    pub static_runs: Variant,
+    pub adaptive_runs: Variant,
 }
 
 /// Runs every experiment on `starts` starts of `scenario` with ℓ = `l` for `duration_s`.
@@ -97,14 +168,12 @@ pub fn run_experiments(
     let mut out = Vec::new();
     for ex in &EXPERIMENTS {
         let jobs: Vec<(usize, bool)> = (0..starts).flat_map(|s| [(s, false), (s, true)]).collect();
-        let runs: Vec<AdaptiveRun> = jobs
-            .par_iter()
-            .map(|&(s, re)| {
-                let events = (ex.events)(&layer1_plan(&cfg, &sc, l, s));
-                run_adaptive(&cfg, &sc, l, s, duration_s, &events, re)
-            })
-            .collect();
-        let (adaptive_runs, static_runs): (Vec<_>, Vec<_>) = runs.into_iter().partition(|r| r.reallocation);
+        let mut v = [Variant::new(), Variant::new()];
+        run_into(&jobs, &mut v, &|&(s, re)| {
+            let events = (ex.events)(&layer1_plan(&cfg, &sc, l, s));
+            (usize::from(re), run_adaptive(&cfg, &sc, l, s, duration_s, &events, re))
+        });
+        let [static_runs, adaptive_runs] = v;
         out.push(ExperimentResult { name: ex.name, title: ex.title, static_runs, adaptive_runs });
     }
     Ok(out)
@@ -120,7 +189,7 @@ pub fn summary_markdown(results: &[ExperimentResult], scenario: &str, l: usize, 
         "Scenario `{scenario}`, ℓ = {l}, {} starts each, headless. Lost after {} s of silence, back after {} s \
          of steady reports, at most one re-allocation per {} s. The lost robot is the lowest-id robot of the \
          regions with the fewest robots (its loss leaves one of the least-staffed regions short).\n",
-        results.first().map_or(0, |x| x.static_runs.len()),
+        results.first().map_or(0, |x| x.static_runs.runs),
         r.lost_after_s,
         r.rejoin_after_s,
         r.min_interval_s
@@ -129,9 +198,9 @@ pub fn summary_markdown(results: &[ExperimentResult], scenario: &str, l: usize, 
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for x in results {
         for (name, runs) in [("static (paper)", &x.static_runs), ("re-allocation", &x.adaptive_runs)] {
-            let c = mean_curve(runs);
+            let c = runs.curve();
             let end = c.t_s.last().copied().unwrap_or(0.0);
-            let plans = runs.iter().map(|r| r.plans.len()).sum::<usize>() as f64 / runs.len().max(1) as f64;
+            let plans = runs.plans_per_run();
             let _ = writeln!(
                 s,
                 "| {} | {name} | {:.4} | {:.4} | {:.4} | {:.4} | {plans:.2} |",
@@ -148,7 +217,7 @@ pub fn summary_markdown(results: &[ExperimentResult], scenario: &str, l: usize, 
 
 /// `t, static, reallocation` rows of the mean ζ(t).
 pub fn curves_csv(x: &ExperimentResult) -> String {
-    let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
+    let (a, b) = (x.static_runs.curve(), x.adaptive_runs.curve());
     let mut s = String::from("t_s,zeta_static,zeta_reallocation\n");
     for k in 0..a.t_s.len().min(b.t_s.len()) {
         let _ = writeln!(s, "{:.3},{:.6},{:.6}", a.t_s[k], a.zeta[k], b.zeta[k]);
@@ -161,8 +230,7 @@ pub fn figure(path: &Path, x: &ExperimentResult, scenario: &str, l: usize) -> Re
     let legend = ["static allocation (the paper)", "online re-allocation"];
     let caption = format!(
         "Mean ζ(t) over {} starts of {scenario}, ℓ = {l}: {}. Lower is better covered.",
-        x.static_runs.len(),
-        x.title
+        x.static_runs.runs, x.title
     );
     let lines =
         [caption, "Dashed lines: the events (losses at 40 s; in the second experiment a return at 80 s).".into()];
@@ -202,7 +270,7 @@ fn zeta_chart<'a, 'b>(
 
 fn figure_with(path: &Path, x: &ExperimentResult, legend: [&str; 2], lines: &[String], ev: &[f64]) -> Result<()> {
     ensure_font()?;
-    let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
+    let (a, b) = (x.static_runs.curve(), x.adaptive_runs.curve());
     let legend = vec![(legend[0].to_string(), colour(3)), (legend[1].to_string(), colour(0))];
     let lines: Vec<&str> = lines.iter().map(String::as_str).collect();
     let (w, h) = (1000u32, 520 + header_h(2, 2) + footer_h(lines.len()));
@@ -249,38 +317,57 @@ pub fn write_results(
     Ok(files)
 }
 
-/// Experiment (d): automatic ℓ. Per scenario and start, the ℓ the criterion picks
-/// (`coverage_core::auto_l`) and that run's steady ζ (mean over the run's second half) and mean
-/// travel per robot.
+/// Experiment (d): automatic ℓ. Per scenario, over its starts: the ℓ the criterion picks
+/// (`coverage_core::auto_l`) and, at that ℓ, the run's steady ζ (mean over the run's second
+/// half) and mean travel per robot, summed in start order.
 pub struct AutoLRow {
     pub scenario: String,
-    pub start: usize,
-    pub regions: usize,
-    pub steady_zeta: f64,
-    pub travel_m: f64,
+    pub starts: usize,
+    /// ℓ chosen → starts.
+    pub chosen: std::collections::BTreeMap<usize, usize>,
+    steady_zeta_sum: f64,
+    travel_m_sum: f64,
 }
 
 pub fn run_auto_l(config: &Config, starts: usize, duration_s: f64) -> Result<Vec<AutoLRow>> {
-    let jobs: Vec<(String, usize)> =
-        config.scenarios.iter().flat_map(|s| (0..starts).map(move |k| (s.name.clone(), k))).collect();
-    jobs.par_iter()
-        .map(|(name, start)| {
-            let sc = prepare(config, name, &[])?;
-            let a = coverage_core::auto_l::choose(config, &sc, *start);
-            let sc = prepare(config, name, &[a.chosen])?;
-            let r = coverage_core::experiment::run_one(config, &sc, a.chosen, *start, duration_s);
-            let half = duration_s / 2.0;
-            let z: Vec<f64> =
-                r.samples.t_s.iter().zip(&r.samples.zeta).filter(|(t, _)| **t >= half).map(|(_, z)| *z).collect();
-            Ok(AutoLRow {
-                scenario: name.clone(),
-                start: *start,
-                regions: a.chosen,
-                steady_zeta: z.iter().sum::<f64>() / z.len().max(1) as f64,
-                travel_m: r.travel_m.iter().sum::<f64>() / r.travel_m.len().max(1) as f64,
-            })
+    let jobs: Vec<(usize, usize)> =
+        (0..config.scenarios.len()).flat_map(|s| (0..starts).map(move |k| (s, k))).collect();
+    let zero = std::iter::empty::<f64>().sum::<f64>();
+    let mut rows: Vec<AutoLRow> = config
+        .scenarios
+        .iter()
+        .map(|s| AutoLRow {
+            scenario: s.name.clone(),
+            starts: 0,
+            chosen: Default::default(),
+            steady_zeta_sum: zero,
+            travel_m_sum: zero,
         })
-        .collect()
+        .collect();
+    let work = |&(s, start): &(usize, usize)| -> Result<(usize, usize, f64, f64)> {
+        let name = &config.scenarios[s].name;
+        let sc = prepare(config, name, &[])?;
+        let a = coverage_core::auto_l::choose(config, &sc, start);
+        let sc = prepare(config, name, &[a.chosen])?;
+        let r = coverage_core::experiment::run_one(config, &sc, a.chosen, start, duration_s);
+        let half = duration_s / 2.0;
+        let z: Vec<f64> =
+            r.samples.t_s.iter().zip(&r.samples.zeta).filter(|(t, _)| **t >= half).map(|(_, z)| *z).collect();
+        let steady = z.iter().sum::<f64>() / z.len().max(1) as f64;
+        let travel = r.travel_m.iter().sum::<f64>() / r.travel_m.len().max(1) as f64;
+        Ok((s, a.chosen, steady, travel))
+    };
+    let threads = rayon::current_num_threads();
+    stream(jobs.iter(), threads, 2 * threads, Order::Items, &work, &mut |row| {
+        let (s, l, steady, travel) = row?;
+        let r = &mut rows[s];
+        r.starts += 1;
+        *r.chosen.entry(l).or_insert(0) += 1;
+        r.steady_zeta_sum += steady;
+        r.travel_m_sum += travel;
+        Ok::<(), anyhow::Error>(())
+    })?;
+    Ok(rows)
 }
 
 /// The Markdown summary of experiment (d).
@@ -293,23 +380,17 @@ pub fn auto_l_markdown(rows: &[AutoLRow], duration_s: f64) -> String {
     );
     let _ = writeln!(s, "| scenario | starts | ℓ chosen (starts) | steady ζ, mean | travel per robot (m), mean |");
     let _ = writeln!(s, "|---|---|---|---|---|");
-    let mut names: Vec<&str> = rows.iter().map(|r| r.scenario.as_str()).collect();
-    names.dedup();
-    for name in names {
-        let rs: Vec<&AutoLRow> = rows.iter().filter(|r| r.scenario == name).collect();
-        let mut counts = std::collections::BTreeMap::new();
-        for r in &rs {
-            *counts.entry(r.regions).or_insert(0) += 1;
-        }
-        let chosen: Vec<String> = counts.iter().map(|(l, c)| format!("{l} ({c})")).collect();
-        let m = rs.len().max(1) as f64;
+    for r in rows.iter().filter(|r| r.starts > 0) {
+        let chosen: Vec<String> = r.chosen.iter().map(|(l, c)| format!("{l} ({c})")).collect();
+        let m = r.starts as f64;
         let _ = writeln!(
             s,
-            "| {name} | {} | {} | {:.3} | {:.1} |",
-            rs.len(),
+            "| {} | {} | {} | {:.3} | {:.1} |",
+            r.scenario,
+            r.starts,
             chosen.join(", "),
-            rs.iter().map(|r| r.steady_zeta).sum::<f64>() / m,
-            rs.iter().map(|r| r.travel_m).sum::<f64>() / m
+            r.steady_zeta_sum / m,
+            r.travel_m_sum / m
         );
     }
     s
@@ -344,19 +425,17 @@ pub fn run_holes(
         kept: targets.iter().filter(|g| before.contains(g)).count(),
     };
     let jobs: Vec<(usize, bool)> = (0..starts).flat_map(|s| [(s, false), (s, true)]).collect();
-    let runs: Vec<(bool, AdaptiveRun)> = jobs
-        .par_iter()
-        .map(|&(s, replace)| {
-            let change = HolesChange { t_s: at_s, targets: targets.clone(), replace };
-            (replace, run_adaptive_holes(config, &sc, l, s, duration_s, &[], false, Some(&change)))
-        })
-        .collect();
-    let (taken, ignored): (Vec<_>, Vec<_>) = runs.into_iter().partition(|(r, _)| *r);
+    let mut v = [Variant::new(), Variant::new()];
+    run_into(&jobs, &mut v, &|&(s, replace)| {
+        let change = HolesChange { t_s: at_s, targets: targets.clone(), replace };
+        (usize::from(replace), run_adaptive_holes(config, &sc, l, s, duration_s, &[], false, Some(&change)))
+    });
+    let [ignored, taken] = v;
     let result = ExperimentResult {
         name: "holes",
         title: "the targeted grids replaced",
-        static_runs: ignored.into_iter().map(|(_, r)| r).collect(),
-        adaptive_runs: taken.into_iter().map(|(_, r)| r).collect(),
+        static_runs: ignored,
+        adaptive_runs: taken,
     };
     Ok((result, info))
 }
@@ -382,15 +461,9 @@ pub fn holes_markdown(x: &ExperimentResult, h: &HolesInfo, scenario: &str, l: us
          that stay targeted, new squares at φ̂. Map ignored: the plan made before deployment stays. From t = {} s \
          on, ζ is that of the new grids in both variants (ignored: measured on the partition the allocator \
          would have made, counting every robot's sensing set).\n",
-        x.static_runs.len(),
-        h.at_s,
-        h.old,
-        h.new,
-        h.set,
-        h.kept,
-        h.at_s
+        x.static_runs.runs, h.at_s, h.old, h.new, h.set, h.kept, h.at_s
     );
-    let end = x.static_runs.first().and_then(|r| r.t_s.last().copied()).unwrap_or(h.at_s);
+    let end = x.static_runs.t_end_s.unwrap_or(h.at_s);
     let mid = h.at_s + (end - h.at_s) / 2.0;
     let _ = writeln!(
         s,
@@ -401,8 +474,8 @@ pub fn holes_markdown(x: &ExperimentResult, h: &HolesInfo, scenario: &str, l: us
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|");
     for (name, runs) in [("map ignored (the paper's plan)", &x.static_runs), ("map taken", &x.adaptive_runs)] {
-        let c = mean_curve(runs);
-        let plans = runs.iter().map(|r| r.plans.len()).sum::<usize>() as f64 / runs.len().max(1) as f64;
+        let c = runs.curve();
+        let plans = runs.plans_per_run();
         let _ = writeln!(
             s,
             "| {name} | {:.4} | {:.4} | {:.4} | {:.4} | {plans:.2} |",
@@ -428,7 +501,7 @@ pub fn write_holes(
     let summary = out.join("holes-summary.md");
     std::fs::write(&summary, holes_markdown(x, h, scenario, l))?;
     let csv = out.join("adaptive-holes.csv");
-    let (a, b) = (mean_curve(&x.static_runs), mean_curve(&x.adaptive_runs));
+    let (a, b) = (x.static_runs.curve(), x.adaptive_runs.curve());
     let mut text = String::from("t_s,zeta_map_ignored,zeta_map_taken\n");
     for k in 0..a.t_s.len().min(b.t_s.len()) {
         let _ = writeln!(text, "{:.3},{:.6},{:.6}", a.t_s[k], a.zeta[k], b.zeta[k]);
@@ -440,9 +513,7 @@ pub fn write_holes(
         let lines = [
             format!(
                 "Mean ζ(t) over {} starts of {scenario}, ℓ = {l}. At {} s (dashed) the {} targeted grids are",
-                x.static_runs.len(),
-                h.at_s,
-                h.old
+                x.static_runs.runs, h.at_s, h.old
             ),
             format!(
                 "replaced by the {} grids of target set '{}' ({} in both); from then on ζ is that of the new grids.",
@@ -470,7 +541,7 @@ pub fn write_holes(
 /// paper, the reference), batteries with the static plan (a charging robot's region is left to
 /// its teammates), batteries with online re-allocation (the others cover it).
 pub struct BatteryResult {
-    pub variants: Vec<(&'static str, Vec<AdaptiveRun>)>,
+    pub variants: Vec<(&'static str, Variant)>,
     pub config: Config,
 }
 
@@ -488,47 +559,28 @@ pub fn run_battery(config: &Config, scenario: &str, l: usize, starts: usize, dur
     off.adaptive.battery.enabled = false;
     let sc: PreparedScenario = prepare(&cfg, scenario, &[l])?;
     let jobs: Vec<(usize, usize)> = (0..starts).flat_map(|s| [(s, 0), (s, 1), (s, 2)]).collect();
-    let runs: Vec<(usize, AdaptiveRun)> = jobs
-        .par_iter()
-        .map(|&(s, v)| {
-            let c = if v == 0 { &off } else { &cfg };
-            (v, run_adaptive(c, &sc, l, s, duration_s, &[], v == 2))
-        })
-        .collect();
-    let mut variants: Vec<(&'static str, Vec<AdaptiveRun>)> =
-        BATTERY_VARIANTS.iter().map(|&n| (n, Vec::new())).collect();
-    for (v, r) in runs {
-        variants[v].1.push(r);
-    }
+    let mut v = [Variant::new(), Variant::new(), Variant::new()];
+    run_into(&jobs, &mut v, &|&(s, v)| {
+        let c = if v == 0 { &off } else { &cfg };
+        (v, run_adaptive(c, &sc, l, s, duration_s, &[], v == 2))
+    });
+    let variants = BATTERY_VARIANTS.iter().copied().zip(v).collect();
     Ok(BatteryResult { variants, config: cfg })
 }
 
-/// Over the runs of one variant, per robot: mean charging time, mean flights home, least
-/// energy, least energy at a landing, largest delay of a flight home.
-fn robot_battery_rows(runs: &[AdaptiveRun]) -> Vec<(f64, f64, f64, f64, f64, f64)> {
-    let n = runs.first().map_or(0, |r| r.battery.len());
-    let m = runs.len().max(1) as f64;
-    (0..n)
-        .map(|i| {
-            let b = || runs.iter().map(move |r| &r.battery[i]);
-            (
-                b().map(|x| x.charging_s).sum::<f64>() / m,
-                b().map(|x| x.away_s).sum::<f64>() / m,
-                b().map(|x| x.returns as f64).sum::<f64>() / m,
-                b().map(|x| x.min_energy_j).fold(f64::INFINITY, f64::min),
-                b().map(|x| x.min_landing_j).fold(f64::INFINITY, f64::min),
-                b().map(|x| x.worst_delay_s).fold(f64::NEG_INFINITY, f64::max),
-            )
-        })
-        .collect()
+/// Over the runs of one variant, per robot: mean charging time, mean time away, mean flights
+/// home, least energy, least energy at a landing, largest delay of a flight home.
+fn robot_battery_rows(v: &Variant) -> Vec<(f64, f64, f64, f64, f64, f64)> {
+    let m = v.runs.max(1) as f64;
+    v.battery.iter().map(|b| (b.0 / m, b.1 / m, b.2 / m, b.3, b.4, b.5)).collect()
 }
 
 /// The Markdown summary of experiment (e).
 pub fn battery_markdown(x: &BatteryResult, scenario: &str, l: usize) -> String {
     let b = &x.config.adaptive.battery;
     let r = &x.config.adaptive.reallocation;
-    let starts = x.variants.first().map_or(0, |v| v.1.len());
-    let end = x.variants.first().and_then(|v| v.1.first()).and_then(|r| r.t_s.last().copied()).unwrap_or(0.0);
+    let starts = x.variants.first().map_or(0, |v| v.1.runs);
+    let end = x.variants.first().and_then(|v| v.1.t_end_s).unwrap_or(0.0);
     let mut s = String::from("# Adaptive layer 1: batteries and charging\n\n");
     let _ = writeln!(
         s,
@@ -553,8 +605,8 @@ pub fn battery_markdown(x: &BatteryResult, scenario: &str, l: usize) -> String {
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, runs) in &x.variants {
-        let c = mean_curve(runs);
-        let plans = runs.iter().map(|r| r.plans.len()).sum::<usize>() as f64 / runs.len().max(1) as f64;
+        let c = runs.curve();
+        let plans = runs.plans_per_run();
         let rows = robot_battery_rows(runs);
         let cells = if rows.is_empty() {
             "– | – | – | – | – | –".to_string()
@@ -612,7 +664,7 @@ pub fn battery_markdown(x: &BatteryResult, scenario: &str, l: usize) -> String {
 
 /// `t_s` and the mean ζ of each variant, one row a second.
 pub fn battery_csv(x: &BatteryResult) -> String {
-    let curves: Vec<MeanCurve> = x.variants.iter().map(|(_, r)| mean_curve(r)).collect();
+    let curves: Vec<MeanCurve> = x.variants.iter().map(|(_, r)| r.curve()).collect();
     let mut s = String::from("t_s,zeta_no_batteries,zeta_batteries_static,zeta_batteries_reallocation\n");
     let len = curves.iter().map(|c| c.t_s.len()).min().unwrap_or(0);
     for k in 0..len {
@@ -632,16 +684,12 @@ pub fn battery_csv(x: &BatteryResult) -> String {
 /// The figure of experiment (e): mean ζ(t) of the three variants, smoothed over 10 s.
 pub fn battery_figure(path: &Path, x: &BatteryResult, scenario: &str, l: usize) -> Result<()> {
     ensure_font()?;
-    let curves: Vec<MeanCurve> = x.variants.iter().map(|(_, r)| mean_curve(r)).collect();
+    let curves: Vec<MeanCurve> = x.variants.iter().map(|(_, r)| r.curve()).collect();
     let cols = [colour(7), colour(3), colour(0)];
     let legend: Vec<(String, RGBColor)> = x.variants.iter().zip(cols).map(|((n, _), c)| (n.to_string(), c)).collect();
     let b = &x.config.adaptive.battery;
-    let starts = x.variants.first().map_or(0, |v| v.1.len());
-    let least = x
-        .variants
-        .iter()
-        .flat_map(|(_, runs)| runs.iter().flat_map(|r| r.battery.iter().map(|b| b.min_energy_j)))
-        .fold(f64::INFINITY, f64::min);
+    let starts = x.variants.first().map_or(0, |v| v.1.runs);
+    let least = x.variants.iter().map(|(_, v)| v.least_energy_j).fold(f64::INFINITY, f64::min);
     let lines = [
         format!(
             "Mean ζ(t) over {starts} starts of {scenario}, ℓ = {l}, each point the mean of the 10 s before it. Lower is better covered."

@@ -1,18 +1,21 @@
 //! Argument parsing and dispatch of the `swarm` command.
 
 use crate::allocate::{allocation_report, to_text};
-use crate::experiment::{fig8_example, run_list, shard_runs, ExperimentPlan, PreparedExperiment, RunId, Shard};
+use crate::experiment::{ExperimentPlan, PreparedExperiment, RunList, Shard};
+use crate::fig8::fig8_example;
 use crate::figures::write_figures;
 use crate::record::RunRecord;
-use crate::runs::{read_dir_runs, write_sorted, Manifest, RunIndex, RunWriter};
+use crate::runs::{
+    clear_runs, locate, run_files, scan_records, sort_runs, warn_truncated, Locations, Manifest, RecordHead, RunIndex,
+    RunSet, RunWriter,
+};
 use crate::summary::{
-    confidence, confidence_markdown, summarise_scenario, to_markdown, Summary, PAPER_TABLE3_CLUSTERED,
-    PAPER_TABLE3_UNIFORM,
+    confidence_markdown, to_markdown, Aggregate, Confidence, GroupResult, RecordStats, Summary, CI_LEVEL,
+    PAPER_TABLE3_CLUSTERED, PAPER_TABLE3_UNIFORM,
 };
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use coverage_core::config::Config;
-use std::collections::BTreeMap;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -364,42 +367,10 @@ fn write_json<T: serde::Serialize>(path: &Path, v: &T) -> Result<()> {
     serde_json::to_writer_pretty(std::io::BufWriter::new(f), v).with_context(|| format!("writing {}", path.display()))
 }
 
-/// Summary over all scenarios, with the paper's Table 3 beside the uniform/clustered sets.
-pub fn summarise(cfg: &Config, runs: &[(String, Vec<RunRecord>)]) -> Summary {
-    let scenarios = runs
-        .iter()
-        .map(|(name, recs)| {
-            let paper = cfg.scenario(name).and_then(|s| cfg.target_sets.get(&s.targets)).and_then(|t| {
-                if t.uniform.is_some() {
-                    Some(&PAPER_TABLE3_UNIFORM[..])
-                } else if t.clustered.is_some() {
-                    Some(&PAPER_TABLE3_CLUSTERED[..])
-                } else {
-                    None
-                }
-            });
-            summarise_scenario(name, recs, paper)
-        })
-        .collect();
-    Summary { runs: runs.iter().map(|(_, r)| r.len()).sum(), scenarios }
-}
-
 fn write_summary(dir: &Path, s: &Summary) -> Result<()> {
     write_json(&dir.join("summary.json"), s)?;
     std::fs::write(dir.join("summary.md"), to_markdown(s))
         .with_context(|| format!("writing {}/summary.md", dir.display()))
-}
-
-/// Reads `runs/*.jsonl` of an experiment directory (a truncated last line is skipped and reported).
-pub fn read_runs(dir: &Path) -> Result<Vec<(String, Vec<RunRecord>)>> {
-    let rd = dir.join("runs");
-    if !rd.is_dir() {
-        bail!("reading {} (run `swarm experiment --out {}` first)", rd.display(), dir.display());
-    }
-    Ok(read_dir_runs(dir)?
-        .into_iter()
-        .filter_map(|f| f.records.first().map(|r| r.scenario.clone()).map(|name| (name, f.records)))
-        .collect())
 }
 
 /// Where and how `swarm experiment` writes.
@@ -469,62 +440,64 @@ impl Progress {
 fn experiment(cfg: &Config, plan: &ExperimentPlan, opts: &ExperimentOptions) -> Result<()> {
     let out = &opts.out;
     let points = cfg.sweep_points()?;
-    let list = run_list(plan, points.len());
-    let mine = shard_runs(&list, opts.shard);
-    let ex = PreparedExperiment::new(points, plan, &mine)?;
-    let manifest = Manifest::new(cfg, plan, opts.shard, list.len(), mine.len());
+    let list = RunList::new(plan, points.len());
+    let ex = PreparedExperiment::new(points, plan)?;
+    let mine = list.shard_len(opts.shard);
+    let manifest = Manifest::new(cfg, plan, opts.shard, list.len(), mine);
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let index = RunIndex::new(plan, &ex.points);
+    let position = |h: &RecordHead| -> Result<usize> {
+        index.id(h).ok().and_then(|id| list.position(id)).context("the record does not belong to this sweep")
+    };
     let (done, clean) =
-        if opts.resume { resumable(out, &manifest, &ex, &index, &mine)? } else { (BTreeMap::new(), false) };
+        if opts.resume { resumable(out, &manifest, &ex, &index, &list)? } else { (RunSet::new(list.len()), false) };
     if !clean {
-        // Start from exactly the kept records (this drops a truncated last line and, without
-        // --resume, every old record), then append.
-        write_sorted(out, &plan.scenarios, &done)?;
+        // Start from exactly the kept records: without --resume none, with it the files sorted
+        // without a truncated last line. Then append.
+        if opts.resume {
+            sort_runs(out, &position)?;
+        } else {
+            clear_runs(out)?;
+        }
     }
     manifest.write(out)?;
-    let todo: Vec<RunId> = mine.iter().filter(|id| !done.contains_key(id)).copied().collect();
+    let todo = mine - done.len();
     let label = if opts.shard == Shard::ALL { "experiment".to_string() } else { format!("shard {}", opts.shard) };
     let sweep = if ex.points.len() > 1 || !ex.points[0].values.is_empty() {
         format!(" × {} sweep point(s)", ex.points.len())
     } else {
         String::new()
     };
+    let threads = rayon::current_num_threads();
     eprintln!(
-        "{label}: {} of {} runs ({} scenario(s) × ℓ {:?} × {} start(s){sweep}), {} already recorded, {} to run on {} thread(s)",
-        mine.len(),
+        "{label}: {mine} of {} runs ({} scenario(s) × ℓ {:?} × {} start(s){sweep}), {} already recorded, {todo} to run on {threads} thread(s)",
         list.len(),
         plan.scenarios.len(),
         plan.regions,
         plan.starts,
         done.len(),
-        todo.len(),
-        rayon::current_num_threads()
     );
-    let progress = Progress::new(label.clone(), mine.len(), done.len());
+    let progress = Progress::new(label.clone(), mine, done.len());
     let writer = RunWriter::new(out)?;
-    let fresh = std::sync::Mutex::new(Vec::with_capacity(todo.len()));
     let t0 = Instant::now();
-    ex.run_all(&todo, &|id, r| -> Result<()> {
+    let mut sim_s = 0.0;
+    let runs = list.shard(opts.shard).filter(|(pos, _)| !done.contains(*pos)).map(|(_, id)| id);
+    ex.run_all(runs, threads, &mut |id, r| -> Result<()> {
         writer.append(&r)?;
         progress.tick(&r);
-        fresh.lock().map_err(|_| anyhow::anyhow!("a run panicked"))?.push((id, r));
+        sim_s += ex.duration_s(id.point);
         Ok(())
     })?;
     progress.finish();
     let wall = t0.elapsed().as_secs_f64();
-    let mut all = done;
-    all.extend(fresh.into_inner().map_err(|_| anyhow::anyhow!("a run panicked"))?);
-    if !todo.is_empty() {
-        write_sorted(out, &plan.scenarios, &all)?;
+    if todo > 0 {
+        sort_runs(out, &position)?;
     }
-    let sim_s: f64 = todo.iter().map(|id| ex.duration_s(id.point)).sum();
-    if todo.is_empty() {
+    if todo == 0 {
         eprintln!("{label}: nothing left to run; records in {}", out.join("runs").display());
     } else {
         eprintln!(
-            "{label}: {} runs in {wall:.1} s wall ({:.0}× real time overall); records in {}",
-            todo.len(),
+            "{label}: {todo} runs in {wall:.1} s wall ({:.0}× real time overall); records in {}",
             sim_s / wall.max(1e-9),
             out.join("runs").display()
         );
@@ -535,19 +508,21 @@ fn experiment(cfg: &Config, plan: &ExperimentPlan, opts: &ExperimentOptions) -> 
         );
         return Ok(());
     }
-    report(out, &ex.points, plan, all, opts.figures)
+    let locs = locate(&index, &list, std::slice::from_ref(out))?;
+    report(out, &ex.points, plan, &list, &locs, opts.figures)
 }
 
-/// The records of `out` that `--resume` keeps, after checking that `out` was written by the same
+/// The runs of `out` that `--resume` keeps, after checking that `out` was written by the same
 /// config, plan and shard; and whether its files already hold exactly them, in run-list order.
 fn resumable(
     out: &Path,
     manifest: &Manifest,
     ex: &PreparedExperiment,
     index: &RunIndex,
-    mine: &[RunId],
-) -> Result<(BTreeMap<RunId, RunRecord>, bool)> {
+    list: &RunList,
+) -> Result<(RunSet, bool)> {
     let here = format!("--out {}", out.display());
+    let files = run_files(out)?;
     match Manifest::read(out)? {
         Some(old) => {
             old.same_sweep(manifest, &here, "this invocation")?;
@@ -560,28 +535,34 @@ fn resumable(
             }
         }
         None => {
-            if read_dir_runs(out)?.iter().any(|f| !f.records.is_empty()) {
-                bail!("{here}: has records but no {} to check them against; cannot resume", crate::runs::MANIFEST);
+            for f in &files {
+                let mut any = false;
+                scan_records(f, &mut |_, _, _: RecordHead| {
+                    any = true;
+                    Ok(())
+                })?;
+                if any {
+                    bail!("{here}: has records but no {} to check them against; cannot resume", crate::runs::MANIFEST);
+                }
             }
         }
     }
-    let mine: std::collections::BTreeSet<RunId> = mine.iter().copied().collect();
-    let mut done = BTreeMap::new();
+    let mut done = RunSet::new(list.len());
     let mut clean = true;
-    for f in read_dir_runs(out)? {
-        clean &= f.truncated_tail.is_none();
+    for f in &files {
         let mut last = None;
-        for (i, r) in f.records.into_iter().enumerate() {
-            let at = format!("{}:{}", f.path.display(), i + 1);
+        let torn = scan_records(f, &mut |at, _, r: RecordHead| {
+            let at = format!("{}:{}", f.display(), at.no);
             let id =
                 index.id(&r).map_err(|e| anyhow::anyhow!("{at}: the record does not belong to this sweep: {e}"))?;
-            if !mine.contains(&id) {
+            let pos = list.position(id).context("a run of the sweep is in its run list")?;
+            if !manifest.shard.contains(pos) {
                 bail!("{at}: run {} is not in shard {}", index.describe(id), manifest.shard);
             }
-            let sc = ex.scenario(id).expect("prepared for every run of the shard");
+            let seeds = ex.seeds(id);
             let dt = ex.points[id.point].config.simulation.dt_s;
-            let mismatch = if r.seeds != sc.seeds {
-                Some(("seeds", format!("{:?}", r.seeds), format!("{:?}", sc.seeds)))
+            let mismatch = if r.seeds != seeds {
+                Some(("seeds", format!("{:?}", r.seeds), format!("{seeds:?}")))
             } else if r.duration_s != ex.duration_s(id.point) {
                 Some(("duration_s", r.duration_s.to_string(), ex.duration_s(id.point).to_string()))
             } else if r.dt_s != dt {
@@ -592,11 +573,16 @@ fn resumable(
             if let Some((field, a, b)) = mismatch {
                 bail!("{at}: run {}: {field} is {a} in the record but {b} in this sweep", index.describe(id));
             }
-            if done.insert(id, r).is_some() {
+            if !done.insert(pos) {
                 bail!("{at}: run {} is recorded twice", index.describe(id));
             }
-            clean &= last < Some(id);
-            last = Some(id);
+            clean &= last < Some(pos);
+            last = Some(pos);
+            Ok(())
+        })?;
+        if let Some(n) = torn {
+            warn_truncated(f, n);
+            clean = false;
         }
     }
     Ok((done, clean))
@@ -607,64 +593,200 @@ fn dir_label(label: &str) -> String {
     label.chars().map(|c| if c.is_ascii_alphanumeric() || "._=,-".contains(c) { c } else { '_' }).collect()
 }
 
-/// Summary, confidence intervals and figures of a complete sweep. Without a sweep this is
-/// exactly what `swarm experiment` always wrote; with one, every sweep point gets its own
-/// section ("scenario [values]") and its own figure directory under `figures/`.
+/// The paper's Table 3 totals for a scenario of `cfg` whose target set has a counterpart there.
+fn paper_totals(cfg: &Config, name: &str) -> Option<Vec<f64>> {
+    cfg.scenario(name).and_then(|s| cfg.target_sets.get(&s.targets)).and_then(|t| {
+        if t.uniform.is_some() {
+            Some(PAPER_TABLE3_UNIFORM.to_vec())
+        } else if t.clustered.is_some() {
+            Some(PAPER_TABLE3_CLUSTERED.to_vec())
+        } else {
+            None
+        }
+    })
+}
+
+/// A record line's summary fields, or an error naming the line.
+fn stats_of(path: &Path, line_no: usize, line: &[u8]) -> Result<RecordStats> {
+    serde_json::from_slice(line).with_context(|| format!("{}:{line_no}: not a run record", path.display()))
+}
+
+/// The first record of a group and ℓ, for Fig. 5 (its regions), without its samples.
+fn representative(path: &Path, line_no: usize, line: &[u8]) -> Result<RunRecord> {
+    let mut r: RunRecord =
+        serde_json::from_slice(line).with_context(|| format!("{}:{line_no}: not a run record", path.display()))?;
+    r.samples = Default::default();
+    Ok(r)
+}
+
+/// Streams records twice through an [`Aggregate`]; `visit` calls its argument with (group,
+/// file, line number, line) for every record, in the same order each time. Returns the results
+/// per group and, per group, the first record of each ℓ (without samples) for Fig. 5.
+fn aggregate(
+    groups: Vec<(String, Option<Vec<f64>>)>,
+    collision_distance_m: &[f64],
+    visit: &dyn Fn(&mut crate::runs::RecordVisitor<'_>) -> Result<()>,
+) -> Result<Aggregated> {
+    let mut reps: Vec<Vec<RunRecord>> = groups.iter().map(|_| Vec::new()).collect();
+    let mut safety: Vec<crate::safety::SafetyAcc> =
+        collision_distance_m.iter().map(|&d| crate::safety::SafetyAcc::new(d)).collect();
+    let mut agg = Aggregate::new(groups);
+    for pass in 0..2 {
+        if pass == 1 {
+            agg.second_pass();
+        }
+        visit(&mut |g, path, no, line| {
+            let st = stats_of(path, no, line)?;
+            if agg.is_new(g, st.regions) {
+                reps[g].push(representative(path, no, line)?);
+            }
+            if pass == 0 {
+                safety[g].add(&st);
+            }
+            agg.add(g, &st).map_err(|e| anyhow::anyhow!("{}:{no}: {e}", path.display()))
+        })?;
+    }
+    for r in &mut reps {
+        r.sort_by_key(|r| r.regions);
+    }
+    Ok(Aggregated { results: agg.finish().map_err(anyhow::Error::msg)?, reps, safety })
+}
+
+/// What [`aggregate`] found: per group, the summary and confidence intervals, the first record of
+/// each ℓ (without samples) for Fig. 5, and the safety filter's counts.
+struct Aggregated {
+    results: Vec<Option<GroupResult>>,
+    reps: Vec<Vec<RunRecord>>,
+    safety: Vec<crate::safety::SafetyAcc>,
+}
+
+/// Summary, confidence intervals and figures of a complete sweep whose records `locs` finds.
+/// Without a sweep this is exactly what `swarm experiment` always wrote; with one, every sweep
+/// point gets its own section ("scenario [values]") and its own figure directory under `figures/`.
 fn report(
     out: &Path,
     points: &[coverage_core::config::SweepPoint],
     plan: &ExperimentPlan,
-    records: BTreeMap<RunId, RunRecord>,
+    list: &RunList,
+    locs: &Locations,
     figures: bool,
 ) -> Result<()> {
     let swept = points.len() > 1 || !points[0].values.is_empty();
-    let mut groups: Vec<Vec<(String, Vec<RunRecord>)>> =
-        points.iter().map(|_| plan.scenarios.iter().map(|s| (s.clone(), Vec::new())).collect()).collect();
-    for (id, r) in records {
-        groups[id.point][id.scenario].1.push(r);
-    }
-    for g in &mut groups {
-        g.retain(|(_, recs)| !recs.is_empty());
-    }
+    let ns = plan.scenarios.len();
+    let groups: Vec<(String, Option<Vec<f64>>)> =
+        points.iter().flat_map(|p| plan.scenarios.iter().map(|s| (s.clone(), paper_totals(&p.config, s)))).collect();
+    let d: Vec<f64> =
+        points.iter().flat_map(|p| plan.scenarios.iter().map(|_| p.config.control.cbf.collision_distance_m)).collect();
+    let Aggregated { results, reps, safety: accs } = aggregate(groups, &d, &|f| {
+        locs.visit(&mut |pos, path, no, line| {
+            let id = list.get(pos);
+            f(id.point * ns + id.scenario, path, no, line)
+        })
+    })?;
     let mut summary = Summary { runs: 0, scenarios: Vec::new() };
-    let mut named: Vec<(String, &[RunRecord])> = Vec::new();
+    let mut ci = Confidence { level: CI_LEVEL, scenarios: Vec::new() };
+    let mut safety = crate::safety::SafetyReport { scenarios: Vec::new() };
     let mut per_point = Vec::new();
-    for (p, runs) in points.iter().zip(&groups) {
-        let s = summarise(&p.config, runs);
-        summary.runs += s.runs;
-        for (mut sc, (_, recs)) in s.scenarios.clone().into_iter().zip(runs) {
+    for (k, p) in points.iter().enumerate() {
+        let mut s = Summary { runs: 0, scenarios: Vec::new() };
+        let mut fig5: Vec<(String, Vec<RunRecord>)> = Vec::new();
+        for g in k * ns..(k + 1) * ns {
+            let Some(r) = &results[g] else { continue };
+            s.runs += r.records;
+            s.scenarios.push(r.summary.clone());
+            fig5.push((r.summary.name.clone(), reps[g].clone()));
+            let (mut sc, mut c) = (r.summary.clone(), r.confidence.clone());
             if swept {
                 sc.name = format!("{} [{}]", sc.name, p.label());
+                c.name = sc.name.clone();
             }
-            named.push((sc.name.clone(), recs));
+            safety.scenarios.push(accs[g].named(&sc.name));
             summary.scenarios.push(sc);
+            ci.scenarios.push(c);
         }
-        per_point.push(s);
+        summary.runs += s.runs;
+        per_point.push((s, fig5));
     }
     write_summary(out, &summary)?;
-    let ci = confidence(&named);
     write_json(&out.join("confidence.json"), &ci)?;
     std::fs::write(out.join("confidence.md"), confidence_markdown(&ci))
         .with_context(|| format!("writing {}/confidence.md", out.display()))?;
+    write_json(&out.join("safety.json"), &safety)?;
+    std::fs::write(out.join("safety.md"), crate::safety::to_markdown(&safety))
+        .with_context(|| format!("writing {}/safety.md", out.display()))?;
     eprintln!(
-        "summary in {}, confidence intervals in {}",
+        "summary in {}, confidence intervals in {}, safety filter in {}",
         out.join("summary.md").display(),
-        out.join("confidence.md").display()
+        out.join("confidence.md").display(),
+        out.join("safety.md").display()
     );
     if figures {
-        for ((p, runs), s) in points.iter().zip(&groups).zip(&per_point) {
+        for (p, (s, fig5)) in points.iter().zip(&per_point) {
             let dir = if swept { out.join("figures").join(dir_label(&p.label())) } else { out.join("figures") };
             let ex = fig8_example(&p.config)?;
-            let files = write_figures(&p.config, s, runs, ex.as_ref(), &dir)?;
+            let files = write_figures(&p.config, s, fig5, ex.as_ref(), &dir)?;
             eprintln!("wrote {} figures to {}", files.len(), dir.display());
         }
     }
     Ok(())
 }
 
+/// `swarm figures` on a directory without a manifest: summary and figures of what is there, one
+/// group per records file (in the config's scenario order), records in file order.
+fn figures_unmanaged(cfg: &Config, dir: &Path, out: &Path) -> Result<()> {
+    if !dir.join("runs").is_dir() {
+        bail!("reading {} (run `swarm experiment --out {}` first)", dir.join("runs").display(), dir.display());
+    }
+    // Each file's scenario is that of its first record; empty files are left out.
+    let mut files: Vec<(String, PathBuf)> = Vec::new();
+    for path in run_files(dir)? {
+        let mut name = None;
+        let torn = scan_records(&path, &mut |_, _, h: RecordHead| {
+            name.get_or_insert(h.scenario);
+            Ok(())
+        })?;
+        if let Some(n) = torn {
+            warn_truncated(&path, n);
+        }
+        if let Some(name) = name {
+            files.push((name, path));
+        }
+    }
+    // Panels follow the config's scenario order, as `swarm experiment` draws them.
+    files.sort_by_key(|(name, _)| cfg.scenarios.iter().position(|s| &s.name == name).unwrap_or(usize::MAX));
+    let groups = files.iter().map(|(name, _)| (name.clone(), paper_totals(cfg, name))).collect();
+    let d = vec![cfg.control.cbf.collision_distance_m; files.len()];
+    let Aggregated { results, reps, .. } = aggregate(groups, &d, &|f| {
+        for (g, (_, path)) in files.iter().enumerate() {
+            scan_records(path, &mut |at, line, _: serde::de::IgnoredAny| f(g, path, at.no, line))?;
+        }
+        Ok(())
+    })?;
+    let mut summary = Summary { runs: 0, scenarios: Vec::new() };
+    let mut fig5 = Vec::new();
+    for (r, reps) in results.into_iter().zip(reps) {
+        let Some(r) = r else { continue };
+        summary.runs += r.records;
+        fig5.push((r.summary.name.clone(), reps));
+        summary.scenarios.push(r.summary);
+    }
+    write_summary(out, &summary)?;
+    let ex = fig8_example(cfg)?;
+    let files = write_figures(cfg, &summary, &fig5, ex.as_ref(), &out.join("figures"))?;
+    sayln!("wrote {} figures to {}", files.len(), out.join("figures").display());
+    Ok(())
+}
+
 /// `swarm figures`: one directory, or the shard directories of one sweep merged.
 fn figures(config: Option<&Path>, dirs: &[PathBuf], out: Option<&Path>) -> Result<()> {
-    let manifests: Vec<Option<Manifest>> = dirs.iter().map(|d| Manifest::read(d)).collect::<Result<_>>()?;
+    // A shard directory that does not exist (its job failed before it wrote anything) holds no
+    // runs: they are reported missing below, with the others.
+    let absent: Vec<bool> = dirs.iter().map(|d| !d.exists()).collect();
+    let manifests: Vec<Option<Manifest>> =
+        dirs.iter().zip(&absent).map(|(d, &a)| if a { Ok(None) } else { Manifest::read(d) }).collect::<Result<_>>()?;
+    if absent.iter().all(|a| *a) {
+        bail!("--dir {}: does not exist", dirs[0].display());
+    }
     if manifests.iter().all(Option::is_none) {
         // A directory written before manifests existed: summarise what is there.
         if dirs.len() > 1 {
@@ -675,21 +797,15 @@ fn figures(config: Option<&Path>, dirs: &[PathBuf], out: Option<&Path>) -> Resul
             );
         }
         let cfg = load(config.unwrap_or(Path::new("config/paper.yaml")))?;
-        let dir = &dirs[0];
-        let out = out.unwrap_or(dir);
-        let mut runs = read_runs(dir)?;
-        // Panels follow the config's scenario order, as `swarm experiment` draws them.
-        runs.sort_by_key(|(name, _)| cfg.scenarios.iter().position(|s| &s.name == name).unwrap_or(usize::MAX));
-        let summary = summarise(&cfg, &runs);
-        write_summary(out, &summary)?;
-        let ex = fig8_example(&cfg)?;
-        let files = write_figures(&cfg, &summary, &runs, ex.as_ref(), &out.join("figures"))?;
-        sayln!("wrote {} figures to {}", files.len(), out.join("figures").display());
-        return Ok(());
+        return figures_unmanaged(&cfg, &dirs[0], out.unwrap_or(&dirs[0]));
     }
-    let mut ms = Vec::new();
-    for (d, m) in dirs.iter().zip(manifests) {
-        ms.push(m.ok_or_else(|| anyhow::anyhow!("--dir {}: has no {}", d.display(), crate::runs::MANIFEST))?);
+    let mut ms: Vec<(&PathBuf, Manifest)> = Vec::new();
+    for ((d, m), &a) in dirs.iter().zip(manifests).zip(&absent) {
+        match m {
+            Some(m) => ms.push((d, m)),
+            None if a => eprintln!("warning: --dir {} does not exist: its runs count as missing", d.display()),
+            None => bail!("--dir {}: has no {}", d.display(), crate::runs::MANIFEST),
+        }
     }
     let out = match out {
         Some(o) => o.to_path_buf(),
@@ -698,35 +814,33 @@ fn figures(config: Option<&Path>, dirs: &[PathBuf], out: Option<&Path>) -> Resul
             bail!("--out: give the directory for the merged records, summary and figures when merging several --dir")
         }
     };
-    let first = &ms[0];
+    let (first_dir, first) = &ms[0];
     let name = |d: &Path| format!("--dir {}", d.display());
-    for (d, m) in dirs.iter().zip(&ms).skip(1) {
-        first.same_sweep(m, &name(&dirs[0]), &name(d))?;
+    for (d, m) in ms.iter().skip(1) {
+        first.same_sweep(m, &name(first_dir), &name(d))?;
     }
     if let Some(c) = config {
         let cfg = load(c)?;
         let given = Manifest::new(&cfg, &first.plan, Shard::ALL, 0, 0);
-        first.same_sweep(&given, &name(&dirs[0]), &format!("--config {}", c.display()))?;
+        first.same_sweep(&given, &name(first_dir), &format!("--config {}", c.display()))?;
     }
     let cfg = &first.config;
     let plan = &first.plan;
     let points = cfg.sweep_points()?;
-    let list = run_list(plan, points.len());
+    let list = RunList::new(plan, points.len());
     let index = RunIndex::new(plan, &points);
-    let read: Vec<(PathBuf, Vec<crate::runs::RunFile>)> =
-        dirs.iter().map(|d| Ok((d.clone(), read_dir_runs(d)?))).collect::<Result<_>>()?;
-    let records = crate::runs::collect(&index, read)?;
-    let missing: Vec<(usize, RunId)> =
-        list.iter().enumerate().filter(|(_, id)| !records.contains_key(id)).map(|(i, id)| (i, *id)).collect();
-    if !missing.is_empty() {
-        let shown: Vec<String> = missing.iter().take(10).map(|(_, id)| index.describe(*id)).collect();
-        let more = if missing.len() > 10 { format!(" and {} more", missing.len() - 10) } else { String::new() };
+    let present: Vec<PathBuf> = ms.iter().map(|(d, _)| (*d).clone()).collect();
+    let locs = locate(&index, &list, &present)?;
+    let missing = list.len() - locs.found();
+    if missing > 0 {
+        let shown: Vec<String> = locs.missing().take(10).map(|p| index.describe(list.get(p))).collect();
+        let more = if missing > 10 { format!(" and {} more", missing - 10) } else { String::new() };
         let mut by_shard = String::new();
-        if ms.iter().all(|m| m.shard.count == first.shard.count) && first.shard.count > 1 {
+        if ms.iter().all(|(_, m)| m.shard.count == first.shard.count) && first.shard.count > 1 {
             let n = first.shard.count;
             let mut counts = vec![0usize; n];
-            for (i, _) in &missing {
-                counts[i % n] += 1;
+            for p in locs.missing() {
+                counts[p % n] += 1;
             }
             let parts: Vec<String> = counts
                 .iter()
@@ -736,7 +850,7 @@ fn figures(config: Option<&Path>, dirs: &[PathBuf], out: Option<&Path>) -> Resul
                 .collect();
             by_shard = format!(" (missing per shard: {})", parts.join(", "));
         }
-        bail!("{} of the sweep's {} runs are missing{by_shard}: {}{more}", missing.len(), list.len(), shown.join("; "));
+        bail!("{missing} of the sweep's {} runs are missing{by_shard}: {}{more}", list.len(), shown.join("; "));
     }
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
@@ -745,11 +859,11 @@ fn figures(config: Option<&Path>, dirs: &[PathBuf], out: Option<&Path>) -> Resul
     };
     if !dirs.iter().any(|d| same(d, &out)) {
         // The merged directory is what one unsharded invocation would have written.
-        write_sorted(&out, &plan.scenarios, &records)?;
+        locs.write_merged(&list, &out, &plan.scenarios)?;
         Manifest::new(cfg, plan, Shard::ALL, list.len(), list.len()).write(&out)?;
-        sayln!("merged {} runs from {} director(ies) into {}", records.len(), dirs.len(), out.join("runs").display());
+        sayln!("merged {} runs from {} director(ies) into {}", locs.found(), dirs.len(), out.join("runs").display());
     }
-    report(&out, &points, plan, records, true)
+    report(&out, &points, plan, &list, &locs, true)
 }
 
 /// Writes `text` to standard output; a closed pipe ends the output quietly (see [`sayln`]).

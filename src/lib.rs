@@ -9,6 +9,7 @@ pub mod figures;
 pub mod launch;
 pub mod raster_bias;
 pub mod runs;
+pub mod safety;
 pub mod summary;
 
-pub use coverage_core::{experiment, record};
+pub use coverage_core::{experiment, fig8, record};

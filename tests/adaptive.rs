@@ -258,9 +258,9 @@ fn a_bad_replacement_set_is_refused_by_reason_and_changes_nothing() {
     ];
     for (set, why) in cases {
         let e = re.retarget(5.0, &set, &pos).unwrap_err();
-        assert!(e.contains(why), "{e}");
+        assert!(e.to_string().contains(why), "{e}");
     }
-    assert!(re.retarget(5.0, &[g(1, 1)], &pos[..3]).unwrap_err().contains("3 positions for 6 robots"));
+    assert!(re.retarget(5.0, &[g(1, 1)], &pos[..3]).unwrap_err().to_string().contains("3 positions for 6 robots"));
     assert_eq!(re.plan(), &before);
     assert_eq!(re.targets(), &sc.targets[..]);
     // One grid only: ℓ' = 1, every robot in it.
