@@ -1,7 +1,7 @@
 //! Argument parsing and dispatch of the `swarm` command.
 
 use crate::allocate::{allocation_report, to_text};
-use crate::experiment::{ExperimentPlan, PreparedExperiment, RunList, Shard};
+use crate::experiment::{ExperimentPlan, PreparedExperiment, RunId, RunList, Shard};
 use crate::fig8::fig8_example;
 use crate::figures::write_figures;
 use crate::record::RunRecord;
@@ -16,6 +16,7 @@ use crate::summary::{
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use coverage_core::config::Config;
+use coverage_nodes::bag::headless::{BagTap, HeadlessBagOptions};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -88,6 +89,9 @@ pub enum Command {
         /// Keep the runs already recorded in --out (same config and shard) and run the rest.
         #[arg(long)]
         resume: bool,
+        /// Also record every run as a rosbag2 (MCAP) bag under OUT/bags/ (see docs/bags.md).
+        #[arg(long)]
+        bags: bool,
     },
     /// Re-draws the summary and figures from the records of one experiment directory, or merges
     /// the directories of a sweep's shards (checking that none is missing or twice).
@@ -99,9 +103,13 @@ pub enum Command {
         #[arg(long, default_value = "out/experiment")]
         dir: Vec<PathBuf>,
         /// Where to write the summary, figures and (when merging) the merged records
-        /// (default: the --dir if there is one).
+        /// (default: the --dir if there is one; needed with --bag).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// A rosbag2 bag of a run (its directory or its .mcap file), instead of --dir; repeat for
+        /// several runs. Their records are written to OUT/runs/ first (see docs/bags.md).
+        #[arg(long, conflicts_with = "dir")]
+        bag: Vec<PathBuf>,
     },
     /// Adaptive layer 1, headless: robots lost (and returned) mid-run, ζ(t) with and without online
     /// re-allocation (see docs/adaptive.md).
@@ -234,6 +242,7 @@ where
             no_figures,
             shard,
             resume,
+            bags,
         } => {
             if duration.is_some() {
                 eprintln!("warning: --duration is deprecated; use --duration-s");
@@ -274,7 +283,7 @@ where
                 }
                 rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("--threads")?;
             }
-            let opts = ExperimentOptions { out, figures: !no_figures, shard, resume };
+            let opts = ExperimentOptions { out, figures: !no_figures, shard, resume, bags };
             experiment(&cfg, &plan, &opts)
         }
         Command::Adaptive {
@@ -335,7 +344,15 @@ where
             sayln!("wrote {} files to {} in {:.1} s", files.len(), out.display(), t0.elapsed().as_secs_f64());
             Ok(())
         }
-        Command::Figures { config, dir, out } => figures(config.as_deref(), &dir, out.as_deref()),
+        Command::Figures { config, dir, out, bag } if !bag.is_empty() => {
+            let Some(out) = out else {
+                bail!("--out: give the directory for the records, summary and figures of the --bag runs")
+            };
+            let _ = dir;
+            let cfg = load(config.as_deref().unwrap_or(Path::new("config/paper.yaml")))?;
+            figures_from_bags(&cfg, &bag, &out)
+        }
+        Command::Figures { config, dir, out, .. } => figures(config.as_deref(), &dir, out.as_deref()),
         Command::Launch { file, args, grace_ms, dry_run } => launch(&file, &args, grace_ms, dry_run),
     }
 }
@@ -379,6 +396,7 @@ struct ExperimentOptions {
     figures: bool,
     shard: Shard,
     resume: bool,
+    bags: bool,
 }
 
 /// One progress line per 5 % of a shard's runs when stderr is not a terminal (batch logs), a bar
@@ -482,12 +500,27 @@ fn experiment(cfg: &Config, plan: &ExperimentPlan, opts: &ExperimentOptions) -> 
     let t0 = Instant::now();
     let mut sim_s = 0.0;
     let runs = list.shard(opts.shard).filter(|(pos, _)| !done.contains(*pos)).map(|(_, id)| id);
-    ex.run_all(runs, threads, &mut |id, r| -> Result<()> {
+    let mut sink = |id: RunId, r: RunRecord| -> Result<()> {
         writer.append(&r)?;
         progress.tick(&r);
         sim_s += ex.duration_s(id.point);
         Ok(())
-    })?;
+    };
+    if opts.bags {
+        let dir = out.join("bags");
+        if !opts.resume && dir.exists() {
+            std::fs::remove_dir_all(&dir).with_context(|| format!("removing the earlier bags in {}", dir.display()))?;
+        }
+        let tap = BagTap {
+            options: HeadlessBagOptions::new(dir.clone()),
+            duration_s: plan.duration_s,
+            points: ex.points.len(),
+        };
+        ex.run_all_tapped(runs, threads, &tap, &mut sink)?;
+        eprintln!("{label}: a bag of every run in {}", dir.display());
+    } else {
+        ex.run_all(runs, threads, &mut sink)?;
+    }
     progress.finish();
     let wall = t0.elapsed().as_secs_f64();
     if todo > 0 {
@@ -775,6 +808,39 @@ fn figures_unmanaged(cfg: &Config, dir: &Path, out: &Path) -> Result<()> {
     let files = write_figures(cfg, &summary, &fig5, ex.as_ref(), &out.join("figures"))?;
     sayln!("wrote {} figures to {}", files.len(), out.join("figures").display());
     Ok(())
+}
+
+/// `swarm figures --bag`: the run record of each bag (read back from its messages) into
+/// `out/runs/`, then summary and figures of those records as of a directory without manifest.
+/// A bag cut short (a killed recorder) is refused: a summary needs complete runs.
+fn figures_from_bags(cfg: &Config, bags: &[PathBuf], out: &Path) -> Result<()> {
+    let mut records = Vec::with_capacity(bags.len());
+    for b in bags {
+        let run = coverage_nodes::bag::read::read_run(b).with_context(|| format!("--bag {}", b.display()))?;
+        if let Some(why) = &run.truncated {
+            bail!("--bag {}: the bag is cut short ({why}); a summary needs complete runs", b.display());
+        }
+        records.push(run.record);
+    }
+    let order = |r: &RunRecord| cfg.scenarios.iter().position(|s| s.name == r.scenario).unwrap_or(usize::MAX);
+    records
+        .sort_by(|a, b| (order(a), &a.scenario, a.regions, a.start).cmp(&(order(b), &b.scenario, b.regions, b.start)));
+    if out.exists() && Manifest::read(out)?.is_some() {
+        bail!(
+            "--out {}: holds an experiment's records ({}), which --bag would replace; give another directory",
+            out.display(),
+            crate::runs::MANIFEST
+        );
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    clear_runs(out)?;
+    let writer = RunWriter::new(out)?;
+    for r in &records {
+        writer.append(r)?;
+    }
+    drop(writer);
+    sayln!("read {} run(s) from bags into {}", records.len(), out.join("runs").display());
+    figures_unmanaged(cfg, out, out)
 }
 
 /// `swarm figures`: one directory, or the shard directories of one sweep merged.

@@ -17,6 +17,9 @@ pub enum ExperimentError {
     Invalid(String),
     #[error(transparent)]
     Config(#[from] crate::ConfigError),
+    /// A [`RunTap`] failed (its message names the run and what failed).
+    #[error("{0}")]
+    Tap(String),
 }
 
 type Result<T> = std::result::Result<T, ExperimentError>;
@@ -194,6 +197,34 @@ pub trait RunObserver {
     fn state(&mut self, w: &World);
     /// The step just taken (step `w.step_index() − 1`, its outputs in `w.last_outputs()`).
     fn stepped(&mut self, w: &World);
+}
+
+/// Opens an observer for each run of [`PreparedExperiment::run_all_tapped`] and closes it after
+/// the run (a bag per run is written this way); called on the worker threads.
+pub trait RunTap: Sync {
+    type Observer: RunObserver;
+    /// The observer of run `id` (of `config`, its sweep point's config).
+    fn open(&self, id: RunId, config: &Config, sc: &PreparedScenario) -> std::result::Result<Self::Observer, String>;
+    /// Ends run `id`'s observer once the run is complete.
+    fn close(&self, id: RunId, observer: Self::Observer) -> std::result::Result<(), String>;
+}
+
+/// A [`RunTap`] that observes nothing.
+pub struct NoTap;
+
+impl RunObserver for NoTap {
+    fn state(&mut self, _: &World) {}
+    fn stepped(&mut self, _: &World) {}
+}
+
+impl RunTap for NoTap {
+    type Observer = NoTap;
+    fn open(&self, _: RunId, _: &Config, _: &PreparedScenario) -> std::result::Result<NoTap, String> {
+        Ok(NoTap)
+    }
+    fn close(&self, _: RunId, _: NoTap) -> std::result::Result<(), String> {
+        Ok(())
+    }
 }
 
 /// One complete headless run of `duration_s` (the config's unless overridden).
@@ -410,9 +441,13 @@ impl PreparedExperiment {
         self.plan.duration_s.unwrap_or(self.points[point].config.simulation.duration_s)
     }
 
-    /// One run of a prepared scenario: its point's config, with the point's swept values in the record.
-    fn run(&self, id: RunId, sc: &PreparedScenario) -> RunRecord {
-        self.run_observed(id, sc, None)
+    /// One run of a prepared scenario: its point's config, with the point's swept values in the
+    /// record, observed by `tap`'s observer of the run.
+    fn run_tapped<T: RunTap>(&self, id: RunId, sc: &PreparedScenario, tap: &T) -> Result<RunRecord> {
+        let mut o = tap.open(id, &self.points[id.point].config, sc).map_err(ExperimentError::Tap)?;
+        let r = self.run_observed(id, sc, Some(&mut o));
+        tap.close(id, o).map_err(ExperimentError::Tap)?;
+        Ok(r)
     }
 
     /// [`PreparedExperiment::run`], shown to `observer` at every step.
@@ -432,6 +467,18 @@ impl PreparedExperiment {
         &self,
         runs: impl Iterator<Item = RunId> + Send,
         threads: usize,
+        sink: &mut dyn FnMut(RunId, RunRecord) -> std::result::Result<(), E>,
+    ) -> std::result::Result<(), E> {
+        self.run_all_tapped(runs, threads, &NoTap, sink)
+    }
+
+    /// [`PreparedExperiment::run_all`], each run observed by `tap`'s observer of it; the first
+    /// error of `tap` stops the runs as one of `sink` does.
+    pub fn run_all_tapped<E: Send + From<ExperimentError>, T: RunTap>(
+        &self,
+        runs: impl Iterator<Item = RunId> + Send,
+        threads: usize,
+        tap: &T,
         sink: &mut dyn FnMut(RunId, RunRecord) -> std::result::Result<(), E>,
     ) -> std::result::Result<(), E> {
         type Cell = Arc<OnceLock<std::result::Result<PreparedScenario, String>>>;
@@ -455,7 +502,7 @@ impl PreparedExperiment {
                     .map_err(|e| e.to_string())
             });
             match sc {
-                Ok(sc) => Ok((id, self.run(id, sc))),
+                Ok(sc) => Ok((id, self.run_tapped(id, sc, tap)?)),
                 Err(e) => Err(ExperimentError::Invalid(e.clone())),
             }
         };

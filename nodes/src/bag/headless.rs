@@ -11,7 +11,7 @@ use super::{every_steps, recorded, Rec, Schedule};
 use crate::conv::{pose_array, pose_stamped, region_status, twist_stamped, StepClock};
 use crate::viz;
 use coverage_core::config::Config;
-use coverage_core::experiment::{layer1_plan, PreparedScenario, RunObserver};
+use coverage_core::experiment::{layer1_plan, PreparedScenario, RunId, RunObserver, RunTap};
 use coverage_core::geom::Vec2;
 use coverage_core::world::{min_pairwise_distance, World};
 use coverage_msgs::builtin_interfaces::Time;
@@ -43,6 +43,45 @@ impl HeadlessBagOptions {
             grid_rate_hz: 2.0,
             chunk_bytes: CHUNK_BYTES,
         }
+    }
+}
+
+/// `swarm experiment --bags`: one bag per run, `DIR/NAME` with NAME = `SCENARIO_lL_sS` (ℓ, start
+/// 0-based) and `_pP` (the sweep point, 0-based) when the experiment sweeps.
+pub struct BagTap {
+    /// The options of every bag; `dir` is the directory the bags go in.
+    pub options: HeadlessBagOptions,
+    /// The run length when it overrides the config's (`--duration-s`).
+    pub duration_s: Option<f64>,
+    /// The experiment's sweep points (1: no sweep).
+    pub points: usize,
+}
+
+impl BagTap {
+    /// The directory of run `id`'s bag.
+    pub fn bag_dir(&self, id: RunId, scenario: &str) -> PathBuf {
+        let point = if self.points > 1 { format!("_p{}", id.point) } else { String::new() };
+        self.options.dir.join(format!("{scenario}_l{}_s{}{point}", id.regions, id.start))
+    }
+}
+
+impl RunTap for BagTap {
+    type Observer = HeadlessBag;
+
+    fn open(&self, id: RunId, config: &Config, sc: &PreparedScenario) -> Result<HeadlessBag, String> {
+        let dir = self.bag_dir(id, &sc.name);
+        // A bag left by an interrupted run of this experiment: the run is run again.
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir)
+                .map_err(|e| format!("removing the bag {} of an earlier try: {e}", dir.display()))?;
+        }
+        let opts = HeadlessBagOptions { dir, ..self.options.clone() };
+        let duration_s = self.duration_s.unwrap_or(config.simulation.duration_s);
+        HeadlessBag::create(config, sc, id.regions, id.start, duration_s, &opts).map_err(|e| e.to_string())
+    }
+
+    fn close(&self, _: RunId, bag: HeadlessBag) -> Result<(), String> {
+        bag.finish().map(|_| ()).map_err(|e| e.to_string())
     }
 }
 
