@@ -601,7 +601,7 @@ pub fn run_adaptive_holes(
                 }
                 // With re-allocation a charged robot waits landed until a plan holds it.
                 if reallocation
-                    && batt[i].mode == Mode::Ready
+                    && batt[i].mode() == Mode::Ready
                     && re.liveness().members()[i]
                     && re.plan().region_of_robot[i] != UNASSIGNED
                 {
@@ -614,7 +614,7 @@ pub fn run_adaptive_holes(
             for (i, &on) in alive.iter().enumerate() {
                 // A robot flying home or charging is silent (it left); a charged one reports.
                 let away = batt.get(i).is_some_and(|b| {
-                    matches!(b.mode, crate::battery::Mode::Returning | crate::battery::Mode::Charging)
+                    matches!(b.mode(), crate::battery::Mode::Returning | crate::battery::Mode::Charging)
                 });
                 if on && !away {
                     re.heard(i, t);

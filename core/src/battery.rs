@@ -145,11 +145,68 @@ pub enum Transition {
     Charged,
 }
 
-/// One robot's battery and what it measured.
+/// The battery cycle's state machine, one for every owner of a battery (the headless runner's
+/// [`RobotBattery`], which integrates the energy itself, and the coverage controller, which
+/// hears it in `/robot_N/battery_state`): Working →(the return rule) Returning →(within the
+/// landing radius) Charging →(full) Ready →(taken back) Working. The owner supplies the energy,
+/// the distance home and whether the battery is full; the cycle decides.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Cycle {
+    mode: Mode,
+}
+
+impl Default for Cycle {
+    fn default() -> Self {
+        Cycle { mode: Mode::Working }
+    }
+}
+
+impl Cycle {
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The return rule: a working robot with `energy_j` ≤ E_home(d) + E_reserve at `d` from its
+    /// base heads home.
+    pub fn check_return(&mut self, model: &BatteryModel, energy_j: f64, d: f64) -> Option<Transition> {
+        (self.mode == Mode::Working && energy_j <= model.return_threshold_j(d)).then(|| {
+            self.mode = Mode::Returning;
+            Transition::GoHome
+        })
+    }
+
+    /// A robot flying home lands once it is within the landing radius of its base.
+    pub fn check_landing(&mut self, model: &BatteryModel, d: f64) -> Option<Transition> {
+        (self.mode == Mode::Returning && d <= model.cfg.landing_radius_m).then(|| {
+            self.mode = Mode::Charging;
+            Transition::Landed
+        })
+    }
+
+    /// A charging robot whose battery is `full` is ready to rejoin.
+    pub fn check_charged(&mut self, full: bool) -> Option<Transition> {
+        (self.mode == Mode::Charging && full).then(|| {
+            self.mode = Mode::Ready;
+            Transition::Charged
+        })
+    }
+
+    /// Ready → Working (taken back into the allocation, or at once without re-allocation);
+    /// whether it took off.
+    pub fn take_off(&mut self) -> bool {
+        let ready = self.mode == Mode::Ready;
+        if ready {
+            self.mode = Mode::Working;
+        }
+        ready
+    }
+}
+
+/// One robot's battery and what it measured (the headless runner's: it integrates the energy).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RobotBattery {
     pub energy_j: f64,
-    pub mode: Mode,
+    cycle: Cycle,
     pub stats: BatteryStats,
     /// The current flight home: its start time and T(d) at the start.
     trip: Option<(f64, f64)>,
@@ -178,7 +235,7 @@ impl RobotBattery {
         let e = model.cfg.initial_energy_j(i, n);
         RobotBattery {
             energy_j: e,
-            mode: Mode::Working,
+            cycle: Cycle::default(),
             stats: BatteryStats {
                 min_energy_j: e,
                 min_landing_j: f64::INFINITY,
@@ -189,27 +246,30 @@ impl RobotBattery {
         }
     }
 
+    pub fn mode(&self) -> Mode {
+        self.cycle.mode()
+    }
+
     /// At time `t`, before the step, `d` from its base: applies the return rule to a working
     /// robot, charges a landed one for one step.
     pub fn before_step(&mut self, model: &BatteryModel, t: f64, d: f64) -> Option<Transition> {
         let dt = model.flight.dt_s;
-        if self.mode != Mode::Working {
+        if self.mode() != Mode::Working {
             self.stats.away_s += dt;
         }
-        match self.mode {
-            Mode::Working if self.energy_j <= model.return_threshold_j(d) => {
-                self.mode = Mode::Returning;
-                self.trip = Some((t, model.trip_time_s(d)));
-                self.stats.returns += 1;
-                Some(Transition::GoHome)
+        match self.mode() {
+            Mode::Working => {
+                let go = self.cycle.check_return(model, self.energy_j, d);
+                if go.is_some() {
+                    self.trip = Some((t, model.trip_time_s(d)));
+                    self.stats.returns += 1;
+                }
+                go
             }
             Mode::Charging => {
                 self.stats.charging_s += dt;
                 self.energy_j = (self.energy_j + model.cfg.charge_power_w * dt).min(model.cfg.capacity_j());
-                (self.energy_j >= model.cfg.capacity_j()).then(|| {
-                    self.mode = Mode::Ready;
-                    Transition::Charged
-                })
+                self.cycle.check_charged(self.energy_j >= model.cfg.capacity_j())
             }
             _ => None,
         }
@@ -218,27 +278,24 @@ impl RobotBattery {
     /// After a step in which the robot flew with command `u`, now `d` from its base at time
     /// `t` (the step's end): drains, and lands a robot flying home within the landing radius.
     pub fn after_step(&mut self, model: &BatteryModel, t: f64, u: Vec2, d: f64) -> Option<Transition> {
-        if !matches!(self.mode, Mode::Working | Mode::Returning) {
+        if !matches!(self.mode(), Mode::Working | Mode::Returning) {
             return None;
         }
         self.energy_j -= model.drain_j(u);
         self.stats.min_energy_j = self.stats.min_energy_j.min(self.energy_j);
-        if self.mode == Mode::Returning && d <= model.cfg.landing_radius_m {
-            self.mode = Mode::Charging;
+        let landed = self.cycle.check_landing(model, d);
+        if landed.is_some() {
             self.stats.min_landing_j = self.stats.min_landing_j.min(self.energy_j);
             if let Some((t0, expect)) = self.trip.take() {
                 self.stats.worst_delay_s = self.stats.worst_delay_s.max(t - t0 - expect);
             }
-            return Some(Transition::Landed);
         }
-        None
+        landed
     }
 
     /// Ready → Working (taken back into the allocation, or at once without re-allocation).
     pub fn take_off(&mut self) {
-        if self.mode == Mode::Ready {
-            self.mode = Mode::Working;
-        }
+        self.cycle.take_off();
     }
 }
 
@@ -283,7 +340,7 @@ mod tests {
         assert_eq!(b.before_step(&m, 1.0, 10.0), None, "just above the threshold: keeps working");
         b.energy_j = thr;
         assert_eq!(b.before_step(&m, 1.0, 10.0), Some(Transition::GoHome));
-        assert_eq!(b.mode, Mode::Returning);
+        assert_eq!(b.mode(), Mode::Returning);
         // Inside the landing radius the flight takes no time; within v/γ only the slow phase.
         assert_eq!(m.trip_time_s(0.01), 0.0);
         assert!((m.trip_time_s(0.5) - 10f64.ln()).abs() < 1e-12);
@@ -297,7 +354,7 @@ mod tests {
         assert_eq!(b.before_step(&m, 0.0, 0.5), Some(Transition::GoHome));
         assert_eq!(b.after_step(&m, 0.02, v2(0.5, 0.0), 0.2), None);
         assert_eq!(b.after_step(&m, 0.04, v2(0.5, 0.0), 0.04), Some(Transition::Landed));
-        assert_eq!(b.mode, Mode::Charging);
+        assert_eq!(b.mode(), Mode::Charging);
         assert!((b.stats.min_landing_j - (700.0 - 2.0 * 0.45)).abs() < 1e-9);
         // No drain on the ground; 40 W · 0.02 s = 0.8 J a step up to 7200 J.
         assert_eq!(b.after_step(&m, 0.06, Vec2::zeros(), 0.0), None);
@@ -307,11 +364,37 @@ mod tests {
         }
         assert_eq!(b.before_step(&m, 0.1, 0.0), Some(Transition::Charged));
         assert_eq!(b.energy_j, 7200.0);
-        assert_eq!(b.mode, Mode::Ready);
+        assert_eq!(b.mode(), Mode::Ready);
         b.take_off();
-        assert_eq!(b.mode, Mode::Working);
+        assert_eq!(b.mode(), Mode::Working);
         assert_eq!(b.stats.returns, 1);
         assert!((b.stats.charging_s - steps as f64 * 0.02).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_cycle_moves_only_along_its_arrows() {
+        let m = model();
+        let mut c = Cycle::default();
+        assert_eq!(c.mode(), Mode::Working);
+        // Out of turn nothing happens: a working robot neither lands, charges nor takes off.
+        assert_eq!(c.check_landing(&m, 0.0), None);
+        assert_eq!(c.check_charged(true), None);
+        assert!(!c.take_off());
+        let thr = m.return_threshold_j(2.0);
+        assert_eq!(c.check_return(&m, thr + 1e-9, 2.0), None);
+        assert_eq!(c.check_return(&m, thr, 2.0), Some(Transition::GoHome));
+        assert_eq!(c.mode(), Mode::Returning);
+        assert_eq!(c.check_return(&m, 0.0, 2.0), None, "already on its way");
+        assert_eq!(c.check_charged(true), None);
+        assert_eq!(c.check_landing(&m, 0.05 + 1e-9), None, "just outside r = 0.05 m");
+        assert_eq!(c.check_landing(&m, 0.05), Some(Transition::Landed));
+        assert_eq!(c.mode(), Mode::Charging);
+        assert_eq!(c.check_charged(false), None);
+        assert!(!c.take_off(), "charging robots stay down");
+        assert_eq!(c.check_charged(true), Some(Transition::Charged));
+        assert_eq!(c.mode(), Mode::Ready);
+        assert!(c.take_off());
+        assert_eq!(c.mode(), Mode::Working);
     }
 
     #[test]

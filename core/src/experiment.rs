@@ -168,6 +168,7 @@ pub fn plan_of(
         record_every: config.simulation.record_every(),
         density: config.density.clone(),
         control: controller_params(config),
+        battery: config.adaptive.battery.enabled.then(|| config.adaptive.battery.clone()),
         seeds: sc.seeds.clone(),
         regions: sc.partitions[&l].partition.regions.clone(),
         radii: sc.radii.clone(),

@@ -6,6 +6,7 @@
 //! no config file, and the headless runner and the nodes build density models, robot tasks and
 //! run records through the same functions.
 
+use crate::battery::{BatteryConfig, BatteryModel, HomeFlight};
 use crate::coverage::{ControllerParams, RobotTask};
 use crate::density::{DensityModel, DensityParams};
 use crate::geom::{Field, Vec2};
@@ -27,6 +28,8 @@ pub struct Layer1Plan {
     pub record_every: u64,
     pub density: DensityParams,
     pub control: ControllerParams,
+    /// Batteries and the return rule (`adaptive.battery` when enabled; None: off).
+    pub battery: Option<BatteryConfig>,
     pub seeds: Seeds,
     /// Centres of the scenario's targeted grids (index = grid index).
     pub targets: Vec<Vec2>,
@@ -41,6 +44,19 @@ pub struct Layer1Plan {
 }
 
 impl Layer1Plan {
+    /// The battery model of the plan's robots (None: batteries off): the return rule flies home
+    /// with the plan's γ_p and v_max on its step.
+    pub fn battery_model(&self) -> Option<BatteryModel> {
+        self.battery.clone().map(|cfg| BatteryModel {
+            cfg,
+            flight: HomeFlight {
+                approach_gain_per_s: self.control.approach_gain,
+                max_speed_mps: self.control.cbf.max_speed_mps,
+                dt_s: self.dt_s,
+            },
+        })
+    }
+
     /// n.
     pub fn robots(&self) -> usize {
         self.radii.len()

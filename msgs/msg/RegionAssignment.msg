@@ -1,7 +1,7 @@
 # One coverage region and the robots assigned to it. Published by the planner, one sample per
 # region on one topic (region_index of region_count), normally latched (reliable, transient local).
-# Serialized size: about 100 + 24 * (hull points + grid centres) + 36 * robots bytes
-# (3,020 bytes for a 32-point hull, 80 grid centres and 6 robots).
+# Serialized size: about 390 + 24 * hull points + 28 * grid centres + 36 * robots bytes
+# (3,612 bytes for a 32-point hull, 80 grid centres and 6 robots).
 
 std_msgs/Header header
 
@@ -65,3 +65,15 @@ uint64 targets_seed
 uint64 kmeans_seed
 uint64 maco_seed
 uint64 bases_seed
+# Batteries: the allocator's adaptive.battery, which the controllers' return rule uses (no config
+# file). battery_capacity_wh = 0: batteries off, and then every battery field is 0. Capacity C,
+# hover power, energy per metre, reserve E_reserve / C, charging power, initial spread s, landing
+# radius r, the pack's nominal voltage.
+float64 battery_capacity_wh
+float64 battery_hover_power_w
+float64 battery_travel_energy_j_per_m
+float64 battery_reserve_fraction
+float64 battery_charge_power_w
+float64 battery_initial_spread_fraction
+float64 battery_landing_radius_m
+float64 battery_voltage_v

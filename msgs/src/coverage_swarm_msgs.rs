@@ -2,8 +2,8 @@
 //! package) are in this crate's `msg/` folder; these structs match them field for field.
 //!
 //! Expected serialized sizes (CDR payload plus 4-byte header, measured by `tests/sizes.rs`):
-//! - [`RegionAssignment`]: ~100 B + 24 B per hull point and grid centre + 36 B per robot
-//!   (32-point hull, 80 grid centres, 6 robots: 3,020 B).
+//! - [`RegionAssignment`]: ~390 B + 24 B per hull point + 28 B per grid centre + 36 B per robot
+//!   (32-point hull, 80 grid centres, 6 robots: 3,612 B).
 //! - [`DensityPatch`]: 104 B (with a 5-character frame_id) + 8 B per cell, + 4 + 24 B per robot
 //!   position if any: a 48 × 48 window (R = 2.39 m at 0.1 m) is 18,536 B without positions and
 //!   18,684 B with 6. Keep patches local: Fast DDS drops most ~1 MB samples (see the project's ROS 2
@@ -81,6 +81,16 @@ pub struct RegionAssignment {
     pub kmeans_seed: u64,
     pub maco_seed: u64,
     pub bases_seed: u64,
+    /// Batteries (the allocator's `adaptive.battery`; `battery_capacity_wh` = 0: off, every
+    /// battery field 0): C, P_hover, k_travel, E_reserve / C, P_charge, s, r, the pack voltage.
+    pub battery_capacity_wh: f64,
+    pub battery_hover_power_w: f64,
+    pub battery_travel_energy_j_per_m: f64,
+    pub battery_reserve_fraction: f64,
+    pub battery_charge_power_w: f64,
+    pub battery_initial_spread_fraction: f64,
+    pub battery_landing_radius_m: f64,
+    pub battery_voltage_v: f64,
 }
 
 /// A robot's update of its region's density raster, restricted to a window around the robot.
@@ -284,7 +294,56 @@ impl RegionAssignment {
         ] {
             positive(name, v)?;
         }
-        Ok(())
+        self.validate_battery()
+    }
+
+    /// The battery fields: all 0 (off), or each in the range `adaptive.battery` allows.
+    fn validate_battery(&self) -> Result<(), ValidationError> {
+        let fields = [
+            ("battery_capacity_wh", self.battery_capacity_wh),
+            ("battery_hover_power_w", self.battery_hover_power_w),
+            ("battery_travel_energy_j_per_m", self.battery_travel_energy_j_per_m),
+            ("battery_reserve_fraction", self.battery_reserve_fraction),
+            ("battery_charge_power_w", self.battery_charge_power_w),
+            ("battery_initial_spread_fraction", self.battery_initial_spread_fraction),
+            ("battery_landing_radius_m", self.battery_landing_radius_m),
+            ("battery_voltage_v", self.battery_voltage_v),
+        ];
+        for (name, v) in fields {
+            finite(name, v)?;
+        }
+        if self.battery_capacity_wh == 0.0 {
+            return match fields.iter().find(|(_, v)| *v != 0.0) {
+                Some((name, v)) => Err(ValidationError::OutOfRange {
+                    field: (*name).to_owned(),
+                    detail: format!("{v} with batteries off (battery_capacity_wh 0): must be 0"),
+                }),
+                None => Ok(()),
+            };
+        }
+        let range = |name: &str, v: f64, ok: bool, want: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ValidationError::OutOfRange { field: name.to_owned(), detail: format!("{v}: must be {want}") })
+            }
+        };
+        let c = self.battery_capacity_wh;
+        range("battery_capacity_wh", c, c > 0.0 && c <= 1e6, "in (0, 1e6]")?;
+        for (name, v) in [
+            ("battery_hover_power_w", self.battery_hover_power_w),
+            ("battery_charge_power_w", self.battery_charge_power_w),
+            ("battery_voltage_v", self.battery_voltage_v),
+        ] {
+            positive(name, v)?;
+        }
+        non_negative("battery_travel_energy_j_per_m", self.battery_travel_energy_j_per_m)?;
+        let r = self.battery_reserve_fraction;
+        range("battery_reserve_fraction", r, r > 0.0 && r < 1.0, "in (0, 1)")?;
+        let s = self.battery_initial_spread_fraction;
+        range("battery_initial_spread_fraction", s, (0.0..1.0).contains(&s), "in [0, 1)")?;
+        let l = self.battery_landing_radius_m;
+        range("battery_landing_radius_m", l, l > 0.0 && l <= 1.0, "in (0, 1]")
     }
 }
 

@@ -70,6 +70,14 @@ fn region_assignment_bytes() {
         kmeans_seed: 28,
         maco_seed: 7,
         bases_seed: 1,
+        battery_capacity_wh: 2.0,
+        battery_hover_power_w: 20.0,
+        battery_travel_energy_j_per_m: 5.0,
+        battery_reserve_fraction: 0.125,
+        battery_charge_power_w: 40.0,
+        battery_initial_spread_fraction: 0.5,
+        battery_landing_radius_m: 0.0625,
+        battery_voltage_v: 12.0,
     };
     let expected = bytes(&[
         "00 01 00 00",             // encapsulation: CDR_LE, options 0
@@ -141,8 +149,16 @@ fn region_assignment_bytes() {
         "1c 00 00 00 00 00 00 00", // 408: kmeans_seed = 28
         "07 00 00 00 00 00 00 00", // 416: maco_seed = 7
         "01 00 00 00 00 00 00 00", // 424: bases_seed = 1
-    ]); // 432 bytes of payload
-    assert_eq!(expected.len(), 4 + 432);
+        "00 00 00 00 00 00 00 40", // 432: battery_capacity_wh = 2.0
+        "00 00 00 00 00 00 34 40", // 440: battery_hover_power_w = 20.0 (0x4034000000000000)
+        "00 00 00 00 00 00 14 40", // 448: battery_travel_energy_j_per_m = 5.0 (0x4014000000000000)
+        "00 00 00 00 00 00 c0 3f", // 456: battery_reserve_fraction = 0.125
+        "00 00 00 00 00 00 44 40", // 464: battery_charge_power_w = 40.0 (0x4044000000000000)
+        "00 00 00 00 00 00 e0 3f", // 472: battery_initial_spread_fraction = 0.5
+        "00 00 00 00 00 00 b0 3f", // 480: battery_landing_radius_m = 0.0625
+        "00 00 00 00 00 00 28 40", // 488: battery_voltage_v = 12.0 (0x4028000000000000)
+    ]); // 496 bytes of payload
+    assert_eq!(expected.len(), 4 + 496);
     assert_bytes_eq(&encode_wire(&msg), &expected);
 
     let mut back: RegionAssignment = decode_wire(&expected);

@@ -104,6 +104,14 @@ fn region_assignment() {
         "uint64",
         "uint64",
         "uint64",
+        "float64",
+        "float64",
+        "float64",
+        "float64",
+        "float64",
+        "float64",
+        "float64",
+        "float64",
     ]);
 }
 

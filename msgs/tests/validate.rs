@@ -95,9 +95,43 @@ fn region_assignment_rejections_name_the_field() {
         ("resolution_m", Box::new(|a| a.resolution_m = f64::NAN)),
         ("max_speed_mps", Box::new(|a| a.max_speed_mps = 0.0)),
         ("barrier_gain", Box::new(|a| a.barrier_gain = -1.0)),
+        // Batteries off (capacity 0): every other battery field must be 0 too.
+        ("battery_voltage_v", Box::new(|a| a.battery_voltage_v = 11.1)),
+        ("battery_capacity_wh", Box::new(|a| a.battery_capacity_wh = f64::NAN)),
     ];
     for (field, mutate) in cases {
         let mut a = assignment();
+        mutate(&mut a);
+        assert_eq!(field_of(&a), field);
+    }
+    // Batteries on: each field in the range `adaptive.battery` allows.
+    let on = |a: &mut RegionAssignment| {
+        a.battery_capacity_wh = 2.0;
+        a.battery_hover_power_w = 20.0;
+        a.battery_travel_energy_j_per_m = 5.0;
+        a.battery_reserve_fraction = 0.1;
+        a.battery_charge_power_w = 40.0;
+        a.battery_initial_spread_fraction = 0.9;
+        a.battery_landing_radius_m = 0.05;
+        a.battery_voltage_v = 11.1;
+    };
+    let mut a = assignment();
+    on(&mut a);
+    assert_eq!(a.validate(), Ok(()));
+    let cases: Vec<(&str, Mutation)> = vec![
+        ("battery_capacity_wh", Box::new(|a| a.battery_capacity_wh = -2.0)),
+        ("battery_capacity_wh", Box::new(|a| a.battery_capacity_wh = 2e6)),
+        ("battery_hover_power_w", Box::new(|a| a.battery_hover_power_w = 0.0)),
+        ("battery_travel_energy_j_per_m", Box::new(|a| a.battery_travel_energy_j_per_m = -1.0)),
+        ("battery_reserve_fraction", Box::new(|a| a.battery_reserve_fraction = 1.0)),
+        ("battery_charge_power_w", Box::new(|a| a.battery_charge_power_w = f64::INFINITY)),
+        ("battery_initial_spread_fraction", Box::new(|a| a.battery_initial_spread_fraction = 1.0)),
+        ("battery_landing_radius_m", Box::new(|a| a.battery_landing_radius_m = 0.0)),
+        ("battery_voltage_v", Box::new(|a| a.battery_voltage_v = -11.1)),
+    ];
+    for (field, mutate) in cases {
+        let mut a = assignment();
+        on(&mut a);
         mutate(&mut a);
         assert_eq!(field_of(&a), field);
     }

@@ -7,6 +7,7 @@
 //! bit for bit.
 
 use crate::conv::{id_of, index_of, point, vec2, StepClock, FRAME};
+use coverage_core::battery::BatteryConfig;
 use coverage_core::cbf::CbfParams;
 use coverage_core::coverage::{ControllerParams, RobotTask};
 use coverage_core::density::{DensityModel, DensityParams};
@@ -63,9 +64,41 @@ pub fn assignment_messages(plan: &Layer1Plan, stamp: Time) -> Vec<RegionAssignme
                 kmeans_seed: plan.seeds.kmeans,
                 maco_seed: plan.seeds.maco,
                 bases_seed: plan.seeds.bases,
+                ..battery_fields(plan.battery.as_ref())
             }
         })
         .collect()
+}
+
+/// The battery fields of an assignment (every one 0 when batteries are off).
+fn battery_fields(b: Option<&BatteryConfig>) -> RegionAssignment {
+    let Some(b) = b else { return RegionAssignment::default() };
+    RegionAssignment {
+        battery_capacity_wh: b.capacity_wh,
+        battery_hover_power_w: b.hover_power_w,
+        battery_travel_energy_j_per_m: b.travel_energy_j_per_m,
+        battery_reserve_fraction: b.reserve_fraction,
+        battery_charge_power_w: b.charge_power_w,
+        battery_initial_spread_fraction: b.initial_spread_fraction,
+        battery_landing_radius_m: b.landing_radius_m,
+        battery_voltage_v: b.voltage_v,
+        ..RegionAssignment::default()
+    }
+}
+
+/// The batteries of an assignment (None: off, `battery_capacity_wh` 0).
+pub fn battery_of(a: &RegionAssignment) -> Option<BatteryConfig> {
+    (a.battery_capacity_wh != 0.0).then_some(BatteryConfig {
+        enabled: true,
+        capacity_wh: a.battery_capacity_wh,
+        hover_power_w: a.battery_hover_power_w,
+        travel_energy_j_per_m: a.battery_travel_energy_j_per_m,
+        reserve_fraction: a.battery_reserve_fraction,
+        charge_power_w: a.battery_charge_power_w,
+        initial_spread_fraction: a.battery_initial_spread_fraction,
+        landing_radius_m: a.battery_landing_radius_m,
+        voltage_v: a.battery_voltage_v,
+    })
 }
 
 /// The field of an assignment.
@@ -245,6 +278,7 @@ pub fn plan_from(assignments: &[RegionAssignment]) -> Result<Layer1Plan, Assignm
         record_every: u64::from(first.record_every_steps),
         density: density_params_of(first),
         control: controller_params_of(first),
+        battery: battery_of(first),
         seeds: Seeds {
             targets: first.targets_seed,
             kmeans: first.kmeans_seed,
@@ -271,6 +305,37 @@ mod tests {
     fn paper_plan(l: usize) -> (Config, Layer1Plan) {
         let (config, _, plan) = crate::test_support::paper(l, 2);
         (config, plan)
+    }
+
+    #[test]
+    fn batteries_travel_in_the_assignment() {
+        let (_, mut plan) = paper_plan(2);
+        assert_eq!(plan.battery, None, "the paper's config has batteries off");
+        for m in assignment_messages(&plan, Time::ZERO) {
+            assert_eq!(battery_of(&m), None);
+            assert_eq!(m.battery_voltage_v, 0.0);
+        }
+        let b = BatteryConfig { enabled: true, capacity_wh: 0.3, initial_spread_fraction: 0.5, ..Default::default() };
+        plan.battery = Some(b.clone());
+        let msgs = assignment_messages(&plan, Time::ZERO);
+        for m in &msgs {
+            assert_eq!(m.validate(), Ok(()));
+            assert_eq!(battery_of(m), Some(b.clone()));
+        }
+        let back = plan_from(&msgs).unwrap();
+        assert_eq!(back, plan);
+        assert_eq!(back.battery_model().unwrap().cfg, b);
+        // A battery field out of range, or set while batteries are off, is refused by name.
+        let mut bad = msgs[0].clone();
+        bad.battery_reserve_fraction = 1.0;
+        assert!(bad.validate().unwrap_err().to_string().contains("battery_reserve_fraction"));
+        let mut off = msgs[0].clone();
+        off.battery_capacity_wh = 0.0;
+        assert!(off.validate().unwrap_err().to_string().contains("battery_hover_power_w"));
+        // Regions that disagree on the batteries are not one plan.
+        let mut other = msgs.clone();
+        other[1].battery_charge_power_w = 41.0;
+        assert!(matches!(plan_from(&other), Err(AssignmentError::PlanDiffers { .. })));
     }
 
     #[test]

@@ -31,7 +31,11 @@ async fn battery_state_carries_the_drain_of_the_applied_commands() {
     let robots = [1usize, n];
     let (tx, rx) = tokio::sync::oneshot::channel::<Vec<(usize, BatteryState)>>();
     let sim = SimOptions { battery: Some(model.clone()), ..SimOptions::default() };
-    let run = run_system(DOMAIN, plan.clone(), sim, Duration::from_secs(5), |ctx| async move {
+    // Batteries travel in the plan, so the controllers apply the return rule: it needs positions
+    // from /swarm/poses (a robot flying home gets no patches).
+    let ctl =
+        |i| ControllerOptions { pose_source: PoseSource::Swarm, ..ControllerOptions::new(i, Duration::from_secs(5)) };
+    let run = run_system_with(DOMAIN, plan.clone(), sim, ctl, |ctx| async move {
         // A reader of two robots' topics that keeps every sample until both sent the final step's.
         let mut node = RosNode::new(&ctx, "/", "test_battery_probe").unwrap();
         let subs: Vec<_> = robots
@@ -102,7 +106,8 @@ fn has(set: &[RegionAssignment], robot: u32) -> bool {
     set.iter().any(|a| a.robot_ids.contains(&robot))
 }
 
-/// Real time: the lowest robot's controller applies the return rule to its battery state, flies
+/// Real time: the lowest robot's controller (which has its batteries from the assignment, not from
+/// a config) applies the return rule to its battery state, flies
 /// home and lands (swarm_sim charges it); silent while away, it is re-allocated out; charged,
 /// it reports again and a later plan takes it back.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -114,7 +119,6 @@ async fn a_low_robot_flies_home_its_region_is_reallocated_and_it_comes_back_char
     // 0.3 Wh: robot 6 starts at 25 % (270 J) and is the first to fly home, within seconds.
     cfg.adaptive.battery = BatteryConfig { enabled: true, capacity_wh: 0.3, ..Default::default() };
     cfg.validate().unwrap();
-    let battery = cfg.adaptive.battery.clone();
     let model = cfg.battery_model();
     let plan = plan(cfg, l, 0);
     let n = plan.selection.robots;
@@ -133,7 +137,6 @@ async fn a_low_robot_flies_home_its_region_is_reallocated_and_it_comes_back_char
             let o = ControllerOptions {
                 sync: SyncPolicy::Latest,
                 pose_source: PoseSource::Swarm,
-                battery: Some(battery.clone()),
                 ..ControllerOptions::new(i, Duration::from_millis(500))
             };
             spawn_controller_with(&ctx, o, &stop)

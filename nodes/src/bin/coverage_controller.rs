@@ -37,11 +37,6 @@ struct Cli {
     /// A /robot_N/controller_status every STEPS steps, and whenever a counter changes.
     #[arg(long, value_name = "STEPS", default_value_t = STATUS_EVERY, value_parser = clap::value_parser!(u64).range(1..))]
     status_every: u64,
-    /// A config whose `adaptive.battery` (if enabled) turns on the return to charge: the robot
-    /// reads /robot_N/battery_state and flies home by the return rule (docs/adaptive.md). Nothing
-    /// else of the file is used.
-    #[arg(long, value_name = "FILE")]
-    config: Option<std::path::PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -55,10 +50,8 @@ fn main() -> ExitCode {
         }),
         sync: cli.sync,
         status_every: cli.status_every,
-        battery: None,
         ros,
     };
-    let config = cli.config.clone();
     main_with(
         "coverage_controller",
         move || {
@@ -67,11 +60,6 @@ fn main() -> ExitCode {
             }
             // --stale-after-ms and every `--ros-args -p`, by their parameters' rules.
             controller_param_table(&opts)?;
-            let mut opts = opts;
-            if let Some(path) = &config {
-                let c = coverage_core::config::Config::load(path).map_err(|e| NodeError::Usage(e.to_string()))?;
-                opts.battery = c.adaptive.battery.enabled.then_some(c.adaptive.battery);
-            }
             Ok(opts)
         },
         |ctx, opts| async move {

@@ -13,12 +13,12 @@
 //! stale event; fresh inputs re-arm it.
 
 use super::{PoseSource, SyncPolicy};
-use crate::assignment::{clock_of, controller_params_of, task_of};
+use crate::assignment::{battery_of, clock_of, controller_params_of, task_of};
 use crate::conv::{patch_from_msg, positions, twist_stamped, vec2, StepClock, FRAME};
 use crate::refusal::Refusal;
 use crate::time::Moment;
 use crate::window::{StepWindow, Verdict};
-use coverage_core::battery::{home_control, BatteryConfig, BatteryModel, HomeFlight, Mode};
+use coverage_core::battery::{home_control, BatteryConfig, BatteryModel, Cycle, HomeFlight, Mode};
 use coverage_core::cbf::CbfStats;
 use coverage_core::coverage::{control, ControlInputs, ControllerParams, RobotTask};
 use coverage_core::density::{Patch, RasterGeom, RegionRaster};
@@ -84,6 +84,12 @@ pub enum AssignmentRefused {
          fix the parameter or the allocator's config"
     )]
     FactDiffers { robot: u32, name: &'static str, given: f64, region: u32, planned: f64 },
+    #[error(
+        "robot {robot}: the plan has batteries on (the allocator's adaptive.battery), but positions come \
+         from the density patches (--pose-source patch): a robot flying home to charge gets no patches; \
+         start the controller with --pose-source swarm or topic"
+    )]
+    BatteryNeedsPoses { robot: u32 },
     #[error("{0}")]
     Clock(#[from] crate::conv::ClockError),
 }
@@ -186,7 +192,7 @@ pub struct ControllerCore {
 }
 
 /// The controller's battery: its config, the robot's base, the newest battery state (energy,
-/// its step, whether FULL) and where the robot is in its cycle.
+/// its step, whether FULL) and where the robot is in its cycle (the core's state machine).
 #[derive(Clone, Debug)]
 struct CtlBattery {
     cfg: BatteryConfig,
@@ -194,7 +200,7 @@ struct CtlBattery {
     /// (energy J, step of its stamp).
     energy: Option<(f64, u64)>,
     full: bool,
-    mode: Mode,
+    cycle: Cycle,
 }
 
 /// Wall time between two heartbeat statuses of a robot left out of the allocation.
@@ -240,14 +246,14 @@ impl ControllerCore {
         }
     }
 
-    /// Turns the return rule on (`adaptive.battery` of the config; see `coverage_core::battery`).
-    pub fn enable_battery(&mut self, cfg: BatteryConfig) {
-        self.battery = Some(CtlBattery { cfg, base: None, energy: None, full: false, mode: Mode::Working });
+    /// Turns the return rule on (the assignment's batteries turn it on; see `coverage_core::battery`).
+    fn enable_battery(&mut self, cfg: BatteryConfig) {
+        self.battery = Some(CtlBattery { cfg, base: None, energy: None, full: false, cycle: Cycle::default() });
     }
 
     /// Where the robot is in its battery cycle (None: batteries off).
     pub fn battery_mode(&self) -> Option<Mode> {
-        self.battery.as_ref().map(|b| b.mode)
+        self.battery.as_ref().map(|b| b.cycle.mode())
     }
 
     /// `/robot_N/battery_state`: the energy (percentage × capacity) and, landed, whether full.
@@ -264,9 +270,8 @@ impl ControllerCore {
         if b.energy.is_none_or(|(_, s)| k >= s) {
             b.energy = Some((f64::from(m.percentage) * b.cfg.capacity_j(), k));
             b.full = m.power_supply_status == BatteryState::POWER_SUPPLY_STATUS_FULL;
-            if b.mode == Mode::Charging && b.full {
+            if b.cycle.check_charged(b.full).is_some() {
                 log::info!("robot {id}: charged; reporting again to be taken back in");
-                b.mode = Mode::Ready;
             }
         }
         Ok(())
@@ -282,8 +287,8 @@ impl ControllerCore {
         let t = self.task.as_ref()?;
         let b = self.battery.as_mut()?;
         let base = b.base?;
-        if b.mode == Mode::Ready && self.excluded.is_none() {
-            b.mode = Mode::Working;
+        if self.excluded.is_none() {
+            b.cycle.take_off();
         }
         let (&(p, _), pos) = (ring_get(&self.own, k)?, ring_get(&self.all, k)?);
         let dt = t.clock.dt_ns as f64 * 1e-9;
@@ -296,33 +301,33 @@ impl ControllerCore {
             },
         };
         let d = (p - base).norm();
-        if b.mode == Mode::Working {
+        if b.cycle.mode() == Mode::Working {
+            // The energy now at the least: the newest state less the most the robot can have
+            // drawn since (hovering plus travel at the box's corner speed √2·v_max).
             let (e, s) = b.energy?;
             let since = k.saturating_sub(s) as f64 * dt;
             let worst = (model.cfg.hover_power_w
                 + model.cfg.travel_energy_j_per_m * std::f64::consts::SQRT_2 * params.cbf.max_speed_mps)
                 * since;
-            if e - worst > model.return_threshold_j(d) {
-                return None;
-            }
+            b.cycle.check_return(&model, e - worst, d)?;
             log::info!("robot {}: battery at {:.0} J, {d:.1} m from its base: flying home to charge", self.id, e);
-            b.mode = Mode::Returning;
         }
         if self.answered.is_some_and(|(ak, _)| k <= ak) {
             return Some(Vec::new());
         }
-        let u = match b.mode {
-            Mode::Returning if d > model.cfg.landing_radius_m => {
+        let landed = b.cycle.check_landing(&model, d).is_some();
+        let u = match b.cycle.mode() {
+            Mode::Returning => {
                 let me = self.me();
                 let others: Vec<Vec2> = (0..t.n).filter(|&i| i != me).map(|i| pos[i]).collect();
                 home_control(p, base, t.task.radius, &others, params, &mut self.scratch).cbf.u
             }
-            Mode::Returning => {
-                log::info!("robot {}: landed at its base, charging", self.id);
-                b.mode = Mode::Charging;
+            _ => {
+                if landed {
+                    log::info!("robot {}: landed at its base, charging", self.id);
+                }
                 v2(0.0, 0.0)
             }
-            _ => v2(0.0, 0.0),
         };
         let stamp = t.clock.stamp(k);
         self.out.commands += 1;
@@ -413,6 +418,10 @@ impl ControllerCore {
                 });
             }
         }
+        let battery = battery_of(a);
+        if battery.is_some() && self.pose_source == PoseSource::Patch {
+            return Err(AssignmentRefused::BatteryNeedsPoses { robot: self.id });
+        }
         let clock = clock_of(a)?;
         let n = a.robot_count as usize;
         let mates: Vec<usize> = a
@@ -435,12 +444,14 @@ impl ControllerCore {
             self.raster = None;
         }
         self.excluded = None;
+        // Batteries as the plan has them: the first plan with batteries turns the return rule on.
+        if let Some(cfg) = battery.filter(|_| self.battery.is_none()) {
+            self.enable_battery(cfg);
+        }
         if let Some(b) = self.battery.as_mut() {
             let at = a.robot_ids.iter().position(|&r| r == self.id);
             b.base = b.base.or(at.and_then(|k| a.robot_bases.get(k)).map(vec2));
-            if b.mode == Mode::Ready {
-                b.mode = Mode::Working;
-            }
+            b.cycle.take_off();
         }
         self.versions.retain(|&v, _| v > a.plan_version);
         let accepted = Accepted {
@@ -578,7 +589,7 @@ impl ControllerCore {
 
     /// The staleness check (the shell calls it a few times per `stale_after`).
     pub fn on_tick(&mut self, now: Moment) -> Vec<ControllerOutput> {
-        let battery_mode = self.battery.as_ref().map(|b| b.mode);
+        let battery_mode = self.battery_mode();
         if matches!(battery_mode, Some(Mode::Returning | Mode::Charging)) {
             // Away: silent (the allocator loses it), and it needs no patch.
             return Vec::new();
@@ -982,22 +993,36 @@ mod tests {
 
     #[test]
     fn a_low_battery_sends_the_robot_home_silently_lands_it_and_a_full_one_brings_it_back() {
-        let (_, _, plan) = setup();
+        let (_, _, mut plan) = setup();
+        let new = |source| {
+            ControllerCore::new(
+                1,
+                source,
+                SyncPolicy::Latest,
+                1,
+                Duration::from_secs(60),
+                HardwareFacts::default(),
+                GainOverrides::default(),
+            )
+        };
+        // A plan without batteries leaves the return rule off.
+        let mut c = new(PoseSource::Swarm);
+        for m in &assignment_messages(&plan, Time::ZERO) {
+            c.on_assignment(m).unwrap();
+        }
+        assert_eq!(c.battery_mode(), None);
+        // The batteries come in the assignment (the controller reads no config).
+        plan.battery = Some(BatteryConfig { enabled: true, ..Default::default() });
         let msgs = assignment_messages(&plan, Time::ZERO);
-        let mut c = ControllerCore::new(
-            1,
-            PoseSource::Swarm,
-            SyncPolicy::Latest,
-            1,
-            Duration::from_secs(60),
-            HardwareFacts::default(),
-            GainOverrides::default(),
-        );
-        let cfg = BatteryConfig { enabled: true, ..Default::default() };
-        c.enable_battery(cfg.clone());
+        // On patch positions a robot could not fly home: it refuses the plan.
+        let mut p = new(PoseSource::Patch);
+        let mine = &msgs[plan.region_of_robot[0]];
+        assert_eq!(p.on_assignment(mine), Err(AssignmentRefused::BatteryNeedsPoses { robot: 1 }));
+        let mut c = new(PoseSource::Swarm);
         for m in &msgs {
             c.on_assignment(m).unwrap();
         }
+        assert_eq!(c.battery_mode(), Some(Mode::Working));
         let clock = StepClock::new(plan.dt_s).unwrap();
         let base = plan.bases[0];
         let mut pos = plan.bases.clone();

@@ -67,10 +67,6 @@ pub struct ControllerOptions {
     /// A ControllerStatus every this many steps (≥ 1), and whenever the fallback or stale count or
     /// `inside_region` changes.
     pub status_every: u64,
-    /// Batteries (`adaptive.battery` of a config): read `/robot_N/battery_state` and fly home
-    /// by the return rule (needs positions from `/swarm/poses` or `/robot_N/pose`: a robot
-    /// flying home gets no patches). None: off.
-    pub battery: Option<coverage_core::battery::BatteryConfig>,
     pub ros: RosArgs,
 }
 
@@ -83,7 +79,6 @@ impl ControllerOptions {
             pose_source: PoseSource::default(),
             sync: SyncPolicy::default(),
             status_every: STATUS_EVERY,
-            battery: None,
             ros: RosArgs::default(),
         }
     }
@@ -151,11 +146,6 @@ pub async fn run_coverage_controller(
             "--sync latest answers each pose as it arrives: it needs --pose-source swarm or topic, not patch".into(),
         ));
     }
-    if opts.battery.is_some() && opts.pose_source == PoseSource::Patch {
-        return Err(NodeError::Usage(
-            "batteries need --pose-source swarm or topic: a robot flying home to charge gets no patches".into(),
-        ));
-    }
     let table = controller_param_table(&opts)?;
     let stale_after = table
         .value("stale_after_ms")
@@ -172,7 +162,7 @@ pub async fn run_coverage_controller(
         approach_gain_per_s: start_gain("approach_gain_per_s"),
         barrier_gain: start_gain("barrier_gain"),
     };
-    let mut core = ControllerCore::new(
+    let core = ControllerCore::new(
         opts.robot as u32,
         opts.pose_source,
         opts.sync,
@@ -181,9 +171,6 @@ pub async fn run_coverage_controller(
         facts,
         gains,
     );
-    if let Some(b) = &opts.battery {
-        core.enable_battery(b.clone());
-    }
     let decl = NodeDecl::new(&opts.ros, topics::controller_node_name(opts.robot), table);
-    drive(ctx, decl, ControllerNode::new(core, opts.robot, opts.pose_source, opts.battery.is_some()), shutdown).await
+    drive(ctx, decl, ControllerNode::new(core, opts.robot, opts.pose_source), shutdown).await
 }

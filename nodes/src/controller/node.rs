@@ -35,7 +35,6 @@ pub struct ControllerNode {
     pub core: ControllerCore,
     robot: usize,
     pose_source: PoseSource,
-    battery: bool,
     outs: Option<(Out<TwistStamped>, Out<ControllerStatus>)>,
     stale_check: Every,
     /// "Waiting for the assignment" every 5 s until it comes.
@@ -43,13 +42,12 @@ pub struct ControllerNode {
 }
 
 impl ControllerNode {
-    pub fn new(core: ControllerCore, robot: usize, pose_source: PoseSource, battery: bool) -> ControllerNode {
+    pub fn new(core: ControllerCore, robot: usize, pose_source: PoseSource) -> ControllerNode {
         let stale_check = Every::now(Moment::ZERO, stale_check_period(core.stale_after));
         ControllerNode {
             core,
             robot,
             pose_source,
-            battery,
             outs: None,
             stale_check,
             waiting: Every::starting(Moment::ZERO, Duration::from_secs(5)),
@@ -103,7 +101,9 @@ impl NodeCore for ControllerNode {
             io.subscribe(topics::POSES, 1, Check::Validate, I::Poses);
         }
         io.subscribe(&topics::density_patch(r), 1, Check::Validate, I::Patch);
-        if self.battery {
+        // Batteries come with the plan; a robot on patch positions cannot fly home (it refuses
+        // such a plan), so only the others listen to their battery.
+        if self.pose_source != PoseSource::Patch {
             io.subscribe(&topics::battery_state(r), 1, Check::Validate, I::Battery);
         }
         self.outs = Some((io.advertise(&topics::cmd_vel(r), 1), io.advertise(&topics::controller_status(r), 1)));
