@@ -159,7 +159,7 @@ pub const TOPICS: &[TopicSpec] = &[
         type_name: "sensor_msgs/msg/BatteryState",
         qos: QosClass::Stream,
         publisher: "swarm_sim (with `adaptive.battery`)",
-        subscribers: "coverage_controller (with `--config` and `adaptive.battery`), external tools",
+        subscribers: "coverage_controller (with `--pose-source swarm\\|topic`; acts on it when the plan has batteries), external tools",
     },
     TopicSpec {
         name: "/clock",
