@@ -268,7 +268,7 @@ impl RobotBattery {
             }
             Mode::Charging => {
                 self.stats.charging_s += dt;
-                self.energy_j = (self.energy_j + model.cfg.charge_power_w * dt).min(model.cfg.capacity_j());
+                self.energy_j = model.physics_step(self.energy_j, Vec2::zeros(), true);
                 self.cycle.check_charged(self.energy_j >= model.cfg.capacity_j())
             }
             _ => None,
