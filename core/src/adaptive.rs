@@ -31,6 +31,7 @@ use crate::geom::{Field, GridCell, Vec2};
 use crate::layer1::Layer1Plan;
 use crate::maco::{maco, MacoParams};
 use crate::region::Region;
+use crate::steps::{run_steps, StepPlan, Stepper};
 use crate::world::{allocation_problem, density_models, partition, World};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
@@ -497,9 +498,6 @@ pub fn run_adaptive_holes(
     let mut w = build_world(config, sc, l, &bases, &a);
     let plan = plan_of(config, sc, l, start, bases.clone(), &a);
     let n = bases.len();
-    let dt = config.simulation.dt_s;
-    let steps = (duration_s / dt).round() as u64;
-    let every = config.simulation.record_every();
     let cfg = &config.adaptive.reallocation;
     let inputs = Layer1Inputs {
         field: config.field(),
@@ -508,52 +506,95 @@ pub fn run_adaptive_holes(
         maco: config.allocation.maco.clone(),
         regions: l,
     };
-    let mut re = Reallocator::new(inputs, plan, sc.partitions[&l].models.clone(), cfg, 0.0);
-    let mut alive = vec![true; n];
-    let mut done = vec![false; events.len()];
-    let mut run = AdaptiveRun {
-        scenario: sc.name.clone(),
-        regions: l,
-        start,
-        reallocation,
-        t_s: Vec::new(),
-        zeta: Vec::new(),
-        plans: Vec::new(),
-        plan_robots: Vec::new(),
-        travel_m: Vec::new(),
-        min_distance_m: f64::INFINITY,
-        battery: Vec::new(),
-    };
+    let re = Reallocator::new(inputs, plan, sc.partitions[&l].models.clone(), cfg, 0.0);
     // Batteries (off: nothing below touches them, the run is today's).
     let bmodel = config.adaptive.battery.enabled.then(|| config.battery_model());
-    let mut batt: Vec<crate::battery::RobotBattery> = match &bmodel {
+    let batt: Vec<crate::battery::RobotBattery> = match &bmodel {
         Some(m) => (0..n).map(|i| crate::battery::RobotBattery::new(m, i, n)).collect(),
         None => Vec::new(),
     };
-    let field = config.field();
-    let radii = sc.radii.clone();
-    let mut holes_done = holes.is_none();
-    // Without the replacement: φ of the new grids, sensed by every flying robot.
-    let mut observer: Option<Vec<DensityState>> = None;
-    let sample = |w: &World, obs: &Option<Vec<DensityState>>, run: &mut AdaptiveRun| {
-        run.t_s.push(w.time_s());
-        run.zeta.push(match obs {
+    let mut s = AdaptiveSteps {
+        dt: config.simulation.dt_s,
+        field: config.field(),
+        radii: sc.radii.clone(),
+        bases,
+        events,
+        done: vec![false; events.len()],
+        alive: vec![true; n],
+        reallocation,
+        re,
+        bmodel,
+        batt,
+        holes,
+        holes_done: holes.is_none(),
+        observer: None,
+        before: None,
+        run: AdaptiveRun {
+            scenario: sc.name.clone(),
+            regions: l,
+            start,
+            reallocation,
+            t_s: Vec::new(),
+            zeta: Vec::new(),
+            plans: Vec::new(),
+            plan_robots: Vec::new(),
+            travel_m: Vec::new(),
+            min_distance_m: f64::INFINITY,
+            battery: Vec::new(),
+        },
+    };
+    run_steps(&mut w, StepPlan::of(&config.simulation, duration_s), &mut s);
+    let mut run = s.run;
+    run.battery = s.batt.into_iter().map(|b| b.stats).collect();
+    run.travel_m = w.travel().to_vec();
+    run.min_distance_m = w.min_distance();
+    run
+}
+
+/// What [`run_adaptive_holes`] does around each step: the map change, the robot events, the
+/// batteries and the allocator before it; the observer's φ and the batteries' drain after it.
+struct AdaptiveSteps<'a> {
+    dt: f64,
+    field: Field,
+    radii: Vec<f64>,
+    bases: Vec<Vec2>,
+    events: &'a [RobotEvent],
+    done: Vec<bool>,
+    alive: Vec<bool>,
+    reallocation: bool,
+    re: Reallocator,
+    bmodel: Option<crate::battery::BatteryModel>,
+    batt: Vec<crate::battery::RobotBattery>,
+    holes: Option<&'a HolesChange>,
+    holes_done: bool,
+    /// Without the replacement: φ of the new grids, sensed by every flying robot.
+    observer: Option<Vec<DensityState>>,
+    /// The positions before the step (for the observer).
+    before: Option<Vec<Vec2>>,
+    run: AdaptiveRun,
+}
+
+impl Stepper for AdaptiveSteps<'_> {
+    fn record(&mut self, w: &World, _: u64) {
+        self.run.t_s.push(w.time_s());
+        self.run.zeta.push(match &self.observer {
             Some(o) => crate::world::zeta(&o.iter().map(|d| d.coverage_integrals()).collect::<Vec<_>>()).0,
             None => w.coverage_ratio().0,
         });
-    };
-    sample(&w, &observer, &mut run);
-    for k in 1..=steps {
-        let t = (k - 1) as f64 * dt;
-        if let Some(h) = holes.filter(|h| !holes_done && h.t_s <= t + 1e-9) {
-            holes_done = true;
+    }
+
+    fn before(&mut self, w: &mut World, k: u64) {
+        let (n, t) = (self.bases.len(), (k - 1) as f64 * self.dt);
+        let (bases, run, reallocation) = (&self.bases, &mut self.run, self.reallocation);
+        if let Some(h) = self.holes.filter(|h| !self.holes_done && h.t_s <= t + 1e-9) {
+            self.holes_done = true;
             let pos = w.positions().to_vec();
-            let mut target = if h.replace { None } else { Some(re.clone()) };
-            let r = target.as_mut().unwrap_or(&mut re);
+            let mut target = if h.replace { None } else { Some(self.re.clone()) };
+            let r = target.as_mut().unwrap_or(&mut self.re);
             if let Ok((p, fresh)) = r.retarget(t, &h.targets, &pos) {
                 let p = p.clone();
                 let models = r.current_partition().models.clone();
-                let states = carry_states_fresh(w.densities(), &models, &field, w.step_index(), &fresh);
+                let states = carry_states_fresh(w.densities(), &models, &self.field, w.step_index(), &fresh);
                 if h.replace {
                     let tasks: Vec<Option<crate::coverage::RobotTask>> =
                         (0..n).map(|i| (p.region_of_robot[i] != UNASSIGNED).then(|| p.robot_task(i))).collect();
@@ -562,20 +603,20 @@ pub fn run_adaptive_holes(
                     run.plan_robots.push((0..n).filter(|&i| tasks[i].is_some()).collect());
                     w.reassign(tasks, states);
                 } else {
-                    observer = Some(states);
+                    self.observer = Some(states);
                 }
             }
         }
-        for (e, d) in events.iter().zip(done.iter_mut()) {
+        for (e, d) in self.events.iter().zip(self.done.iter_mut()) {
             if !*d && e.t_s <= t + 1e-9 && e.robot < n {
                 *d = true;
                 match e.kind {
                     EventKind::Lost => {
-                        alive[e.robot] = false;
+                        self.alive[e.robot] = false;
                         w.set_active(e.robot, false, None);
                     }
                     EventKind::Returned => {
-                        alive[e.robot] = true;
+                        self.alive[e.robot] = true;
                         // Static: back to its first region at once; adaptive: waits at its base
                         // until the allocator takes it in.
                         w.set_active(e.robot, !reallocation, Some(bases[e.robot]));
@@ -583,61 +624,61 @@ pub fn run_adaptive_holes(
                 }
             }
         }
-        if let Some(m) = &bmodel {
+        if let Some(m) = &self.bmodel {
             use crate::battery::{Mode, Transition};
-            for i in (0..n).filter(|&i| alive[i]) {
+            for i in (0..n).filter(|&i| self.alive[i]) {
                 let d = (w.positions()[i] - bases[i]).norm();
-                match batt[i].before_step(m, t, d) {
+                match self.batt[i].before_step(m, t, d) {
                     Some(Transition::GoHome) => {
                         w.set_homing(i, Some(bases[i]));
-                        re.leave(i);
+                        self.re.leave(i);
                     }
                     // Without re-allocation a charged robot resumes its region at once.
                     Some(Transition::Charged) if !reallocation => {
-                        batt[i].take_off();
+                        self.batt[i].take_off();
                         w.set_active(i, true, None);
                     }
                     _ => {}
                 }
                 // With re-allocation a charged robot waits landed until a plan holds it.
                 if reallocation
-                    && batt[i].mode() == Mode::Ready
-                    && re.liveness().members()[i]
-                    && re.plan().region_of_robot[i] != UNASSIGNED
+                    && self.batt[i].mode() == Mode::Ready
+                    && self.re.liveness().members()[i]
+                    && self.re.plan().region_of_robot[i] != UNASSIGNED
                 {
-                    batt[i].take_off();
+                    self.batt[i].take_off();
                     w.set_active(i, true, None);
                 }
             }
         }
         if reallocation {
-            for (i, &on) in alive.iter().enumerate() {
+            for (i, &on) in self.alive.iter().enumerate() {
                 // A robot flying home or charging is silent (it left); a charged one reports.
-                let away = batt.get(i).is_some_and(|b| {
+                let away = self.batt.get(i).is_some_and(|b| {
                     matches!(b.mode(), crate::battery::Mode::Returning | crate::battery::Mode::Charging)
                 });
                 if on && !away {
-                    re.heard(i, t);
+                    self.re.heard(i, t);
                 }
             }
             let pos = w.positions().to_vec();
-            let old_l = re.plan().l();
-            if let Some(p) = re.poll(t, &pos) {
+            let old_l = self.re.plan().l();
+            if let Some(p) = self.re.poll(t, &pos) {
                 let p = p.clone();
                 let tasks: Vec<Option<crate::coverage::RobotTask>> =
                     (0..n).map(|i| (p.region_of_robot[i] != UNASSIGNED).then(|| p.robot_task(i))).collect();
                 let states = if p.l() == old_l {
                     w.densities().to_vec()
                 } else {
-                    let models = re.current_partition().models.clone();
-                    carry_states(w.densities(), &models, config.field().min, w.step_index())
+                    let models = self.re.current_partition().models.clone();
+                    carry_states(w.densities(), &models, self.field.min, w.step_index())
                 };
                 let members = tasks.iter().filter(|t| t.is_some()).count();
                 run.plans.push((t, p.version, p.l(), members));
                 run.plan_robots.push((0..n).filter(|&i| tasks[i].is_some()).collect());
                 for (i, task) in tasks.iter().enumerate() {
                     if task.is_some() {
-                        if let Some(b) = batt.get_mut(i) {
+                        if let Some(b) = self.batt.get_mut(i) {
                             b.take_off();
                         }
                     }
@@ -645,36 +686,32 @@ pub fn run_adaptive_holes(
                 w.reassign(tasks, states);
             }
         }
-        let before = observer.as_ref().map(|_| w.positions().to_vec());
-        w.step();
-        if let (Some(obs), Some(pos)) = (observer.as_mut(), before) {
-            let team: Vec<(usize, f64)> = (0..n).filter(|&i| w.active()[i]).map(|i| (i, radii[i])).collect();
+        self.before = self.observer.as_ref().map(|_| w.positions().to_vec());
+    }
+
+    fn after(&mut self, w: &mut World, k: u64) {
+        let n = self.bases.len();
+        if let (Some(obs), Some(pos)) = (self.observer.as_mut(), self.before.take()) {
+            let team: Vec<(usize, f64)> = (0..n).filter(|&i| w.active()[i]).map(|i| (i, self.radii[i])).collect();
             for d in obs.iter_mut() {
                 crate::world::step_region(d, &team, &pos, &[]);
             }
         }
-        if let Some(m) = &bmodel {
-            let t_end = k as f64 * dt;
+        if let Some(m) = &self.bmodel {
+            let t_end = k as f64 * self.dt;
             for i in 0..n {
-                if !(alive[i] && w.active()[i]) {
+                if !(self.alive[i] && w.active()[i]) {
                     continue;
                 }
                 let u = w.last_outputs()[i].cbf.u;
-                let d = (w.positions()[i] - bases[i]).norm();
-                if batt[i].after_step(m, t_end, u, d) == Some(crate::battery::Transition::Landed) {
+                let d = (w.positions()[i] - self.bases[i]).norm();
+                if self.batt[i].after_step(m, t_end, u, d) == Some(crate::battery::Transition::Landed) {
                     w.set_homing(i, None);
-                    w.set_active(i, false, Some(bases[i]));
+                    w.set_active(i, false, Some(self.bases[i]));
                 }
             }
         }
-        if k % every == 0 || k == steps {
-            sample(&w, &observer, &mut run);
-        }
     }
-    run.battery = batt.into_iter().map(|b| b.stats).collect();
-    run.travel_m = w.travel().to_vec();
-    run.min_distance_m = w.min_distance();
-    run
 }
 
 #[cfg(test)]

@@ -153,10 +153,15 @@ pub struct SimulationConfig {
     pub record_interval_s: f64,
 }
 
+/// round(duration / dt): the step count of every run ([`crate::steps::StepPlan`]'s).
+pub fn step_count(duration_s: f64, dt_s: f64) -> u64 {
+    (duration_s / dt_s).round() as u64
+}
+
 impl SimulationConfig {
     /// Number of steps in a run.
     pub fn steps(&self) -> u64 {
-        (self.duration_s / self.dt_s).round() as u64
+        step_count(self.duration_s, self.dt_s)
     }
     /// Steps between two records.
     pub fn record_every(&self) -> u64 {

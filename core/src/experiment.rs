@@ -7,6 +7,7 @@ use crate::density::DensityModel;
 use crate::geom::{GridCell, Vec2};
 use crate::layer1::Layer1Plan;
 use crate::record::{um, RunRecord, Samples, Seeds};
+use crate::steps::{run_steps, StepPlan, Stepper};
 use crate::world::{assign, density_models, partition, robot_tasks, Assignment, Partition, World};
 use rayon::prelude::*;
 
@@ -240,29 +241,35 @@ pub fn run_one_observed(
     l: usize,
     start: usize,
     duration_s: f64,
-    mut observer: Option<&mut dyn RunObserver>,
+    observer: Option<&mut dyn RunObserver>,
 ) -> RunRecord {
     let t0 = Instant::now();
     let (bases, a) = allocate_start(config, sc, l, start);
     let mut w = build_world(config, sc, l, &bases, &a);
-    let dt = config.simulation.dt_s;
-    let steps = (duration_s / dt).round() as u64;
-    let every = config.simulation.record_every();
-    let mut rec = Recorder::new(bases.len(), l);
-    rec.sample_world(&w);
-    if let Some(o) = observer.as_deref_mut() {
-        o.state(&w);
+    /// The run's record, and the observer shown every state.
+    struct Recording<'o> {
+        rec: Recorder,
+        observer: Option<&'o mut dyn RunObserver>,
     }
-    for k in 1..=steps {
-        w.step();
-        if let Some(o) = observer.as_deref_mut() {
-            o.stepped(&w);
-            o.state(&w);
+    impl Stepper for Recording<'_> {
+        fn after(&mut self, w: &mut World, _: u64) {
+            if let Some(o) = self.observer.as_deref_mut() {
+                o.stepped(w);
+                o.state(w);
+            }
         }
-        if k % every == 0 || k == steps {
-            rec.sample_world(&w);
+        fn record(&mut self, w: &World, k: u64) {
+            self.rec.sample_world(w);
+            if k == 0 {
+                if let Some(o) = self.observer.as_deref_mut() {
+                    o.state(w);
+                }
+            }
         }
     }
+    let mut s = Recording { rec: Recorder::new(bases.len(), l), observer };
+    run_steps(&mut w, StepPlan::of(&config.simulation, duration_s), &mut s);
+    let rec = s.rec;
     let mut r = record_skeleton(config, sc, l, start, &bases, &a, duration_s);
     r.samples = rec.samples;
     r.travel_m = w.travel().to_vec();

@@ -3,6 +3,8 @@
 
 use crate::config::Config;
 use crate::experiment::{allocate_start, build_world, prepare, ExperimentError};
+use crate::steps::{run_steps, StepPlan, Stepper};
+use crate::world::World;
 
 /// Data of Fig. 8: density maps and trajectories of one run over its first seconds.
 #[derive(Clone, Debug)]
@@ -35,24 +37,37 @@ pub fn fig8_example(config: &Config) -> Result<Option<Fig8Data>, ExperimentError
     let mut w = build_world(config, &prepared, l, &bases, &a);
     let dt = config.simulation.dt_s;
     let snap_every = (15.0 / dt).round() as u64;
-    let end = 3 * snap_every;
-    let every = config.simulation.record_every();
     let field = config.field();
-    let mut snapshots = Vec::new();
-    let mut traj: Vec<Vec<[f64; 2]>> = vec![Vec::new(); bases.len()];
-    for k in 0..=end {
-        if k % snap_every == 0 {
-            snapshots.push((w.time_s(), w.densities().iter().map(|d| d.snapshot()).collect()));
-        }
-        if k % every == 0 {
-            for (i, p) in w.positions().iter().enumerate() {
-                traj[i].push([p.x, p.y]);
-            }
-        }
-        if k < end {
-            w.step();
+    /// Density snapshots every 15 s and the positions at every record.
+    struct Snapshots {
+        snap_every: u64,
+        snapshots: Vec<(f64, Vec<Vec<f64>>)>,
+        traj: Vec<Vec<[f64; 2]>>,
+    }
+    impl Snapshots {
+        fn snapshot(&mut self, w: &World) {
+            self.snapshots.push((w.time_s(), w.densities().iter().map(|d| d.snapshot()).collect()));
         }
     }
+    impl Stepper for Snapshots {
+        fn after(&mut self, w: &mut World, k: u64) {
+            if k.is_multiple_of(self.snap_every) {
+                self.snapshot(w);
+            }
+        }
+        fn record(&mut self, w: &World, k: u64) {
+            if k == 0 {
+                self.snapshot(w);
+            }
+            for (i, p) in w.positions().iter().enumerate() {
+                self.traj[i].push([p.x, p.y]);
+            }
+        }
+    }
+    let mut s = Snapshots { snap_every, snapshots: Vec::new(), traj: vec![Vec::new(); bases.len()] };
+    let steps = StepPlan { steps: 3 * snap_every, record_every: config.simulation.record_every() };
+    run_steps(&mut w, steps, &mut s);
+    let Snapshots { snapshots, traj, .. } = s;
     let pp = &prepared.partitions[&l];
     Ok(Some(Fig8Data {
         scenario: prepared.name.clone(),

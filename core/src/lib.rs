@@ -29,6 +29,7 @@ pub mod record;
 pub mod region;
 pub mod rng;
 pub mod sensing;
+pub mod steps;
 pub mod targets;
 pub mod world;
 

@@ -13,6 +13,7 @@ use crate::viz;
 use coverage_core::config::Config;
 use coverage_core::experiment::{layer1_plan, PreparedScenario, RunId, RunObserver, RunTap};
 use coverage_core::geom::Vec2;
+use coverage_core::steps::StepPlan;
 use coverage_core::world::{min_pairwise_distance, World};
 use coverage_msgs::builtin_interfaces::Time;
 use ros2_client::dds::rustdds::{no_key::SerializerAdapter, CDRSerializerAdapter};
@@ -130,7 +131,7 @@ impl HeadlessBag {
         let schedule = Schedule {
             robots: n,
             regions: l,
-            steps: (duration_s / dt).round() as u64,
+            steps: StepPlan::new(duration_s, dt, plan.record_every).steps,
             clock_every: opts.clock_every.max(1),
             status_every: plan.record_every.max(1),
             diagnostics_every: every_steps(opts.diagnostics_rate_hz, dt),

@@ -15,6 +15,7 @@ use coverage_core::cbf::CbfStats;
 use coverage_core::experiment::Recorder;
 use coverage_core::geom::{v2, Vec2};
 use coverage_core::record::RunRecord;
+use coverage_core::steps::StepPlan;
 use coverage_core::world::{integrate, min_pairwise_distance, zeta};
 use coverage_msgs::coverage_swarm_msgs::{RegionAssignment, RegionStatus};
 use coverage_msgs::diagnostic_msgs::DiagnosticArray;
@@ -211,6 +212,7 @@ fn record_of(g: &Gathered) -> Result<RunRecord, String> {
     }
     let mut r = plan.record_skeleton(steps as f64 * dt);
     let every = plan.record_every.max(1);
+    let schedule = StepPlan { steps, record_every: every };
     let umax = plan.control.cbf.max_speed_mps;
     let mut rec = Recorder::new(n, l);
     let mut parts = vec![(0.0, 0.0); l];
@@ -226,7 +228,7 @@ fn record_of(g: &Gathered) -> Result<RunRecord, String> {
                 *p = *g.status.get(&(k, j)).ok_or_else(|| format!("no /region_{}/status of step {k}", j + 1))?;
             }
         }
-        if k.is_multiple_of(every) || k == steps {
+        if schedule.records(k) {
             let (z, per) = zeta(&parts);
             rec.sample(k as f64 * dt, z, &per, pos);
         }

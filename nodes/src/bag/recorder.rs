@@ -410,21 +410,7 @@ impl SimBag {
     }
 
     fn build(&mut self, core: &SimCore, malformed: u64, foreign: u64, last: bool) -> DiagnosticArray {
-        let qp: Vec<coverage_core::cbf::CbfStats> = core
-            .last_ctl
-            .iter()
-            .map(|c| {
-                c.as_ref().map_or_else(Default::default, |c| coverage_core::cbf::CbfStats {
-                    solves: c.qp_solves,
-                    clamped: c.qp_clamped,
-                    solved: c.qp_solved,
-                    almost_solved: c.qp_almost_solved,
-                    fallbacks: c.qp_fallbacks,
-                    binding_rows_total: c.qp_binding_rows_total,
-                    max_iterations: c.qp_max_iterations,
-                })
-            })
-            .collect();
+        let qp = core.solver_counts();
         let o = &core.out;
         let view = SimView {
             step: core.k,

@@ -26,6 +26,7 @@ use coverage_core::experiment::Recorder;
 use coverage_core::geom::{v2, Vec2};
 use coverage_core::layer1::Layer1Plan;
 use coverage_core::record::RunRecord;
+use coverage_core::steps::StepPlan;
 use coverage_core::world::{integrate, min_pairwise_distance, zeta};
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionStatus};
 use coverage_msgs::geometry_msgs::TwistStamped;
@@ -119,8 +120,8 @@ pub struct SimCore {
     pub clock: StepClock,
     /// Steps to run.
     pub steps: u64,
-    /// Record every this many steps.
-    every: u64,
+    /// The step count and the record rule (the headless runner's).
+    schedule: StepPlan,
     /// Region statuses come at these steps (lockstep waits for them only there).
     zeta_every: u64,
     umax: f64,
@@ -180,11 +181,12 @@ impl SimCore {
         if !(duration_s.is_finite() && duration_s >= dt) {
             return Err(SimSetupError::TooShort { duration_s, dt_s: dt });
         }
-        let steps = (duration_s / dt).round();
-        if steps > crate::window::MAX_STEP as f64 {
-            return Err(SimSetupError::TooLong { duration_s, dt_s: dt, steps });
+        let every = if record_every_step { 1 } else { plan.record_every };
+        let schedule = StepPlan::new(duration_s, dt, every);
+        if schedule.steps > crate::window::MAX_STEP {
+            return Err(SimSetupError::TooLong { duration_s, dt_s: dt, steps: (duration_s / dt).round() });
         }
-        let steps = steps as u64;
+        let steps = schedule.steps;
         let (n, l) = (plan.robots(), plan.l());
         let mut record = plan.record_skeleton(duration_s);
         record.engine = match mode {
@@ -198,7 +200,7 @@ impl SimCore {
             mode,
             clock,
             steps,
-            every: if record_every_step { 1 } else { plan.record_every.max(1) },
+            schedule,
             zeta_every: plan.record_every.max(1),
             umax: plan.control.cbf.max_speed_mps,
             keep_trajectory,
@@ -492,7 +494,7 @@ impl SimCore {
     /// Step k is complete: records it; returns false when it was the last (the run is done).
     pub fn record_step(&mut self) -> bool {
         let k = self.k;
-        if k.is_multiple_of(self.every) || k == self.steps {
+        if self.schedule.records(k) {
             let (z, per) = zeta(&self.zeta_parts);
             self.rec.sample(k as f64 * self.plan.dt_s, z, &per, &self.pos);
         }
@@ -595,18 +597,9 @@ impl SimCore {
         self.min_d
     }
 
-    /// The finished record: samples, travel, distance and each controller's solver counts as of
-    /// its latest status (lockstep: the status of the final step, exactly the run's).
-    pub fn finish(mut self, wall: Duration) -> SimOutcome {
-        self.out.steps = self.k;
-        self.out.battery_j = self.battery.as_ref().map(|b| b.energy_j.clone()).unwrap_or_default();
-        self.rec.samples.t_s.shrink_to_fit();
-        let mut out = self.out;
-        out.record.samples = self.rec.samples;
-        out.record.travel_m = self.travel;
-        out.record.min_distance_m = self.min_d;
-        out.record.qp = self
-            .last_ctl
+    /// Each robot's solver counts as of its controller's latest status (zero before one came).
+    pub fn solver_counts(&self) -> Vec<CbfStats> {
+        self.last_ctl
             .iter()
             .map(|c| {
                 c.as_ref().map_or_else(CbfStats::default, |c| CbfStats {
@@ -619,7 +612,21 @@ impl SimCore {
                     max_iterations: c.qp_max_iterations,
                 })
             })
-            .collect();
+            .collect()
+    }
+
+    /// The finished record: samples, travel, distance and each controller's solver counts as of
+    /// its latest status (lockstep: the status of the final step, exactly the run's).
+    pub fn finish(mut self, wall: Duration) -> SimOutcome {
+        self.out.steps = self.k;
+        self.out.battery_j = self.battery.as_ref().map(|b| b.energy_j.clone()).unwrap_or_default();
+        self.rec.samples.t_s.shrink_to_fit();
+        let qp = self.solver_counts();
+        let mut out = self.out;
+        out.record.samples = self.rec.samples;
+        out.record.travel_m = self.travel;
+        out.record.min_distance_m = self.min_d;
+        out.record.qp = qp;
         out.wall_time = wall;
         out.record.wall_time_s = wall.as_secs_f64();
         out
