@@ -18,9 +18,9 @@ pub enum ExperimentError {
     Invalid(String),
     #[error(transparent)]
     Config(#[from] crate::ConfigError),
-    /// A [`RunTap`] failed (its message names the run and what failed).
+    /// A [`RunTap`] failed (its error names what failed).
     #[error("{0}")]
-    Tap(String),
+    Tap(Box<dyn std::error::Error + Send + Sync>),
 }
 
 type Result<T> = std::result::Result<T, ExperimentError>;
@@ -205,10 +205,16 @@ pub trait RunObserver {
 /// the run (a bag per run is written this way); called on the worker threads.
 pub trait RunTap: Sync {
     type Observer: RunObserver;
+    type Error: std::error::Error + Send + Sync + 'static;
     /// The observer of run `id` (of `config`, its sweep point's config).
-    fn open(&self, id: RunId, config: &Config, sc: &PreparedScenario) -> std::result::Result<Self::Observer, String>;
+    fn open(
+        &self,
+        id: RunId,
+        config: &Config,
+        sc: &PreparedScenario,
+    ) -> std::result::Result<Self::Observer, Self::Error>;
     /// Ends run `id`'s observer once the run is complete.
-    fn close(&self, id: RunId, observer: Self::Observer) -> std::result::Result<(), String>;
+    fn close(&self, id: RunId, observer: Self::Observer) -> std::result::Result<(), Self::Error>;
 }
 
 /// A [`RunTap`] that observes nothing.
@@ -221,10 +227,11 @@ impl RunObserver for NoTap {
 
 impl RunTap for NoTap {
     type Observer = NoTap;
-    fn open(&self, _: RunId, _: &Config, _: &PreparedScenario) -> std::result::Result<NoTap, String> {
+    type Error = std::convert::Infallible;
+    fn open(&self, _: RunId, _: &Config, _: &PreparedScenario) -> std::result::Result<NoTap, Self::Error> {
         Ok(NoTap)
     }
-    fn close(&self, _: RunId, _: NoTap) -> std::result::Result<(), String> {
+    fn close(&self, _: RunId, _: NoTap) -> std::result::Result<(), Self::Error> {
         Ok(())
     }
 }
@@ -452,9 +459,10 @@ impl PreparedExperiment {
     /// One run of a prepared scenario: its point's config, with the point's swept values in the
     /// record, observed by `tap`'s observer of the run.
     fn run_tapped<T: RunTap>(&self, id: RunId, sc: &PreparedScenario, tap: &T) -> Result<RunRecord> {
-        let mut o = tap.open(id, &self.points[id.point].config, sc).map_err(ExperimentError::Tap)?;
+        let tapped = |e: T::Error| ExperimentError::Tap(Box::new(e));
+        let mut o = tap.open(id, &self.points[id.point].config, sc).map_err(tapped)?;
         let r = self.run_observed(id, sc, Some(&mut o));
-        tap.close(id, o).map_err(ExperimentError::Tap)?;
+        tap.close(id, o).map_err(tapped)?;
         Ok(r)
     }
 

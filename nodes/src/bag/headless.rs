@@ -68,21 +68,21 @@ impl BagTap {
 
 impl RunTap for BagTap {
     type Observer = HeadlessBag;
+    type Error = BagError;
 
-    fn open(&self, id: RunId, config: &Config, sc: &PreparedScenario) -> Result<HeadlessBag, String> {
+    fn open(&self, id: RunId, config: &Config, sc: &PreparedScenario) -> Result<HeadlessBag, BagError> {
         let dir = self.bag_dir(id, &sc.name);
         // A bag left by an interrupted run of this experiment: the run is run again.
         if dir.exists() {
-            std::fs::remove_dir_all(&dir)
-                .map_err(|e| format!("removing the bag {} of an earlier try: {e}", dir.display()))?;
+            std::fs::remove_dir_all(&dir).map_err(|source| BagError::Io { path: dir.clone(), source })?;
         }
         let opts = HeadlessBagOptions { dir, ..self.options.clone() };
         let duration_s = self.duration_s.unwrap_or(config.simulation.duration_s);
-        HeadlessBag::create(config, sc, id.regions, id.start, duration_s, &opts).map_err(|e| e.to_string())
+        HeadlessBag::create(config, sc, id.regions, id.start, duration_s, &opts)
     }
 
-    fn close(&self, _: RunId, bag: HeadlessBag) -> Result<(), String> {
-        bag.finish().map(|_| ()).map_err(|e| e.to_string())
+    fn close(&self, _: RunId, bag: HeadlessBag) -> Result<(), BagError> {
+        bag.finish().map(|_| ())
     }
 }
 
