@@ -27,6 +27,7 @@ launch:
   - arg: { name: "keystore", default: "$(dirname)/../out/keystore", description: "the keystore (swarm_keystore create-swarm)" }
   - arg: { name: "security_strategy", default: "Enforce", description: "Enforce: refuse to start without valid credentials; Permissive: start unsecured with a warning" }
   - arg: { name: "bag", default: "", description: "record the run into this rosbag2 (MCAP) directory, which must not exist ('' = off; docs/bags.md)" }
+  - arg: { name: "use_sim_time", default: "false", description: "task_allocator and the density servers on swarm_sim's /clock: with bag:=, two runs of one plan give byte-identical bags" }
   - group:
       if: "$(var security)"
       scoped: false
@@ -42,6 +43,8 @@ launch:
       args: "--config $(var config) --scenario $(var scenario) --regions $(var regions) --start $(var start)"
       ros_args: "--enclave /task_allocator"
       on_exit: shutdown
+      param:
+        - { name: "use_sim_time", value: "$(var use_sim_time)" }
   - for_each:
       var: "region"
       range: "1..$(var regions)"
@@ -55,6 +58,8 @@ launch:
             ros_args: "--enclave /region_$(var region)/density_server"
             respawn: "$(var respawn)"
             respawn_delay: "$(var respawn_delay)"
+            param:
+              - { name: "use_sim_time", value: "$(var use_sim_time)" }
   - for_each:
       var: "robot"
       range: "1..$(var robots)"

@@ -66,3 +66,37 @@ fn paper_spec_with_four_regions_runs_the_nodes_in_lockstep_and_the_record_equals
     assert_eq!(r.travel_m, h.travel_m);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `bag:=` with `use_sim_time:=true`: the allocator and the density servers follow swarm_sim's
+/// `/clock`, so two launches of one plan record byte-identical bags (docs/bags.md).
+#[test]
+fn paper_spec_bags_on_sim_time_are_byte_identical() {
+    let swarm = PathBuf::from(env!("CARGO_BIN_EXE_swarm"));
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let out = std::env::temp_dir().join(format!("swarm-launch-bags-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let launch = |name: &str| {
+        // The same bag name (it is written into the bag) in two directories.
+        let bag = out.join(name).join("run");
+        let o = Command::new(&swarm)
+            .args(["launch", root.join("launch_specs/paper.yaml").to_str().unwrap()])
+            .args(["regions:=2", "duration:=1.0", "stale_after_ms:=5000", "use_sim_time:=true"])
+            .arg(format!("record:={}", out.join(format!("{name}.jsonl")).display()))
+            .arg(format!("bag:={}", bag.display()))
+            .env("ROS_DOMAIN_ID", "72")
+            .env("RUST_LOG", "warn")
+            .current_dir(&root)
+            .output()
+            .unwrap();
+        let se = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "launch failed:\n{se}");
+        let file = |f: &str| std::fs::read(bag.join(f)).unwrap_or_else(|e| panic!("{}/{f}: {e}", bag.display()));
+        (file("run_0.mcap"), file("metadata.yaml"))
+    };
+    let (a, b) = (launch("a"), launch("b"));
+    assert!(a.0.len() > 10_000, "a bag with the run in it: {} B", a.0.len());
+    assert!(a.0 == b.0, "the MCAP files differ ({} B and {} B)", a.0.len(), b.0.len());
+    assert!(a.1 == b.1, "metadata.yaml differs:\n{}\n{}", String::from_utf8_lossy(&a.1), String::from_utf8_lossy(&b.1));
+    let _ = std::fs::remove_dir_all(&out);
+}
