@@ -262,10 +262,22 @@ impl DensityCore {
         match self.window.judge(s, k) {
             Verdict::Current => {}
             Verdict::Replay => {
-                return Ok(self.cache.as_ref().filter(|c| c.step == k).map(|c| {
+                if let Some(c) = self.cache.as_ref().filter(|c| c.step == k) {
                     self.counters.replays += 1;
-                    StepOutput { replay: true, ..c.clone() }
-                }));
+                    return Ok(Some(StepOutput { replay: true, ..c.clone() }));
+                }
+                if self.cache.is_some() || s != k + 1 {
+                    return Ok(None);
+                }
+                // A new plan version came after step k was served (the cached answer went with
+                // the old one): the re-sent step gets patches and status of the state as carried
+                // into the new plan, so the robots it serves now hear from it before the run
+                // moves on (a plan change during start-up would otherwise leave them waiting).
+                let (patches, _, status) = step_outputs(sv, &p, k, &pos, &mut self.warned_size);
+                self.counters.replays += 1;
+                let out = StepOutput { step: k, patches, status, replay: true };
+                self.cache = Some(out.clone());
+                return Ok(Some(out));
             }
             Verdict::Stale => {
                 self.counters.stale_dropped += 1;
@@ -301,23 +313,7 @@ impl DensityCore {
                 self.last_pos = None;
             }
         }
-        let stamp = p.header.stamp;
-        let mut patches = Vec::with_capacity(sv.robots.len());
-        let mut core_patches: Vec<Patch> = Vec::with_capacity(sv.robots.len());
-        let geom = sv.state.model().geom;
-        for &(i, r) in &sv.robots {
-            let patch = sv.state.patch(pos[i], r + sv.margin_m);
-            let mut m = patch_msg(&patch, &geom, k, stamp, i, sv.j);
-            // Every robot's position of step k: the controller needs nothing else for the step.
-            m.robot_positions = p.poses.iter().map(|q| q.position).collect();
-            if !self.warned_size && 120 + 8 * m.values.len() > PATCH_LIMIT_BYTES {
-                self.warned_size = true;
-                log::warn!("robot {}: patch of {} cells exceeds {PATCH_LIMIT_BYTES} B", i + 1, m.values.len());
-            }
-            core_patches.push(patch);
-            patches.push((id_of(i), m));
-        }
-        let status = k.is_multiple_of(sv.record_every).then(|| crate::conv::region_status(&sv.state, sv.j, k, stamp));
+        let (patches, core_patches, status) = step_outputs(sv, &p, k, &pos, &mut self.warned_size);
         let refs: Vec<&Patch> = core_patches.iter().collect();
         step_region(&mut sv.state, &sv.robots, &pos, &refs);
         self.counters.steps += 1;
@@ -326,6 +322,36 @@ impl DensityCore {
         self.cache = Some(out.clone());
         Ok(Some(out))
     }
+}
+
+/// What step `k`'s poses `p` get from the served state: each robot's patch (as a message and as
+/// the core's patch for the step's update) and, on record steps, the region status.
+#[allow(clippy::type_complexity)]
+fn step_outputs(
+    sv: &Served,
+    p: &PoseArray,
+    k: u64,
+    pos: &[Vec2],
+    warned_size: &mut bool,
+) -> (Vec<(u32, DensityPatch)>, Vec<Patch>, Option<RegionStatus>) {
+    let stamp = p.header.stamp;
+    let mut patches = Vec::with_capacity(sv.robots.len());
+    let mut core_patches: Vec<Patch> = Vec::with_capacity(sv.robots.len());
+    let geom = sv.state.model().geom;
+    for &(i, r) in &sv.robots {
+        let patch = sv.state.patch(pos[i], r + sv.margin_m);
+        let mut m = patch_msg(&patch, &geom, k, stamp, i, sv.j);
+        // Every robot's position of step k: the controller needs nothing else for the step.
+        m.robot_positions = p.poses.iter().map(|q| q.position).collect();
+        if !*warned_size && 120 + 8 * m.values.len() > PATCH_LIMIT_BYTES {
+            *warned_size = true;
+            log::warn!("robot {}: patch of {} cells exceeds {PATCH_LIMIT_BYTES} B", i + 1, m.values.len());
+        }
+        core_patches.push(patch);
+        patches.push((id_of(i), m));
+    }
+    let status = k.is_multiple_of(sv.record_every).then(|| crate::conv::region_status(&sv.state, sv.j, k, stamp));
+    (patches, core_patches, status)
 }
 
 #[cfg(test)]
@@ -408,6 +434,34 @@ mod tests {
         // A gap inside the window is caught up.
         assert_eq!(c.on_poses(at(10)).unwrap().unwrap().step, 10);
         assert_eq!(c.counters.caught_up, 7);
+    }
+
+    #[test]
+    fn a_step_re_sent_after_a_new_plan_version_is_answered_for_the_new_plan() {
+        let (_, _, plan) = setup();
+        let clock = StepClock::new(plan.dt_s).unwrap();
+        let mut c = serving(&plan, 1);
+        let at = |k: u64| pose_array(&plan.bases, clock.stamp(k));
+        let first = c.on_poses(at(0)).unwrap().unwrap();
+        // Version 2 moves a robot into region 1 (from a region that keeps another one).
+        let moved = (0..plan.robots())
+            .find(|&i| plan.region_of_robot[i] != 0 && plan.robots_of(plan.region_of_robot[i]).len() > 1)
+            .expect("a region with two robots");
+        let mut v2 = plan.clone();
+        v2.version = 2;
+        v2.region_of_robot[moved] = 0;
+        let ids = c.on_assignment(&assignment_messages(&v2, Time::ZERO)[0]).unwrap().unwrap();
+        assert!(ids.contains(&(moved as u32 + 1)));
+        // Step 0 re-sent (the simulator still starting): answered, with the new robot's patch.
+        let again = c.on_poses(at(0)).unwrap().expect("the re-sent step is answered after the plan change");
+        assert!(again.replay && again.step == 0);
+        assert_eq!(again.patches.len(), first.patches.len() + 1);
+        assert!(again.patches.iter().any(|(id, _)| *id == moved as u32 + 1));
+        assert!(again.status.is_some());
+        assert_eq!(c.state().unwrap().step_index(), 1, "a replay does not step φ");
+        // And again: the same answer from the cache; the run goes on.
+        assert_eq!(c.on_poses(at(0)).unwrap().unwrap().patches, again.patches);
+        assert_eq!(c.on_poses(at(1)).unwrap().unwrap().step, 1);
     }
 
     #[test]
