@@ -109,9 +109,14 @@ step() { # name, log, command...
   ros_env "$@" >"$logf" 2>&1 || { tail -n 60 "$logf" >&2; die "$name failed (the lines above are the end of its log)"; }
 }
 log "building $PKG into $PREFIX (cmake + make -j$JOBS; about 2 minutes on 2 cores)"
-# The wheels' exported CMake targets also name the include directories of the interpreter they were
-# built with (/opt/python/cp311-cp311/...); the compiler skips directories that do not exist, and
-# FindPython3 adds the venv's own headers and numpy's.
+# The wheels' exported CMake targets name the include directories of the interpreter they were built
+# with (/opt/python/cp311-cp311/...), and CMake refuses an imported target whose include directory
+# does not exist: point them at this venv's Python and numpy headers (only the venv's own files
+# change; a second run finds nothing left to change).
+NPINC="$("$PY" -c 'import numpy; print(numpy.get_include())')" || die "numpy is missing from $VENV"
+{ grep -rlZ --include='*.cmake' '/opt/python/cp311-cp311' "$VENV/share" || true; } | xargs -0 -r sed -i \
+  -e "s|/opt/python/cp311-cp311/include/python3\.11|$PYINC|g" \
+  -e "s|/opt/python/cp311-cp311/lib/python3\.11/site-packages/numpy/_core/include|$NPINC|g"
 step "cmake (configure)" cmake.log cmake -S "$ROOT/msgs" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF \
   -DCMAKE_INSTALL_PREFIX="$PREFIX" -DPython3_EXECUTABLE="$PY"
 step "make" make.log nice -n 10 make -C "$BUILD" -j"$JOBS"
