@@ -598,12 +598,24 @@ pub fn battery_markdown(x: &BatteryResult, scenario: &str, l: usize) -> String {
         r.rejoin_after_s,
         r.min_interval_s
     );
+    // ζ over 0–300 s, 300–900 s and 900 s to the end, each window cut at the end and left out
+    // once it would start there (a shorter run has fewer columns).
+    let windows: Vec<(f64, f64)> = [(0.0, 300.0), (300.0, 900.0), (900.0, f64::INFINITY)]
+        .into_iter()
+        .filter(|w| w.0 < end)
+        .map(|(a, b)| (a, b.min(end)))
+        .collect();
+    let heads: Vec<String> = windows
+        .iter()
+        .enumerate()
+        .map(|(i, (a, b))| format!("{}{a:.0}–{b:.0} s", if i == 0 { "mean ζ, " } else { "" }))
+        .collect();
     let _ = writeln!(
         s,
-        "| variant | mean ζ, 0–300 s | 300–900 s | 900–{e:.0} s | whole run | flights home per robot | charging per robot (s) | away per robot (s) | least energy (J) | least at landing (J) | largest delay home (s) | re-allocations per run |",
-        e = end
+        "| variant | {} | whole run | flights home per robot | charging per robot (s) | away per robot (s) | least energy (J) | least at landing (J) | largest delay home (s) | re-allocations per run |",
+        heads.join(" | ")
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|{}---|---|---|---|---|---|---|---|", "---|".repeat(windows.len()));
     for (name, runs) in &x.variants {
         let c = runs.curve();
         let plans = runs.plans_per_run();
@@ -622,12 +634,11 @@ pub fn battery_markdown(x: &BatteryResult, scenario: &str, l: usize) -> String {
                 rows.iter().map(|r| r.5).fold(f64::NEG_INFINITY, f64::max),
             )
         };
+        let means: Vec<String> = windows.iter().map(|&(a, b)| format!("{:.4}", window_mean(&c, a, b))).collect();
         let _ = writeln!(
             s,
-            "| {name} | {:.4} | {:.4} | {:.4} | {:.4} | {cells} | {plans:.1} |",
-            window_mean(&c, 0.0, 300.0),
-            window_mean(&c, 300.0, 900.0),
-            window_mean(&c, 900.0, end),
+            "| {name} | {} | {:.4} | {cells} | {plans:.1} |",
+            means.join(" | "),
             window_mean(&c, 0.0, end),
         );
     }

@@ -175,3 +175,31 @@ fn allocate_with_automatic_regions_prints_the_curve_and_uses_the_choice() {
     assert!(out.contains(&format!("ℓ = {chosen}")), "the report is for ℓ = {chosen}: {out}");
     assert!(out.contains(&format!("Q{chosen}:")) && !out.contains(&format!("Q{}:", chosen + 1)), "{out}");
 }
+
+/// The battery summary's ζ windows (0–300, 300–900, 900 s to the end) are cut at the run's end:
+/// a 400 s run has 0–300 s and 300–400 s, no empty window.
+#[test]
+fn battery_summary_windows_end_with_the_run() {
+    let out = std::env::temp_dir().join(format!("swarm-battery-windows-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = common::swarm(&[
+        "adaptive",
+        "--battery",
+        "--starts",
+        "1",
+        "--duration-s",
+        "400",
+        "--no-figures",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("battery-summary.md")).unwrap();
+    let head = md.lines().find(|l| l.starts_with("| variant |")).expect("the table head");
+    assert!(head.starts_with("| variant | mean ζ, 0–300 s | 300–400 s | whole run |"), "{head}");
+    let cols = head.matches('|').count();
+    for row in md.lines().skip_while(|l| !l.starts_with("| variant |")).take(5) {
+        assert_eq!(row.matches('|').count(), cols, "{row}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
