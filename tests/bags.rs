@@ -161,4 +161,19 @@ fn figures_from_bags_refuses_what_it_cannot_use() {
         d.join("y").to_str().unwrap(),
     ]);
     fails_naming(&o, "cut short");
+
+    // Wherever a killed recorder cuts the file (past its first chunks), the run reads back up to
+    // its last complete step, never failing on a step whose statuses fell beyond the cut.
+    let chunk = coverage_nodes::bag::writer::CHUNK_BYTES as usize;
+    assert!(bytes.len() > 4 * chunk, "a bag of several chunks: {} B", bytes.len());
+    let mut read = 0;
+    for at in (2 * chunk..bytes.len()).step_by(chunk / 7) {
+        let f = cut.join(format!("at-{at}.mcap"));
+        std::fs::write(&f, &bytes[..at]).unwrap();
+        let run = coverage_nodes::bag::read::read_run(&f).unwrap_or_else(|e| panic!("cut at byte {at}: {e}"));
+        assert!(run.truncated.is_some(), "cut at byte {at}");
+        assert!(!run.record.samples.t_s.is_empty(), "cut at byte {at}");
+        read += 1;
+    }
+    assert!(read >= 10, "{read} cuts");
 }

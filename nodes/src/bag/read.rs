@@ -180,7 +180,7 @@ pub fn read_run(path: &Path) -> Result<BagRun, ReadError> {
             _ => {}
         }
     }
-    let record = record_of(&g).map_err(bad)?;
+    let record = record_of(&mut g, truncated.is_some()).map_err(bad)?;
     Ok(BagRun { record, file, messages, truncated })
 }
 
@@ -200,18 +200,28 @@ fn qp_of(d: &DiagnosticArray, robot: usize) -> Option<CbfStats> {
     })
 }
 
-fn record_of(g: &Gathered) -> Result<RunRecord, String> {
+fn record_of(g: &mut Gathered, truncated: bool) -> Result<RunRecord, String> {
     let first = g.assignments.get(&1).ok_or_else(|| format!("no {} of plan version 1", topics::ASSIGNMENTS))?;
     let msgs: Vec<RegionAssignment> = first.values().cloned().collect();
     let plan = plan_from(&msgs).map_err(|e| format!("{}: {e}", topics::ASSIGNMENTS))?;
     let (n, l) = (plan.robots(), plan.l());
     let dt = plan.dt_s;
+    let every = plan.record_every.max(1);
+    if truncated {
+        // A bag cut short may end inside its last step: the run ends at the last step whose
+        // poses and (on a record step) every region's status are in.
+        while let Some(&k) = g.poses.keys().next_back() {
+            if !k.is_multiple_of(every) || (0..l).all(|j| g.status.contains_key(&(k, j))) {
+                break;
+            }
+            g.poses.remove(&k);
+        }
+    }
     let steps = *g.poses.keys().next_back().ok_or_else(|| format!("no {}", topics::POSES))?;
     if let Some(k) = (0..=steps).find(|k| !g.poses.contains_key(k)) {
         return Err(format!("{}: step {k} is missing", topics::POSES));
     }
     let mut r = plan.record_skeleton(steps as f64 * dt);
-    let every = plan.record_every.max(1);
     let schedule = StepPlan { steps, record_every: every };
     let umax = plan.control.cbf.max_speed_mps;
     let mut rec = Recorder::new(n, l);
