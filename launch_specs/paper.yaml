@@ -19,7 +19,7 @@ launch:
   - arg: { name: "record", default: "out/dds/runs/$(var scenario).jsonl" }
   - arg: { name: "viz", default: "false", description: "start swarm_viz (/swarm/markers for RViz; costs lockstep speed)" }
   - arg: { name: "stale_after_ms", default: "2000", description: "the dead-man limit: the controllers' --stale-after-ms and swarm_sim's --cmd-timeout-ms (one value for both)" }
-  - arg: { name: "respawn", default: "false", description: "start a controller, density server or swarm_viz again when it exits (the run record then no longer equals the headless run)" }
+  - arg: { name: "respawn", default: "false", description: "start a controller, density server or swarm_viz again when it exits (the run record then differs from the headless run)" }
   - arg: { name: "respawn_delay", default: "1.0", description: "seconds between such an exit and the new start" }
   - arg: { name: "clock_every", default: "5", description: "steps per /clock sample: 5 = 10 Hz of sim time (each sample reaches every node; 1 = every step)" }
   - let: { name: "robots", value: "$(scenario_robots $(var config) $(var scenario))" }

@@ -249,19 +249,42 @@ fn a_killed_run_leaves_a_bag_readable_up_to_its_last_chunk() {
     let mut sim_args = sel.clone();
     sim_args.extend(["--duration-s", "120", "--progress", "false", "--bag"].map(String::from));
     sim_args.push(bag.display().to_string());
-    let mut sim = spawn(env!("CARGO_BIN_EXE_swarm_sim"), &sim_args, &log("sim"), DOMAIN);
-    // Wait (bounded) for a few chunks on disk, then kill swarm_sim mid-run. A file's growth has no
-    // event here (no inotify binding), so its size is polled.
+    // swarm_sim logs each chunk it flushes (debug): its stderr is read line by line (and kept in
+    // its log), and the run is killed once the third chunk is on disk.
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_swarm_sim"))
+        .args(&sim_args)
+        .env("ROS_DOMAIN_ID", DOMAIN.to_string())
+        .env("RUST_LOG", "warn,coverage_nodes::bag::writer=debug")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn swarm_sim");
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let stderr = sim.stderr.take().unwrap();
+    let mut keep = std::fs::File::create(log("sim")).unwrap();
+    let reader = std::thread::spawn(move || {
+        use std::io::{BufRead, Write};
+        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = writeln!(keep, "{line}");
+            let _ = tx.send(line);
+        }
+    });
     let file = mcap_of(&bag);
     let t0 = Instant::now();
-    let chunk = coverage_nodes::bag::writer::CHUNK_BYTES;
-    while std::fs::metadata(&file).map_or(0, |m| m.len()) < 3 * chunk {
-        assert!(sim.try_wait().unwrap().is_none(), "swarm_sim ended early: {}", log("sim").display());
-        assert!(t0.elapsed() < Duration::from_secs(120), "no 3 chunks within 120 s");
-        std::thread::sleep(Duration::from_millis(50));
+    loop {
+        let left = Duration::from_secs(120).checked_sub(t0.elapsed()).expect("no 3 chunks within 120 s");
+        let line = rx
+            .recv_timeout(left)
+            .unwrap_or_else(|e| panic!("swarm_sim: no third chunk ({e}): {}", log("sim").display()));
+        if line.contains(": chunk 3 written") {
+            break;
+        }
     }
+    let chunk = coverage_nodes::bag::writer::CHUNK_BYTES;
+    assert!(std::fs::metadata(&file).unwrap().len() >= 3 * chunk, "three chunks on disk");
     sim.kill().unwrap();
     let status = sim.wait().unwrap();
+    reader.join().unwrap();
     for mut c in children {
         let _ = c.kill();
         let _ = c.wait();

@@ -84,6 +84,8 @@ pub struct BagWriter {
     bounds: Option<(u64, u64)>,
     chunk_bytes: u64,
     in_chunk: u64,
+    /// Chunks finished and flushed so far.
+    chunks: u64,
     buf: Vec<u8>,
 }
 
@@ -149,6 +151,7 @@ impl BagWriter {
             bounds: None,
             chunk_bytes: chunk_bytes.max(1),
             in_chunk: 0,
+            chunks: 0,
             buf: Vec::new(),
         })
     }
@@ -189,6 +192,8 @@ impl BagWriter {
             if let Err(e) = self.out.as_mut().expect("open until finish").flush() {
                 return Err(self.mcap_err()(e));
             }
+            self.chunks += 1;
+            log::debug!("bag {}: chunk {} written", self.dir.display(), self.chunks);
         }
         Ok(())
     }
