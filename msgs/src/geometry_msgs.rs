@@ -1,4 +1,4 @@
-//! `geometry_msgs`: points, poses, twists, polygons.
+//! `geometry_msgs`: points, poses, twists, polygons, transforms.
 
 use serde::{Deserialize, Serialize};
 
@@ -89,6 +89,24 @@ pub struct PolygonStamped {
     pub polygon: Polygon,
 }
 
+/// `geometry_msgs/msg/Transform`: translation and rotation of one frame relative to another (tf2's
+/// unit of data). 56 bytes.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+
+/// `geometry_msgs/msg/TransformStamped`: the transform from `header.frame_id` to `child_frame_id` at
+/// `header.stamp`; what `/tf` carries (inside `tf2_msgs/msg/TFMessage`), e.g. a Crazyflie's pose from
+/// the Crazyswarm2 simulator.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+
 crate::ros_message!(Point, "geometry_msgs", "Point");
 crate::ros_message!(Point32, "geometry_msgs", "Point32");
 crate::ros_message!(Quaternion, "geometry_msgs", "Quaternion");
@@ -100,6 +118,8 @@ crate::ros_message!(Twist, "geometry_msgs", "Twist");
 crate::ros_message!(TwistStamped, "geometry_msgs", "TwistStamped");
 crate::ros_message!(Polygon, "geometry_msgs", "Polygon");
 crate::ros_message!(PolygonStamped, "geometry_msgs", "PolygonStamped");
+crate::ros_message!(Transform, "geometry_msgs", "Transform");
+crate::ros_message!(TransformStamped, "geometry_msgs", "TransformStamped");
 
 impl Point {
     pub const fn new(x: f64, y: f64, z: f64) -> Self {
@@ -266,6 +286,22 @@ impl Validate for TwistStamped {
     fn validate(&self) -> Result<(), ValidationError> {
         nested("header", self.header.validate())?;
         nested("twist", self.twist.validate())
+    }
+}
+
+impl Validate for Transform {
+    fn validate(&self) -> Result<(), ValidationError> {
+        nested("translation", self.translation.validate())?;
+        nested("rotation", self.rotation.validate())
+    }
+}
+
+impl Validate for TransformStamped {
+    /// Finite translation, finite non-zero rotation, valid stamp. String lengths are bounded by the
+    /// container ([`crate::tf2_msgs::TFMessage`]).
+    fn validate(&self) -> Result<(), ValidationError> {
+        nested("header", self.header.validate())?;
+        nested("transform", self.transform.validate())
     }
 }
 

@@ -12,6 +12,8 @@ pub enum ValidationError {
     Length { field: String, expected: usize, actual: usize },
     /// A sequence is shorter than it must be.
     TooShort { field: String, min: usize, actual: usize },
+    /// A sequence or string is longer than its documented bound.
+    TooLong { field: String, max: usize, actual: usize },
     /// A value is outside its allowed range.
     OutOfRange { field: String, detail: String },
 }
@@ -23,6 +25,7 @@ impl ValidationError {
             ValidationError::NotFinite { field }
             | ValidationError::Length { field, .. }
             | ValidationError::TooShort { field, .. }
+            | ValidationError::TooLong { field, .. }
             | ValidationError::OutOfRange { field, .. } => field,
         }
     }
@@ -37,6 +40,9 @@ impl fmt::Display for ValidationError {
             }
             ValidationError::TooShort { field, min, actual } => {
                 write!(f, "{field}: length {actual}, need at least {min}")
+            }
+            ValidationError::TooLong { field, max, actual } => {
+                write!(f, "{field}: length {actual}, at most {max} allowed")
             }
             ValidationError::OutOfRange { field, detail } => write!(f, "{field}: {detail}"),
         }
@@ -92,6 +98,15 @@ pub(crate) fn same_len(field: &str, expected: usize, actual: usize) -> Result<()
     }
 }
 
+/// A sequence or string of `actual` elements (bytes for a string) is within the bound `max`.
+pub(crate) fn at_most(field: &str, max: usize, actual: usize) -> Result<(), ValidationError> {
+    if actual <= max {
+        Ok(())
+    } else {
+        Err(ValidationError::TooLong { field: field.to_owned(), max, actual })
+    }
+}
+
 /// Prefixes the field path of an error from a nested check, e.g. `header` + `stamp.nanosec`.
 pub(crate) fn nested<T>(prefix: &str, r: Result<T, ValidationError>) -> Result<T, ValidationError> {
     r.map_err(|e| {
@@ -103,6 +118,9 @@ pub(crate) fn nested<T>(prefix: &str, r: Result<T, ValidationError>) -> Result<T
             }
             ValidationError::TooShort { field, min, actual } => {
                 ValidationError::TooShort { field: join(&field), min, actual }
+            }
+            ValidationError::TooLong { field, max, actual } => {
+                ValidationError::TooLong { field: join(&field), max, actual }
             }
             ValidationError::OutOfRange { field, detail } => {
                 ValidationError::OutOfRange { field: join(&field), detail }
