@@ -12,7 +12,8 @@ PYTHON="${PYTHON:-python3}"
 # `ros-rclpy` names are a newer distribution (Fast DDS 3.x).
 PACKAGES=(ros-jazzy-rclpy ros-jazzy-rmw-fastrtps-cpp ros-jazzy-geometry-msgs ros-jazzy-std-msgs
           ros-jazzy-nav-msgs ros-jazzy-visualization-msgs ros-jazzy-rosgraph-msgs
-          ros-jazzy-builtin-interfaces ros-jazzy-diagnostic-msgs ros-jazzy-rcl-interfaces matplotlib
+          ros-jazzy-builtin-interfaces ros-jazzy-diagnostic-msgs ros-jazzy-rcl-interfaces
+          ros-jazzy-std-srvs==5.3.6 matplotlib
           # rosbag2 (MCAP) readers no one here wrote, for the bag checks (tests/interop/test_bag.py).
           mcap==1.6.0 mcap-ros2-support==0.6.0 rosbags==0.11.9)
 FORCE=0
@@ -21,7 +22,7 @@ FORCE=0
 check() {
   "$VENV/bin/python" - <<'PY' 2>/dev/null
 import rclpy, geometry_msgs.msg, rosgraph_msgs.msg, std_msgs.msg, nav_msgs.msg, visualization_msgs.msg
-import builtin_interfaces.msg, diagnostic_msgs.msg, rcl_interfaces.msg, matplotlib
+import builtin_interfaces.msg, diagnostic_msgs.msg, rcl_interfaces.msg, std_srvs.srv, matplotlib
 import mcap.reader, mcap_ros2.decoder, rosbags.rosbag2
 import importlib.metadata as m
 assert (m.version("mcap"), m.version("mcap-ros2-support"), m.version("rosbags")) == ("1.6.0", "0.6.0", "0.11.9")

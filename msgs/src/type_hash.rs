@@ -19,6 +19,8 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("coverage_swarm_msgs/msg/DensityPatch", include_str!("../msg/DensityPatch.msg")),
     ("coverage_swarm_msgs/msg/RegionAssignment", include_str!("../msg/RegionAssignment.msg")),
     ("coverage_swarm_msgs/msg/RegionStatus", include_str!("../msg/RegionStatus.msg")),
+    ("crazyflie_interfaces/msg/FullState", include_str!("../ros/crazyflie_interfaces/msg/FullState.msg")),
+    ("crazyflie_interfaces/msg/Status", include_str!("../ros/crazyflie_interfaces/msg/Status.msg")),
     ("diagnostic_msgs/msg/DiagnosticArray", include_str!("../ros/diagnostic_msgs/msg/DiagnosticArray.msg")),
     ("diagnostic_msgs/msg/DiagnosticStatus", include_str!("../ros/diagnostic_msgs/msg/DiagnosticStatus.msg")),
     ("diagnostic_msgs/msg/KeyValue", include_str!("../ros/diagnostic_msgs/msg/KeyValue.msg")),
@@ -27,6 +29,8 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("geometry_msgs/msg/PoseArray", include_str!("../ros/geometry_msgs/msg/PoseArray.msg")),
     ("geometry_msgs/msg/PoseStamped", include_str!("../ros/geometry_msgs/msg/PoseStamped.msg")),
     ("geometry_msgs/msg/Quaternion", include_str!("../ros/geometry_msgs/msg/Quaternion.msg")),
+    ("geometry_msgs/msg/Transform", include_str!("../ros/geometry_msgs/msg/Transform.msg")),
+    ("geometry_msgs/msg/TransformStamped", include_str!("../ros/geometry_msgs/msg/TransformStamped.msg")),
     ("geometry_msgs/msg/Twist", include_str!("../ros/geometry_msgs/msg/Twist.msg")),
     ("geometry_msgs/msg/TwistStamped", include_str!("../ros/geometry_msgs/msg/TwistStamped.msg")),
     ("geometry_msgs/msg/Vector3", include_str!("../ros/geometry_msgs/msg/Vector3.msg")),
@@ -52,6 +56,7 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("sensor_msgs/msg/CompressedImage", include_str!("../ros/sensor_msgs/msg/CompressedImage.msg")),
     ("std_msgs/msg/ColorRGBA", include_str!("../ros/std_msgs/msg/ColorRGBA.msg")),
     ("std_msgs/msg/Header", include_str!("../ros/std_msgs/msg/Header.msg")),
+    ("tf2_msgs/msg/TFMessage", include_str!("../ros/tf2_msgs/msg/TFMessage.msg")),
     ("visualization_msgs/msg/Marker", include_str!("../ros/visualization_msgs/msg/Marker.msg")),
     ("visualization_msgs/msg/MarkerArray", include_str!("../ros/visualization_msgs/msg/MarkerArray.msg")),
     ("visualization_msgs/msg/MeshFile", include_str!("../ros/visualization_msgs/msg/MeshFile.msg")),
@@ -61,6 +66,12 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
 /// `(service type name, .srv text)`: each gives `<name>_Request` and `<name>_Response` (the
 /// request and reply topics of a Jazzy service advertise those two hashes).
 pub const SERVICES: &[(&str, &str)] = &[
+    ("crazyflie_interfaces/srv/Land", include_str!("../ros/crazyflie_interfaces/srv/Land.srv")),
+    (
+        "crazyflie_interfaces/srv/NotifySetpointsStop",
+        include_str!("../ros/crazyflie_interfaces/srv/NotifySetpointsStop.srv"),
+    ),
+    ("crazyflie_interfaces/srv/Takeoff", include_str!("../ros/crazyflie_interfaces/srv/Takeoff.srv")),
     ("rcl_interfaces/srv/DescribeParameters", include_str!("../ros/rcl_interfaces/srv/DescribeParameters.srv")),
     ("rcl_interfaces/srv/GetParameterTypes", include_str!("../ros/rcl_interfaces/srv/GetParameterTypes.srv")),
     ("rcl_interfaces/srv/GetParameters", include_str!("../ros/rcl_interfaces/srv/GetParameters.srv")),
@@ -70,6 +81,9 @@ pub const SERVICES: &[(&str, &str)] = &[
         "rcl_interfaces/srv/SetParametersAtomically",
         include_str!("../ros/rcl_interfaces/srv/SetParametersAtomically.srv"),
     ),
+    ("std_srvs/srv/Empty", include_str!("../ros/std_srvs/srv/Empty.srv")),
+    ("std_srvs/srv/SetBool", include_str!("../ros/std_srvs/srv/SetBool.srv")),
+    ("std_srvs/srv/Trigger", include_str!("../ros/std_srvs/srv/Trigger.srv")),
 ];
 
 /// One field of a `type_description_interfaces/IndividualTypeDescription`.
@@ -182,7 +196,26 @@ pub fn parse_msg(type_name: &str, text: &str) -> Result<Individual, TypeHashErro
             nested_type_name: nested,
         });
     }
+    // rosidl gives a struct without fields the one member `uint8 structure_needs_at_least_one_member`
+    // (an IDL struct needs a member); it is part of the description, and of the wire format.
+    if fields.is_empty() {
+        fields.push(Field {
+            name: "structure_needs_at_least_one_member".to_owned(),
+            type_id: 3,
+            capacity: 0,
+            string_capacity: 0,
+            nested_type_name: String::new(),
+        });
+    }
     Ok(Individual { type_name: type_name.to_owned(), fields })
+}
+
+/// The request and response parts of a `.srv` text, split at its `---` line (which may be the
+/// first line: std_srvs/Empty's request has no fields).
+fn split_srv(text: &str) -> Option<(String, String)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let at = lines.iter().position(|l| l.trim() == "---")?;
+    Some((lines[..at].join("\n"), lines[at + 1..].join("\n")))
 }
 
 /// Every type of [`DEFINITIONS`] and the request and response types of [`SERVICES`], parsed.
@@ -190,10 +223,10 @@ pub fn definitions() -> Result<BTreeMap<String, Individual>, TypeHashError> {
     let mut out: BTreeMap<String, Individual> =
         DEFINITIONS.iter().map(|(n, t)| parse_msg(n, t).map(|d| (n.to_string(), d))).collect::<Result<_, _>>()?;
     for (name, text) in SERVICES {
-        let (req, rep) = text.split_once("\n---").ok_or_else(|| TypeHashError(format!("{name}.srv: no '---' line")))?;
+        let (req, rep) = split_srv(text).ok_or_else(|| TypeHashError(format!("{name}.srv: no '---' line")))?;
         for (suffix, part) in [("_Request", req), ("_Response", rep)] {
             let n = format!("{name}{suffix}");
-            out.insert(n.clone(), parse_msg(&n, part)?);
+            out.insert(n.clone(), parse_msg(&n, &part)?);
         }
     }
     Ok(out)
@@ -382,6 +415,18 @@ mod tests {
             ]
         );
         assert!(parse_msg("p/msg/T", "int32[x] a").unwrap_err().0.contains("line 1"));
+    }
+
+    #[test]
+    fn an_empty_part_gets_rosidls_placeholder_member() {
+        let (req, rep) = split_srv("---\nbool ok\n").unwrap();
+        let req = parse_msg("p/srv/S_Request", &req).unwrap();
+        assert_eq!(req.fields.len(), 1);
+        assert_eq!((req.fields[0].name.as_str(), req.fields[0].type_id), ("structure_needs_at_least_one_member", 3));
+        assert_eq!(parse_msg("p/srv/S_Response", &rep).unwrap().fields[0].name, "ok");
+        let (_, rep) = split_srv("uint8 a\n---\n").unwrap();
+        assert_eq!(parse_msg("p/srv/S_Response", &rep).unwrap().fields[0].name, "structure_needs_at_least_one_member");
+        assert!(split_srv("uint8 a\n").is_none());
     }
 
     #[test]
