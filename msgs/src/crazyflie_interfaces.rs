@@ -85,6 +85,7 @@ pub struct NotifySetpointsStopRequest {
 /// `crazyflie_interfaces/srv/NotifySetpointsStop_Response`: no data (rosidl's placeholder byte).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct NotifySetpointsStopResponse {
+    #[serde(default)]
     pub structure_needs_at_least_one_member: u8,
 }
 
@@ -104,6 +105,7 @@ pub struct TakeoffRequest {
 /// `crazyflie_interfaces/srv/Takeoff_Response`: no data (rosidl's placeholder byte).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct TakeoffResponse {
+    #[serde(default)]
     pub structure_needs_at_least_one_member: u8,
 }
 
@@ -123,6 +125,7 @@ pub struct LandRequest {
 /// `crazyflie_interfaces/srv/Land_Response`: no data (rosidl's placeholder byte).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct LandResponse {
+    #[serde(default)]
     pub structure_needs_at_least_one_member: u8,
 }
 

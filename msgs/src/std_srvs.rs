@@ -3,7 +3,8 @@
 //!
 //! A request or response without fields (Empty's, Trigger's request) is, as rosidl generates it, a
 //! struct with the single `uint8 structure_needs_at_least_one_member` (one byte on the wire, 0 from
-//! rclpy), so the CDR bytes match ROS's.
+//! rclpy), so the CDR bytes match ROS's. The member is `#[serde(default)]`: ROS's JSON/YAML forms
+//! (`ros2 service call … '{}'`) leave it out.
 
 use serde::{Deserialize, Serialize};
 
@@ -20,12 +21,14 @@ pub struct Empty;
 /// `std_srvs/srv/Empty_Request`: no data (rosidl's placeholder byte). 1 byte.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct EmptyRequest {
+    #[serde(default)]
     pub structure_needs_at_least_one_member: u8,
 }
 
 /// `std_srvs/srv/Empty_Response`: no data (rosidl's placeholder byte). 1 byte.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct EmptyResponse {
+    #[serde(default)]
     pub structure_needs_at_least_one_member: u8,
 }
 
@@ -36,6 +39,7 @@ pub struct Trigger;
 /// `std_srvs/srv/Trigger_Request`: no data (rosidl's placeholder byte). 1 byte.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct TriggerRequest {
+    #[serde(default)]
     pub structure_needs_at_least_one_member: u8,
 }
 

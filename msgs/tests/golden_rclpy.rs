@@ -22,8 +22,10 @@ use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use coverage_msgs::rosgraph_msgs::Clock;
 use coverage_msgs::sensor_msgs::{BatteryState, CompressedImage};
 use coverage_msgs::std_msgs::{ColorRGBA, Header};
+use coverage_msgs::std_srvs::{Empty, EmptyRequest, EmptyResponse, SetBool, Trigger, TriggerResponse};
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
-use coverage_msgs::{RosMessage, Validate};
+use coverage_msgs::{RosMessage, RosService, Validate};
+use ros2_client::dds::rustdds::{no_key::DeserializerAdapter, CDRDeserializerAdapter, RepresentationIdentifier};
 use serde::{de::DeserializeOwned, Serialize};
 use std::collections::BTreeSet;
 use std::fmt::Debug;
@@ -43,34 +45,70 @@ fn golden<T>(stem: &str) -> (T, Golden)
 where
     T: Serialize + DeserializeOwned + PartialEq + Debug + RosMessage,
 {
+    assert!(stem.starts_with(&format!("{}__{}", T::PACKAGE, T::NAME)), "{stem}");
+    golden_as::<T>(stem, T::TYPE_NAME)
+}
+
+/// [`golden`] for a service's request or response, `S::REQUEST_TYPE_NAME` / `RESPONSE_TYPE_NAME`.
+fn golden_request<S: RosService>(stem: &str) -> (S::Request, Golden)
+where
+    S::Request: PartialEq + Debug,
+{
+    assert!(stem.starts_with(&format!("{}__{}_Request", S::PACKAGE, S::NAME)), "{stem}");
+    golden_as::<S::Request>(stem, S::REQUEST_TYPE_NAME)
+}
+
+fn golden_response<S: RosService>(stem: &str) -> (S::Response, Golden)
+where
+    S::Response: PartialEq + Debug,
+{
+    assert!(stem.starts_with(&format!("{}__{}_Response", S::PACKAGE, S::NAME)), "{stem}");
+    golden_as::<S::Response>(stem, S::RESPONSE_TYPE_NAME)
+}
+
+/// Decodes a payload the way a ros2-client subscription does, trailing bytes allowed.
+fn decode_payload<T: DeserializeOwned>(payload: &[u8]) -> T {
+    CDRDeserializerAdapter::<T>::from_bytes(payload, RepresentationIdentifier::CDR_LE).expect("CDR deserialization")
+}
+
+fn golden_as<T>(stem: &str, type_name: &str) -> (T, Golden)
+where
+    T: Serialize + DeserializeOwned + PartialEq + Debug,
+{
     let dir = golden_dir();
     let hex = std::fs::read_to_string(dir.join(format!("{stem}.hex"))).expect("hex file");
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join(format!("{stem}.json"))).expect("json file"))
             .expect("json");
     let bytes = from_hex(&hex);
-    assert_eq!(meta["type"], T::TYPE_NAME, "{stem}: golden type vs RosMessage::TYPE_NAME");
-    assert!(stem.starts_with(&format!("{}__{}", T::PACKAGE, T::NAME)), "{stem}");
+    assert_eq!(meta["type"], type_name, "{stem}: golden type vs the Rust type's name");
     assert_eq!(bytes[..4], CDR_LE_HEADER, "{stem}: encapsulation header");
 
     let expected: T = serde_json::from_value(meta["values"].clone()).expect("values json -> struct");
-    let decoded: T = decode_wire(&bytes);
-    assert_eq!(decoded, expected, "{stem}: decoding rclpy's bytes");
-
     let encoded = encode_wire(&expected);
-    assert_eq!(hexs(&encoded), hexs(&bytes), "{stem}: encoding differs from rclpy");
-    assert_eq!(encode_payload(&expected)[..], bytes[4..], "{stem}: bare payload");
+    // Fast CDR pads a payload shorter than 4 bytes (e.g. rosidl's one-byte placeholder struct) to 4;
+    // RustDDS sends the bare bytes. Both decoders read either form.
+    let len = if encoded.len() < 8 && bytes.len() == 8 { encoded.len() } else { bytes.len() };
+    let decoded: T = decode_wire(&bytes[..len]);
+    assert_eq!(decoded, expected, "{stem}: decoding rclpy's bytes");
+    assert_eq!(decode_payload::<T>(&bytes[4..]), expected, "{stem}: decoding rclpy's padded payload");
+
+    assert_eq!(hexs(&encoded), hexs(&bytes[..len]), "{stem}: encoding differs from rclpy");
+    assert_eq!(encode_payload(&expected)[..], bytes[4..len], "{stem}: bare payload");
 
     let padding: Vec<usize> =
         meta["padding"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as usize).collect();
     let mut dirty = bytes.clone();
     for &i in &padding {
         assert!(i >= 4 && i < bytes.len(), "{stem}: padding offset {i}");
-        assert_eq!(encoded[i], 0, "{stem}: RustDDS padding at {i} not zero");
+        if i < len {
+            assert_eq!(encoded[i], 0, "{stem}: RustDDS padding at {i} not zero");
+        }
         dirty[i] = 0xA5;
     }
-    let from_dirty: T = decode_wire(&dirty);
+    let from_dirty: T = decode_wire(&dirty[..len]);
     assert_eq!(from_dirty, expected, "{stem}: decoding with garbage in the padding");
+    assert_eq!(decode_payload::<T>(&dirty[4..]), expected, "{stem}: decoding the padded payload with garbage");
     (decoded, Golden { bytes, padding })
 }
 
@@ -117,6 +155,14 @@ const TESTED: &[&str] = &[
     "diagnostic_msgs__DiagnosticStatus",
     "diagnostic_msgs__DiagnosticArray",
     "diagnostic_msgs__DiagnosticArray__empty",
+    "geometry_msgs__Transform",
+    "geometry_msgs__TransformStamped",
+    "std_srvs__Empty_Request",
+    "std_srvs__Empty_Response",
+    "std_srvs__Trigger_Request",
+    "std_srvs__Trigger_Response",
+    "std_srvs__SetBool_Request",
+    "std_srvs__SetBool_Response",
 ];
 
 #[test]
@@ -310,4 +356,45 @@ fn diagnostic_msgs() {
     let mut bad = s.clone();
     bad.level = 7;
     assert_eq!(bad.validate().unwrap_err().field(), "level");
+}
+
+#[test]
+fn transforms() {
+    let (t, g) = golden::<Transform>("geometry_msgs__Transform");
+    assert_eq!(t.translation, Vector3::new(1.5, -0.25, 3.0));
+    assert_eq!(t.rotation, Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 });
+    assert_eq!(g.bytes.len(), 4 + 56);
+    t.validate().unwrap();
+    // 'world' header ends at 18: the child_frame_id length at 20; "cf231" and NUL end at 30, the
+    // float64s start at 32.
+    let (ts, g) = golden::<TransformStamped>("geometry_msgs__TransformStamped");
+    assert_eq!(ts.header, Header::new(Time::new(7, 8), "world"));
+    assert_eq!(ts.child_frame_id, "cf231");
+    assert_eq!(ts.transform, t);
+    assert_eq!(g.bytes[4 + 20..4 + 24], 6u32.to_le_bytes());
+    assert_eq!(g.bytes.len(), 4 + 32 + 56);
+    ts.validate().unwrap();
+}
+
+#[test]
+fn std_srvs() {
+    // rosidl's placeholder member: one zero byte, which Fast CDR pads to a 4-byte payload.
+    let (e, g) = golden_request::<Empty>("std_srvs__Empty_Request");
+    assert_eq!(e, EmptyRequest::default());
+    assert_eq!(g.bytes[4..], [0, 0, 0, 0]);
+    assert_eq!(encode_payload(&e), [0]);
+    let (e, _) = golden_response::<Empty>("std_srvs__Empty_Response");
+    assert_eq!(e, EmptyResponse::default());
+    let (t, _) = golden_request::<Trigger>("std_srvs__Trigger_Request");
+    assert_eq!(t.structure_needs_at_least_one_member, 0);
+    let (t, g) = golden_response::<Trigger>("std_srvs__Trigger_Response");
+    assert_eq!(t, TriggerResponse::new(true, "armed"));
+    // bool, 3 padding bytes, the string's length at 4.
+    assert_eq!(g.bytes[4 + 4..4 + 8], 6u32.to_le_bytes());
+    t.validate().unwrap();
+    let (b, _) = golden_request::<SetBool>("std_srvs__SetBool_Request");
+    assert!(b.data);
+    let (b, _) = golden_response::<SetBool>("std_srvs__SetBool_Response");
+    assert_eq!((b.success, b.message.as_str()), (false, "motors locked"));
+    b.validate().unwrap();
 }

@@ -63,7 +63,9 @@ def build_messages():
     from nav_msgs.msg import MapMetaData, OccupancyGrid
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import BatteryState, CompressedImage
+    from geometry_msgs.msg import Transform, TransformStamped
     from std_msgs.msg import ColorRGBA, Header
+    from std_srvs.srv import Empty, SetBool, Trigger
     from visualization_msgs.msg import Marker, MarkerArray, MeshFile, UVCoordinate
 
     def time(sec, nanosec):
@@ -91,9 +93,10 @@ def build_messages():
 
     def add(msg, variant=None):
         cls = type(msg)
-        pkg = cls.__module__.split(".")[0]
+        # `geometry_msgs.msg._pose`, `std_srvs.srv._trigger` (class `Trigger_Request`).
+        pkg, kind = cls.__module__.split(".")[:2]
         stem = f"{pkg}__{cls.__name__}" + (f"__{variant}" if variant else "")
-        out.append((stem, f"{pkg}/msg/{cls.__name__}", msg))
+        out.append((stem, f"{pkg}/{kind}/{cls.__name__}", msg))
 
     add(time(-123456, 999_999_999))
     add(Duration(sec=-2, nanosec=500_000_000))
@@ -184,6 +187,19 @@ def build_messages():
                         status=[DiagnosticStatus(level=DiagnosticStatus.OK, name="a", message="", hardware_id="",
                                                  values=[]), warn]))
     add(DiagnosticArray(header=header(0, 0, ""), status=[]), "empty")
+    tf = Transform(translation=vec(1.5, -0.25, 3.0), rotation=quat(0.0, 0.0, 0.6, 0.8))
+    add(tf)
+    # 'world' header ends at 18: 2 padding bytes before the child_frame_id length; "cf231" ends at 30,
+    # 2 padding bytes before the float64s at 32.
+    add(TransformStamped(header=header(7, 8, "world"), child_frame_id="cf231", transform=tf))
+    # Requests and responses without fields: rosidl's one uint8 member (0); Fast CDR pads a payload
+    # shorter than 4 bytes to 4.
+    add(Empty.Request())
+    add(Empty.Response())
+    add(Trigger.Request())
+    add(Trigger.Response(success=True, message="armed"))
+    add(SetBool.Request(data=True))
+    add(SetBool.Response(success=False, message="motors locked"))
     return out
 
 
@@ -223,8 +239,10 @@ def versions():
 
     names = ["ros-rclpy", "ros-rmw-fastrtps-cpp", "ros-fastcdr", "ros-fastdds", "ros-builtin-interfaces",
              "ros-std-msgs", "ros-geometry-msgs", "ros-rosgraph-msgs", "ros-nav-msgs", "ros-sensor-msgs",
-             "ros-visualization-msgs", "ros-diagnostic-msgs"]
-    return {n: md.version(n) for n in names}
+             "ros-visualization-msgs", "ros-diagnostic-msgs", "ros-std-srvs"]
+    # Fast DDS is `ros-fastdds` in the newer distributions' wheels, `ros-fastrtps` in Jazzy's.
+    names += [n for n in ("ros-fastrtps",) if "ros-fastdds" not in {d.metadata["Name"] for d in md.distributions()}]
+    return {n: md.version(n) for n in names if n != "ros-fastdds" or "ros-fastrtps" not in names}
 
 
 def golden_files():
