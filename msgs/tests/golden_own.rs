@@ -1,5 +1,6 @@
-//! Hand-written golden bytes for the project's own messages (rclpy cannot serialize them without
-//! building the interface package). Derived from the plain CDR (XCDR1) little-endian rules, byte by
+//! Hand-written golden bytes for the project's own messages and for Crazyswarm2's
+//! `crazyflie_interfaces` and `tf2_msgs` (rclpy cannot serialize them without building the interface
+//! packages; the venv's wheels do not include them). Derived from the plain CDR (XCDR1) little-endian rules, byte by
 //! byte, not from this crate:
 //! - the payload follows a 4-byte encapsulation header `00 01 00 00` (CDR_LE, no options);
 //! - each primitive is aligned to its size (1, 4 or 8), counted from the start of the payload;
@@ -12,10 +13,15 @@
 mod common;
 
 use common::{bytes, decode_wire, encode_wire};
+use coverage_msgs::builtin_interfaces::Duration;
 use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment, RegionStatus};
-use coverage_msgs::geometry_msgs::Point;
+use coverage_msgs::crazyflie_interfaces::{
+    FullState, LandRequest, NotifySetpointsStopRequest, Status, TakeoffRequest, TakeoffResponse,
+};
+use coverage_msgs::geometry_msgs::{Point, Pose, Quaternion, Transform, TransformStamped, Twist, Vector3};
 use coverage_msgs::std_msgs::Header;
+use coverage_msgs::tf2_msgs::TFMessage;
 use coverage_msgs::{RosMessage, Validate};
 
 fn assert_bytes_eq(actual: &[u8], expected: &[u8]) {
@@ -304,4 +310,170 @@ fn controller_status_bytes() {
     ]); // 116 bytes of payload
     assert_bytes_eq(&encode_wire(&msg), &expected);
     assert_eq!(decode_wire::<ControllerStatus>(&expected), msg);
+}
+
+/// Encodes `msg`, compares with `expected` (header included), decodes `expected` back to `msg`.
+fn check_bytes<T>(msg: &T, expected: &[u8])
+where
+    T: serde::Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug,
+{
+    assert_bytes_eq(&encode_wire(msg), expected);
+    assert_eq!(&decode_wire::<T>(expected), msg);
+}
+
+#[test]
+fn full_state_bytes() {
+    let msg = FullState {
+        header: Header::new(Time::new(1, 2), "cf1"),
+        pose: Pose { position: Point::new(1.0, -2.0, 0.5), orientation: Quaternion::IDENTITY },
+        twist: Twist { linear: Vector3::new(0.25, 0.0, 0.0), angular: Vector3::new(0.0, 0.0, -0.5) },
+        acc: Vector3::new(0.0, 0.0, 9.75),
+    };
+    let expected = bytes(&[
+        "00 01 00 00",             // encapsulation
+        "01 00 00 00",             // 0: header.stamp.sec = 1
+        "02 00 00 00",             // 4: header.stamp.nanosec = 2
+        "04 00 00 00",             // 8: header.frame_id length = 3 + NUL
+        "63 66 31 00",             // 12: "cf1" NUL; ends at 16, already 8-aligned
+        "00 00 00 00 00 00 f0 3f", // 16: pose.position.x = 1.0
+        "00 00 00 00 00 00 00 c0", // 24: pose.position.y = -2.0
+        "00 00 00 00 00 00 e0 3f", // 32: pose.position.z = 0.5
+        "00 00 00 00 00 00 00 00", // 40: pose.orientation.x
+        "00 00 00 00 00 00 00 00", // 48: pose.orientation.y
+        "00 00 00 00 00 00 00 00", // 56: pose.orientation.z
+        "00 00 00 00 00 00 f0 3f", // 64: pose.orientation.w = 1.0
+        "00 00 00 00 00 00 d0 3f", // 72: twist.linear.x = 0.25
+        "00 00 00 00 00 00 00 00", // 80: twist.linear.y
+        "00 00 00 00 00 00 00 00", // 88: twist.linear.z
+        "00 00 00 00 00 00 00 00", // 96: twist.angular.x
+        "00 00 00 00 00 00 00 00", // 104: twist.angular.y
+        "00 00 00 00 00 00 e0 bf", // 112: twist.angular.z = -0.5
+        "00 00 00 00 00 00 00 00", // 120: acc.x
+        "00 00 00 00 00 00 00 00", // 128: acc.y
+        "00 00 00 00 00 80 23 40", // 136: acc.z = 9.75 (0x4023800000000000)
+    ]);
+    assert_eq!(expected.len(), 4 + 144);
+    check_bytes(&msg, &expected);
+    assert_eq!(FullState::TYPE_NAME, "crazyflie_interfaces/msg/FullState");
+    msg.validate().unwrap();
+}
+
+#[test]
+fn status_bytes() {
+    let msg = Status {
+        header: Header::new(Time::new(3, 4), "cf12"),
+        supervisor_info: Status::SUPERVISOR_INFO_IS_ARMED | Status::SUPERVISOR_INFO_CAN_FLY,
+        battery_voltage: 3.75,
+        pm_state: Status::PM_STATE_CHARGING,
+        rssi: 40,
+        num_rx_broadcast: 100,
+        num_tx_broadcast: 200,
+        num_rx_unicast: 0x1234_5678,
+        num_tx_unicast: 7,
+        latency_unicast: 513,
+    };
+    let expected = bytes(&[
+        "00 01 00 00", // encapsulation
+        "03 00 00 00", // 0: header.stamp.sec = 3
+        "04 00 00 00", // 4: header.stamp.nanosec = 4
+        "05 00 00 00", // 8: header.frame_id length = 4 + NUL
+        "63 66 31 32", // 12: "cf12"
+        "00",          // 16: NUL
+        "00",          // 17: padding to 2
+        "0a 00",       // 18: supervisor_info = IS_ARMED | CAN_FLY = 10 (uint16)
+        "00 00 70 40", // 20: battery_voltage = 3.75 (float32 0x40700000)
+        "01",          // 24: pm_state = PM_STATE_CHARGING
+        "28",          // 25: rssi = 40
+        "00 00",       // 26: padding to 4
+        "64 00 00 00", // 28: num_rx_broadcast = 100
+        "c8 00 00 00", // 32: num_tx_broadcast = 200
+        "78 56 34 12", // 36: num_rx_unicast = 0x12345678
+        "07 00 00 00", // 40: num_tx_unicast = 7
+        "01 02",       // 44: latency_unicast = 513 (uint16); payload ends at 46
+    ]);
+    check_bytes(&msg, &expected);
+    assert!(msg.supervisor(Status::SUPERVISOR_INFO_CAN_FLY));
+    assert!(!msg.supervisor(Status::SUPERVISOR_INFO_IS_FLYING));
+    msg.validate().unwrap();
+}
+
+#[test]
+fn crazyflie_service_bytes() {
+    let takeoff = TakeoffRequest { group_mask: 3, height: 0.5, duration: Duration::new(2, 500_000_000) };
+    check_bytes(
+        &takeoff,
+        &bytes(&[
+            "00 01 00 00", // encapsulation
+            "03",          // 0: group_mask = 3
+            "00 00 00",    // 1: padding to 4
+            "00 00 00 3f", // 4: height = 0.5 (float32 0x3f000000)
+            "02 00 00 00", // 8: duration.sec = 2
+            "00 65 cd 1d", // 12: duration.nanosec = 500000000 (0x1dcd6500)
+        ]),
+    );
+    let land = LandRequest { group_mask: 0, height: 0.0, duration: Duration::new(1, 0) };
+    check_bytes(&land, &bytes(&["00 01 00 00", "00", "00 00 00", "00 00 00 00", "01 00 00 00", "00 00 00 00"]));
+    let stop = NotifySetpointsStopRequest { group_mask: 1, remain_valid_millisecs: 100 };
+    check_bytes(&stop, &bytes(&["00 01 00 00", "01", "00 00 00", "64 00 00 00"]));
+    // An empty response is rosidl's one placeholder byte.
+    check_bytes(&TakeoffResponse::default(), &bytes(&["00 01 00 00", "00"]));
+}
+
+#[test]
+fn tf_message_bytes() {
+    let msg = TFMessage {
+        transforms: vec![
+            TransformStamped {
+                header: Header::new(Time::new(5, 6), "world"),
+                child_frame_id: "cf1".into(),
+                transform: Transform { translation: Vector3::new(1.0, -2.0, 0.5), rotation: Quaternion::IDENTITY },
+            },
+            TransformStamped {
+                header: Header::new(Time::new(5, 6), ""),
+                child_frame_id: "cf".into(),
+                transform: Transform {
+                    translation: Vector3::default(),
+                    rotation: Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 },
+                },
+            },
+        ],
+    };
+    let expected = bytes(&[
+        "00 01 00 00",             // encapsulation
+        "02 00 00 00",             // 0: transforms: 2 elements
+        "05 00 00 00",             // 4: [0].header.stamp.sec = 5
+        "06 00 00 00",             // 8: [0].header.stamp.nanosec = 6
+        "06 00 00 00",             // 12: [0].header.frame_id length = 5 + NUL
+        "77 6f 72 6c 64 00",       // 16: "world" NUL
+        "00 00",                   // 22: padding to 4
+        "04 00 00 00",             // 24: [0].child_frame_id length = 3 + NUL
+        "63 66 31 00",             // 28: "cf1" NUL; ends at 32, 8-aligned
+        "00 00 00 00 00 00 f0 3f", // 32: [0].transform.translation.x = 1.0
+        "00 00 00 00 00 00 00 c0", // 40: translation.y = -2.0
+        "00 00 00 00 00 00 e0 3f", // 48: translation.z = 0.5
+        "00 00 00 00 00 00 00 00", // 56: rotation.x
+        "00 00 00 00 00 00 00 00", // 64: rotation.y
+        "00 00 00 00 00 00 00 00", // 72: rotation.z
+        "00 00 00 00 00 00 f0 3f", // 80: rotation.w = 1.0
+        "05 00 00 00",             // 88: [1].header.stamp.sec = 5
+        "06 00 00 00",             // 92: [1].header.stamp.nanosec = 6
+        "01 00 00 00",             // 96: [1].header.frame_id length = 0 + NUL
+        "00",                      // 100: NUL
+        "00 00 00",                // 101: padding to 4
+        "03 00 00 00",             // 104: [1].child_frame_id length = 2 + NUL
+        "63 66 00",                // 108: "cf" NUL
+        "00",                      // 111: padding to 8
+        "00 00 00 00 00 00 00 00", // 112: [1].transform.translation.x
+        "00 00 00 00 00 00 00 00", // 120: translation.y
+        "00 00 00 00 00 00 00 00", // 128: translation.z
+        "00 00 00 00 00 00 00 00", // 136: rotation.x
+        "00 00 00 00 00 00 00 00", // 144: rotation.y
+        "33 33 33 33 33 33 e3 3f", // 152: rotation.z = 0.6 (0x3fe3333333333333)
+        "9a 99 99 99 99 99 e9 3f", // 160: rotation.w = 0.8 (0x3fe999999999999a)
+    ]);
+    assert_eq!(expected.len(), 4 + 168);
+    check_bytes(&msg, &expected);
+    assert_eq!(TFMessage::TYPE_NAME, "tf2_msgs/msg/TFMessage");
+    msg.validate().unwrap();
+    check_bytes(&TFMessage::default(), &bytes(&["00 01 00 00", "00 00 00 00"]));
 }

@@ -5,11 +5,14 @@ mod common;
 use common::{encode_payload, encode_wire, round_trip, CDR_LE_HEADER};
 use coverage_msgs::builtin_interfaces::{Duration, Time};
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment, RegionStatus};
+use coverage_msgs::crazyflie_interfaces::*;
 use coverage_msgs::geometry_msgs::*;
 use coverage_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use coverage_msgs::rosgraph_msgs::Clock;
 use coverage_msgs::sensor_msgs::CompressedImage;
 use coverage_msgs::std_msgs::{ColorRGBA, Header};
+use coverage_msgs::std_srvs::*;
+use coverage_msgs::tf2_msgs::TFMessage;
 use coverage_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 use serde::{de::DeserializeOwned, Serialize};
 use std::fmt::Debug;
@@ -177,4 +180,64 @@ fn nan_optimum_survives_the_wire() {
     let mut back = back;
     back.optimum_efficiency = 0.0;
     assert_eq!(back, a);
+}
+
+fn transform(frame: &str, child: &str, x: f64) -> TransformStamped {
+    TransformStamped {
+        header: header(frame),
+        child_frame_id: child.into(),
+        transform: Transform { translation: Vector3::new(x, -0.5, 0.75), rotation: Quaternion::from_yaw(0.4) },
+    }
+}
+
+#[test]
+fn transforms() {
+    check(Transform { translation: Vector3::new(1.0, 2.0, 3.0), rotation: Quaternion::from_yaw(-1.0) });
+    check(Transform::default());
+    check(transform("world", "cf231", 1.25));
+    check(transform("", "", 0.0));
+    check(TFMessage::default());
+    check(TFMessage { transforms: (0..7).map(|i| transform("world", &format!("cf{i}"), i as f64)).collect() });
+}
+
+#[test]
+fn crazyflie_interfaces() {
+    check(FullState {
+        header: header("world"),
+        pose: Pose::planar(1.5, -2.0, 0.3),
+        twist: Twist::planar(0.1, -0.2, 0.05),
+        acc: Vector3::new(0.0, 0.5, -9.81),
+    });
+    check(FullState::default());
+    check(Status {
+        header: header("cf7"),
+        supervisor_info: Status::SUPERVISOR_INFO_CAN_BE_ARMED | Status::SUPERVISOR_INFO_IS_LOCKED,
+        battery_voltage: 4.125,
+        pm_state: Status::PM_STATE_LOW_POWER,
+        rssi: 255,
+        num_rx_broadcast: u32::MAX,
+        num_tx_broadcast: 1,
+        num_rx_unicast: 2,
+        num_tx_unicast: 3,
+        latency_unicast: u16::MAX,
+    });
+    check(Status::default());
+    check(NotifySetpointsStopRequest { group_mask: 255, remain_valid_millisecs: u32::MAX });
+    check(NotifySetpointsStopResponse::default());
+    check(TakeoffRequest { group_mask: 0, height: 0.75, duration: Duration::new(3, 250_000_000) });
+    check(TakeoffResponse::default());
+    check(LandRequest { group_mask: 2, height: 0.0, duration: Duration::new(0, 1) });
+    check(LandResponse::default());
+}
+
+#[test]
+fn std_srvs() {
+    check(EmptyRequest::default());
+    check(EmptyResponse::default());
+    check(TriggerRequest::default());
+    check(TriggerResponse::new(true, ""));
+    check(TriggerResponse::new(false, "not armed: battery low"));
+    check(SetBoolRequest { data: true });
+    check(SetBoolRequest { data: false });
+    check(SetBoolResponse::new(true, "ok"));
 }

@@ -221,3 +221,132 @@ fn battery_state_allows_unmeasured_nan_and_names_out_of_range_fields() {
     assert_eq!(field_of(&BatteryState { power_supply_health: 9, ..ok.clone() }), "power_supply_health");
     assert_eq!(field_of(&BatteryState { power_supply_technology: 9, ..ok }), "power_supply_technology");
 }
+
+mod crazyswarm {
+    use coverage_msgs::builtin_interfaces::{Duration, Time};
+    use coverage_msgs::crazyflie_interfaces::{
+        FullState, LandRequest, NotifySetpointsStop, Status, Takeoff, TakeoffRequest,
+    };
+    use coverage_msgs::geometry_msgs::{Transform, TransformStamped, Vector3};
+    use coverage_msgs::std_msgs::Header;
+    use coverage_msgs::std_srvs::{Empty, SetBool, SetBoolResponse, Trigger, TriggerResponse, MAX_MESSAGE_BYTES};
+    use coverage_msgs::tf2_msgs::{TFMessage, MAX_FRAME_ID_BYTES, MAX_TRANSFORMS};
+    use coverage_msgs::{RosService, Validate, ValidationError};
+
+    fn tf(n: usize) -> TFMessage {
+        TFMessage {
+            transforms: (0..n)
+                .map(|i| TransformStamped {
+                    header: Header::new(Time::new(1, 0), "world"),
+                    child_frame_id: format!("cf{i}"),
+                    transform: Transform { translation: Vector3::new(i as f64, 0.0, 0.5), ..Default::default() },
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn non_finite_floats_are_refused_with_the_field_named() {
+        let mut f = FullState::default();
+        f.validate().unwrap();
+        f.acc.z = f64::NAN;
+        assert_eq!(f.validate(), Err(ValidationError::NotFinite { field: "acc.z".into() }));
+        f.acc.z = 0.0;
+        f.pose.orientation.x = f64::INFINITY;
+        assert_eq!(f.validate().unwrap_err().field(), "pose.orientation.x");
+        f.pose.orientation.x = 0.0;
+        f.twist.angular.y = f64::NEG_INFINITY;
+        assert_eq!(f.validate().unwrap_err().field(), "twist.angular.y");
+
+        let mut s = Status { battery_voltage: 3.9, supervisor_info: 0xffff, pm_state: 200, ..Default::default() };
+        s.validate().unwrap();
+        s.battery_voltage = f32::NAN;
+        assert_eq!(s.validate().unwrap_err().field(), "battery_voltage");
+
+        let mut t = tf(3);
+        t.validate().unwrap();
+        t.transforms[1].transform.translation.y = f64::NAN;
+        assert_eq!(t.validate().unwrap_err().field(), "transforms[1].transform.translation.y");
+        let mut t = tf(2);
+        t.transforms[0].transform.rotation.w = 0.0;
+        assert_eq!(t.validate().unwrap_err().field(), "transforms[0].transform.rotation.w");
+    }
+
+    #[test]
+    fn takeoff_and_land_requests() {
+        let mut r = TakeoffRequest { group_mask: 0, height: 0.5, duration: Duration::new(2, 0) };
+        r.validate().unwrap();
+        r.height = f32::INFINITY;
+        assert_eq!(r.validate(), Err(ValidationError::NotFinite { field: "height".into() }));
+        r.height = -0.1;
+        assert!(matches!(r.validate(), Err(ValidationError::OutOfRange { field, .. }) if field == "height"));
+        r.height = 0.5;
+        r.duration = Duration::new(1, 1_000_000_000);
+        assert_eq!(r.validate().unwrap_err().field(), "duration.nanosec");
+        r.duration = Duration::new(-1, 0);
+        assert_eq!(r.validate().unwrap_err().field(), "duration.sec");
+        let l = LandRequest { group_mask: 1, height: f32::NAN, duration: Duration::new(1, 0) };
+        assert_eq!(l.validate().unwrap_err().field(), "height");
+        LandRequest { height: 0.0, ..l }.validate().unwrap();
+    }
+
+    #[test]
+    fn oversize_tf_messages_are_refused() {
+        tf(MAX_TRANSFORMS).validate().unwrap();
+        let e = tf(MAX_TRANSFORMS + 1).validate().unwrap_err();
+        assert_eq!(e, ValidationError::TooLong { field: "transforms".into(), max: 1024, actual: 1025 });
+        assert_eq!(e.to_string(), "transforms: length 1025, at most 1024 allowed");
+
+        let mut t = tf(4);
+        t.transforms[3].child_frame_id = "x".repeat(MAX_FRAME_ID_BYTES);
+        t.validate().unwrap();
+        t.transforms[3].child_frame_id.push('x');
+        assert_eq!(
+            t.validate(),
+            Err(ValidationError::TooLong {
+                field: "transforms[3].child_frame_id".into(),
+                max: MAX_FRAME_ID_BYTES,
+                actual: MAX_FRAME_ID_BYTES + 1
+            })
+        );
+        let mut t = tf(1);
+        t.transforms[0].header.frame_id = "w".repeat(10_000);
+        assert_eq!(t.validate().unwrap_err().field(), "transforms[0].header.frame_id");
+    }
+
+    #[test]
+    fn service_responses_bound_their_message() {
+        TriggerResponse::new(true, "x".repeat(MAX_MESSAGE_BYTES)).validate().unwrap();
+        let e = TriggerResponse::new(false, "x".repeat(MAX_MESSAGE_BYTES + 1)).validate().unwrap_err();
+        assert_eq!(e.field(), "message");
+        let e = SetBoolResponse::new(false, "y".repeat(MAX_MESSAGE_BYTES + 1)).validate().unwrap_err();
+        assert_eq!(e.field(), "message");
+    }
+
+    #[test]
+    fn service_type_names() {
+        assert_eq!(<Trigger as RosService>::TYPE_NAME, "std_srvs/srv/Trigger");
+        assert_eq!(<Empty as RosService>::REQUEST_TYPE_NAME, "std_srvs/srv/Empty_Request");
+        assert_eq!(<SetBool as RosService>::RESPONSE_TYPE_NAME, "std_srvs/srv/SetBool_Response");
+        assert_eq!(
+            (<Takeoff as RosService>::PACKAGE, <Takeoff as RosService>::NAME),
+            ("crazyflie_interfaces", "Takeoff")
+        );
+        assert_eq!(
+            <NotifySetpointsStop as RosService>::REQUEST_TYPE_NAME,
+            "crazyflie_interfaces/srv/NotifySetpointsStop_Request"
+        );
+        // Every service named here has its request and response hashed (type_hash::SERVICES).
+        let hashes = coverage_msgs::type_hash::all_type_hashes().unwrap();
+        for name in [
+            <Trigger as RosService>::REQUEST_TYPE_NAME,
+            <Empty as RosService>::RESPONSE_TYPE_NAME,
+            <SetBool as RosService>::REQUEST_TYPE_NAME,
+            <Takeoff as RosService>::RESPONSE_TYPE_NAME,
+            <NotifySetpointsStop as RosService>::REQUEST_TYPE_NAME,
+            <coverage_msgs::crazyflie_interfaces::Land as RosService>::REQUEST_TYPE_NAME,
+        ] {
+            assert!(hashes.contains_key(name), "{name}");
+        }
+    }
+}
