@@ -237,12 +237,13 @@ def run_worker(env_extra):
 def versions():
     import importlib.metadata as md
 
-    names = ["ros-rclpy", "ros-rmw-fastrtps-cpp", "ros-fastcdr", "ros-fastdds", "ros-builtin-interfaces",
+    names = ["ros-rclpy", "ros-rmw-fastrtps-cpp", "ros-fastcdr", "ros-builtin-interfaces",
              "ros-std-msgs", "ros-geometry-msgs", "ros-rosgraph-msgs", "ros-nav-msgs", "ros-sensor-msgs",
              "ros-visualization-msgs", "ros-diagnostic-msgs", "ros-std-srvs"]
     # Fast DDS is `ros-fastdds` in the newer distributions' wheels, `ros-fastrtps` in Jazzy's.
-    names += [n for n in ("ros-fastrtps",) if "ros-fastdds" not in {d.metadata["Name"] for d in md.distributions()}]
-    return {n: md.version(n) for n in names if n != "ros-fastdds" or "ros-fastrtps" not in names}
+    installed = {d.metadata["Name"] for d in md.distributions()}
+    names.insert(3, "ros-fastdds" if "ros-fastdds" in installed else "ros-fastrtps")
+    return {n: md.version(n) for n in names}
 
 
 def golden_files():
