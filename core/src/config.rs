@@ -5,6 +5,7 @@
 
 pub mod adaptive;
 pub mod battery;
+pub mod flight;
 pub mod regions;
 
 use crate::battery::{BatteryModel, HomeFlight};
@@ -41,6 +42,9 @@ pub struct Config {
     /// Adaptive layer 1 (online re-allocation); off unless given (the paper's framework).
     #[serde(default, skip_serializing_if = "adaptive::AdaptiveConfig::is_default")]
     pub adaptive: adaptive::AdaptiveConfig,
+    /// Flying real vehicles (the Crazyswarm2 bridge); absent for a simulated field.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight: Option<flight::FlightConfig>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -689,6 +693,9 @@ impl Config {
         }
 
         self.density.validate("density")?;
+        if let Some(fl) = &self.flight {
+            fl.validate("flight")?;
+        }
         let res_ratio = f.grid_size_m / self.density.resolution_m;
         check(
             (res_ratio - res_ratio.round()).abs() < 1e-9 && res_ratio.round() >= 1.0,

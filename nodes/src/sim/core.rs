@@ -258,6 +258,19 @@ impl SimCore {
         Ok(c)
     }
 
+    /// Robots that start where they are measured, not at their bases (a vehicle backend: the
+    /// mission's step 0 is after the take-off).
+    pub fn place(&mut self, measured: &[Vec2], now: Moment) {
+        for (p, m) in self.pos.iter_mut().zip(measured) {
+            *p = *m;
+        }
+        self.min_d = min_pairwise_distance(&self.pos);
+        if let Some(t) = self.out.trajectory.first_mut() {
+            t.clone_from(&self.pos);
+        }
+        self.check_safety(now);
+    }
+
     /// Turns the batteries on (robots at their bases, landed).
     pub fn enable_batteries(&mut self, model: coverage_core::battery::BatteryModel) {
         let n = self.n();
@@ -509,8 +522,42 @@ impl SimCore {
     /// time, zero once older than `cmd_timeout`); returns the new step k + 1, whose poses the
     /// shell publishes.
     pub fn advance(&mut self, cmd_timeout: Duration, now: Moment) -> u64 {
+        let us = self.step_commands(cmd_timeout, now);
+        let dt = self.plan.dt_s;
+        for (i, u) in us.iter().enumerate() {
+            self.robots[i].speed_mps = u.norm();
+            integrate(&mut self.pos[i], &mut self.travel[i], *u, dt);
+        }
+        self.after_move(&us, now)
+    }
+
+    /// Step k → k + 1 where the robots are real: the positions are the measured ones (`measured`,
+    /// robot order), the travel is what they flew; the commands are those [`SimCore::advance`]
+    /// would apply (which the vehicle backend has been flying). Returns the new step k + 1.
+    pub fn advance_measured(&mut self, measured: &[Vec2], cmd_timeout: Duration, now: Moment) -> u64 {
+        let us = self.step_commands(cmd_timeout, now);
+        for (i, p) in measured.iter().enumerate().take(self.n()) {
+            self.robots[i].speed_mps = us[i].norm();
+            self.travel[i] += (*p - self.pos[i]).norm();
+            self.pos[i] = *p;
+        }
+        self.after_move(&us, now)
+    }
+
+    /// Robot `i`'s (0-based) latest command in real time, None once older than `cmd_timeout` or
+    /// before the first one (a vehicle backend hovers then).
+    pub fn latest_command(&self, i: usize, cmd_timeout: Duration, now: Moment) -> Option<Vec2> {
+        match self.latest_cmd.get(i).copied().flatten() {
+            Some((_, u, at)) if now.saturating_duration_since(at) <= cmd_timeout => Some(u),
+            _ => None,
+        }
+    }
+
+    /// The command of every robot for step k: lockstep its own, real time the latest (zero once
+    /// older than `cmd_timeout`, counted and warned).
+    fn step_commands(&mut self, cmd_timeout: Duration, now: Moment) -> Vec<Vec2> {
         let n = self.n();
-        let us: Vec<Vec2> = match self.mode {
+        match self.mode {
             // Only complete steps advance in lockstep: every command is there.
             Mode::Lockstep => self.cmds.iter().map(|c| c.unwrap_or_else(|| v2(0.0, 0.0))).collect(),
             Mode::Realtime => (0..n)
@@ -527,12 +574,11 @@ impl SimCore {
                     None => v2(0.0, 0.0),
                 })
                 .collect(),
-        };
-        let dt = self.plan.dt_s;
-        for (i, u) in us.iter().enumerate() {
-            self.robots[i].speed_mps = u.norm();
-            integrate(&mut self.pos[i], &mut self.travel[i], *u, dt);
         }
+    }
+
+    /// After the robots moved with `us`: batteries, step k + 1, safety, bookkeeping.
+    fn after_move(&mut self, us: &[Vec2], now: Moment) -> u64 {
         if let Some(b) = self.battery.as_mut() {
             for (i, u) in us.iter().enumerate() {
                 let at_base = (self.pos[i] - self.plan.bases[i]).norm() <= b.model.cfg.landing_radius_m;
