@@ -17,6 +17,8 @@
 //!   `/swarm/targets`, whose writers are outside the project (`ros2 topic pub`, rclpy): it
 //!   matches their default writers (reliable, volatile) and latched ones, and keeps the newest
 //!   map only.
+//! - [`service`]: reliable, volatile, keep-last 10 — a service's request and reply topics (rmw's
+//!   default for services).
 //! - `latched(1)` — `/region_J/density_grid`: RViz's Map display (transient local by default) and
 //!   late subscribers get the latest grid at once.
 
@@ -56,6 +58,15 @@ pub fn display() -> QosProfile {
 }
 
 /// Best-effort, volatile, keep-last `depth` (≥ 1).
+/// A service's request and reply topics, as rmw's default for services: reliable, volatile,
+/// keep-last 10.
+pub fn service() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
 pub fn sampled(depth: usize) -> QosProfile {
     QosProfile::subscription_default()
         .reliability(Reliability::BestEffort)

@@ -24,6 +24,28 @@ pub const ROS_DISCOVERY_INFO: &str = "ros_discovery_info";
 pub const TASK_ALLOCATOR_NODE: (&str, &str) = ("/", "task_allocator");
 pub const SWARM_SIM_NODE: (&str, &str) = ("/", "swarm_sim");
 pub const SWARM_VIZ_NODE: (&str, &str) = ("/", "swarm_viz");
+pub const CRAZYFLIE_BRIDGE_NODE: (&str, &str) = ("/", "crazyflie_bridge");
+
+/// Crazyswarm2's transforms (`crazyflie_sim` publishes every robot's pose here).
+pub const TF: &str = "/tf";
+/// The topic-table entries of a Crazyflie's own topics (`cfK` is its name in `crazyflies.yaml`).
+pub const CF_CMD_FULL_STATE: &str = "/cfK/cmd_full_state";
+pub const CF_POSE: &str = "/cfK/pose";
+
+/// `/NAME/cmd_full_state` of the Crazyflie `NAME`.
+pub fn cf_cmd_full_state(name: &str) -> String {
+    format!("/{name}/cmd_full_state")
+}
+/// `/NAME/pose` of the Crazyflie `NAME` (the hardware server's pose).
+pub fn cf_pose(name: &str) -> String {
+    format!("/{name}/pose")
+}
+/// `/NAME/notify_setpoints_stop` (service) of the Crazyflie `NAME`.
+pub fn cf_notify_setpoints_stop(name: &str) -> String {
+    format!("/{name}/notify_setpoints_stop")
+}
+/// Crazyswarm2's emergency stop of every robot (service `std_srvs/srv/Empty`).
+pub const CF_ALL_EMERGENCY: &str = "/all/emergency";
 
 /// Robot N's controller: `/robot_N` `coverage_controller`.
 pub fn controller_node_name(robot: usize) -> (String, String) {
@@ -93,6 +115,9 @@ pub enum QosClass {
     Display,
     /// Reliable, volatile, keep-last 1: the reader of commands from outside the project.
     Command,
+    /// Best effort, volatile, keep-last [`qos::STREAM_DEPTH`]: a reader of a high-rate pose
+    /// stream from outside the project (a lost sample is superseded by the next one).
+    Sensor,
 }
 
 impl QosClass {
@@ -104,6 +129,7 @@ impl QosClass {
             QosClass::LatchedLast => qos::latched(1),
             QosClass::Display => qos::display(),
             QosClass::Command => qos::command(),
+            QosClass::Sensor => qos::sampled(qos::STREAM_DEPTH),
         }
     }
 
@@ -115,6 +141,7 @@ impl QosClass {
             QosClass::LatchedLast => "latched(1)",
             QosClass::Display => "display",
             QosClass::Command => "command (reader)",
+            QosClass::Sensor => "sampled (reader)",
         }
     }
 }
@@ -144,14 +171,14 @@ pub const TOPICS: &[TopicSpec] = &[
         name: "/swarm/poses",
         type_name: "geometry_msgs/msg/PoseArray",
         qos: QosClass::Stream,
-        publisher: "swarm_sim",
+        publisher: "swarm_sim or crazyflie_bridge",
         subscribers: "density_server, coverage_controller, swarm_viz, task_allocator",
     },
     TopicSpec {
         name: "/robot_N/pose",
         type_name: "geometry_msgs/msg/PoseStamped",
         qos: QosClass::Stream,
-        publisher: "swarm_sim",
+        publisher: "swarm_sim or crazyflie_bridge",
         subscribers: "coverage_controller",
     },
     TopicSpec {
@@ -201,7 +228,7 @@ pub const TOPICS: &[TopicSpec] = &[
         type_name: "geometry_msgs/msg/TwistStamped",
         qos: QosClass::Stream,
         publisher: "coverage_controller",
-        subscribers: "swarm_sim",
+        subscribers: "swarm_sim or crazyflie_bridge",
     },
     TopicSpec {
         name: "/robot_N/controller_status",
@@ -223,6 +250,27 @@ pub const TOPICS: &[TopicSpec] = &[
         qos: QosClass::Command,
         publisher: "operator",
         subscribers: "task_allocator",
+    },
+    TopicSpec {
+        name: "/cfK/cmd_full_state",
+        type_name: "crazyflie_interfaces/msg/FullState",
+        qos: QosClass::Stream,
+        publisher: "crazyflie_bridge",
+        subscribers: "Crazyswarm2's crazyflie_server",
+    },
+    TopicSpec {
+        name: "/tf",
+        type_name: "tf2_msgs/msg/TFMessage",
+        qos: QosClass::Sensor,
+        publisher: "Crazyswarm2's crazyflie_server (simulation)",
+        subscribers: "crazyflie_bridge (`--pose-source tf`)",
+    },
+    TopicSpec {
+        name: "/cfK/pose",
+        type_name: "geometry_msgs/msg/PoseStamped",
+        qos: QosClass::Sensor,
+        publisher: "Crazyswarm2's crazyflie_server (hardware)",
+        subscribers: "crazyflie_bridge (`--pose-source pose`)",
     },
 ];
 

@@ -226,3 +226,91 @@ where
         Ok(Box::new(Polled { sub, check: self.check, f: self.f }))
     }
 }
+
+/// A message as ros2-client's services want it ([`ros2_client::Message`]), around a type of
+/// `coverage-msgs` (which does not depend on ros2-client).
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug)]
+#[serde(transparent)]
+pub struct Wire<T>(pub T);
+
+impl<T: Serialize + DeserializeOwned> ros2_client::Message for Wire<T> {}
+
+/// A service client to create: `name` of type `pkg/srv/Type`.
+pub trait MakeClient: Send {
+    fn service(&self) -> &str;
+    fn create(&self, node: &mut RosNode) -> Result<Box<dyn ErasedClient>, NodeError>;
+}
+
+/// A client of some service, fed an `Option<Req>` of its request type; replies are not read
+/// (a request whose answer matters is one the backend logs).
+pub trait ErasedClient: Send {
+    /// Sends the request; false if it could not be written.
+    fn call(&self, req: &mut dyn Any) -> bool;
+}
+
+pub struct TypedClient<Req, Resp> {
+    service: String,
+    package: &'static str,
+    type_name: &'static str,
+    _m: PhantomData<fn(Req, Resp)>,
+}
+
+impl<Req, Resp> TypedClient<Req, Resp> {
+    pub fn new(service: &str, package: &'static str, type_name: &'static str) -> TypedClient<Req, Resp> {
+        TypedClient { service: service.to_owned(), package, type_name, _m: PhantomData }
+    }
+}
+
+struct Client<Req, Resp>
+where
+    Wire<Req>: ros2_client::Message,
+    Wire<Resp>: ros2_client::Message,
+{
+    client: ros2_client::Client<Wire<Req>, Wire<Resp>>,
+    service: String,
+}
+
+impl<Req, Resp> ErasedClient for Client<Req, Resp>
+where
+    Req: Serialize + DeserializeOwned + Clone + Send + 'static,
+    Resp: Serialize + DeserializeOwned + Send + 'static,
+    ros2_client::Client<Wire<Req>, Wire<Resp>>: Send,
+{
+    fn call(&self, req: &mut dyn Any) -> bool {
+        let Some(r) = req.downcast_mut::<Option<Req>>().and_then(Option::take) else { return false };
+        match self.client.send_request(Wire(r)) {
+            Ok(_) => true,
+            Err(e) => {
+                log::warn!("{}: request not sent: {e:?}", self.service);
+                false
+            }
+        }
+    }
+}
+
+impl<Req, Resp> MakeClient for TypedClient<Req, Resp>
+where
+    Req: Serialize + DeserializeOwned + Clone + Send + 'static,
+    Resp: Serialize + DeserializeOwned + Send + 'static,
+    ros2_client::Client<Wire<Req>, Wire<Resp>>: Send,
+{
+    fn service(&self) -> &str {
+        &self.service
+    }
+    fn create(&self, node: &mut RosNode) -> Result<Box<dyn ErasedClient>, NodeError> {
+        let name = ros2_client::Name::parse(&self.service)
+            .map_err(|e| NodeError::Usage(format!("service {}: {e:?}", self.service)))?;
+        let qos = crate::qos::service();
+        let client = node
+            .node
+            .create_client::<Wire<Req>, Wire<Resp>>(
+                ros2_client::ServiceMapping::Enhanced,
+                &name,
+                &ros2_client::ServiceTypeName::new(self.package, self.type_name),
+                qos.clone(),
+                qos,
+            )
+            .map_err(NodeError::ros)?;
+        Ok(Box::new(Client { client, service: self.service.clone() }))
+    }
+}

@@ -5,7 +5,9 @@
 //! [`Backend`] over ros2-client, and [`super::testing::TestBackend`] over plain vectors for unit
 //! tests.
 
-use super::endpoint::{MakePublisher, MakeSubscription, PolledSubscription, TypedPub, TypedSub};
+use super::endpoint::{
+    MakeClient, MakePublisher, MakeSubscription, PolledSubscription, TypedClient, TypedPub, TypedSub,
+};
 use crate::error::NodeError;
 use crate::inbox::DropKind;
 use crate::time::Moment;
@@ -46,6 +48,24 @@ impl<M> Out<M> {
     }
 }
 
+/// A core's handle on one of its service clients (request type `Req`).
+pub struct ClientId<Req> {
+    id: usize,
+    _m: PhantomData<fn(Req)>,
+}
+
+impl<Req> Clone for ClientId<Req> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<Req> Copy for ClientId<Req> {}
+impl<Req> Debug for ClientId<Req> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ClientId({})", self.id)
+    }
+}
+
 /// A core's handle on one of its subscriptions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct InputId(pub usize);
@@ -81,6 +101,10 @@ pub trait Backend<In> {
     fn subscribe(&mut self, make: Box<dyn MakeSubscription<In>>) -> InputId;
     fn subscribe_polled(&mut self, make: Box<dyn PolledSubscription<In>>) -> InputId;
     fn unsubscribe(&mut self, id: InputId);
+    /// A service client; its id.
+    fn client(&mut self, make: Box<dyn MakeClient>) -> usize;
+    /// `req` is an `Option<Req>` of the client's request type; false if it was not sent.
+    fn call(&mut self, client: usize, req: &mut dyn Any) -> bool;
     /// `msg` is an `Option<M>` of the output's type: the backend takes the message out of it.
     fn publish(&mut self, out: usize, msg: &mut dyn Any);
     /// At most `max` samples received on a polled subscription since the last drain (invalid
@@ -133,6 +157,49 @@ impl<'a, In: Send + 'static> Io<'a, In> {
         M: RosMessage + Serialize + Debug + Send + 'static,
     {
         Out::new(self.backend.advertise(Box::new(TypedPub::<M>::new(topic, crate::topics::qos_of(topic, depth)))))
+    }
+
+    /// A publisher of `topic` with the QoS of the table's entry `like` (a topic whose name the
+    /// table cannot pattern-match, e.g. under a Crazyflie's own namespace).
+    pub fn advertise_like<M>(&mut self, topic: &str, like: &str, depth: usize) -> Out<M>
+    where
+        M: RosMessage + Serialize + Debug + Send + 'static,
+    {
+        Out::new(self.backend.advertise(Box::new(TypedPub::<M>::new(topic, crate::topics::qos_of(like, depth)))))
+    }
+
+    /// A subscription of `topic` with the QoS of the table's entry `like` (see
+    /// [`Io::advertise_like`]).
+    pub fn subscribe_like<M>(
+        &mut self,
+        topic: &str,
+        like: &str,
+        depth: usize,
+        check: Check,
+        f: impl Fn(M) -> In + Send + Sync + 'static,
+    ) -> InputId
+    where
+        M: RosMessage + DeserializeOwned + Validate + Send + Sync + 'static,
+    {
+        let qos = crate::topics::qos_of(like, depth);
+        self.backend.subscribe(Box::new(TypedSub::new(topic, qos, TopicKind::Ros, check, move |m, _| f(m))))
+    }
+
+    /// A client of the service `name` of type `package/srv/type_name` (requests `Req`, replies
+    /// `Resp`, which are not read).
+    pub fn client<Req, Resp>(&mut self, name: &str, package: &'static str, type_name: &'static str) -> ClientId<Req>
+    where
+        Req: Serialize + DeserializeOwned + Clone + Send + 'static,
+        Resp: Serialize + DeserializeOwned + Send + 'static,
+    {
+        let id = self.backend.client(Box::new(TypedClient::<Req, Resp>::new(name, package, type_name)));
+        ClientId { id, _m: PhantomData }
+    }
+
+    /// Sends a request; false if it could not be written (the backend warns).
+    pub fn call<Req: 'static>(&mut self, client: ClientId<Req>, req: Req) -> bool {
+        let mut slot = Some(req);
+        self.backend.call(client.id, &mut slot)
     }
 
     /// A subscription of `topic` with the topic table's QoS; each sample, checked by `check`,

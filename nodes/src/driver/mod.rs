@@ -13,9 +13,11 @@ pub mod endpoint;
 pub mod io;
 pub mod testing;
 
-pub use io::{Check, InputId, Io, Out, Refused, TopicKind};
+pub use io::{Check, ClientId, InputId, Io, Out, Refused, TopicKind};
 
-use self::endpoint::{Drain, ErasedPub, MakePublisher, MakeSubscription, PolledSubscription, Received};
+use self::endpoint::{
+    Drain, ErasedClient, ErasedPub, MakeClient, MakePublisher, MakeSubscription, PolledSubscription, Received,
+};
 use self::io::Backend;
 use crate::error::NodeError;
 use crate::inbox::Inbox;
@@ -100,6 +102,7 @@ struct DdsBackend<'c, In> {
     node: RosNode,
     params: ParamTable,
     pubs: Vec<Option<Box<dyn ErasedPub>>>,
+    clients: Vec<Option<Box<dyn ErasedClient>>>,
     /// Input id → its topic (for drop warnings), whether it is still subscribed.
     topics: Vec<(String, Option<AbortHandle>)>,
     streams: SelectAll<BoxStream<'static, (InputId, Received<In>)>>,
@@ -165,6 +168,25 @@ impl<In: Send + 'static> Backend<In> for DdsBackend<'_, In> {
             }
         }
         self.polled.remove(&id);
+    }
+
+    fn client(&mut self, make: Box<dyn MakeClient>) -> usize {
+        let id = self.clients.len();
+        match make.create(&mut self.node) {
+            Ok(c) => self.clients.push(Some(c)),
+            Err(e) => {
+                self.clients.push(None);
+                self.fail(e);
+            }
+        }
+        id
+    }
+
+    fn call(&mut self, client: usize, req: &mut dyn Any) -> bool {
+        match self.clients.get(client) {
+            Some(Some(c)) => c.call(req),
+            _ => false,
+        }
     }
 
     fn publish(&mut self, out: usize, msg: &mut dyn Any) {
@@ -267,6 +289,7 @@ pub async fn drive<C: NodeCore>(
         node,
         params: decl.params,
         pubs: Vec::new(),
+        clients: Vec::new(),
         topics: Vec::new(),
         streams: SelectAll::new(),
         polled: BTreeMap::new(),
@@ -337,10 +360,11 @@ pub async fn drive<C: NodeCore>(
     let outcome = core.finish(&be.inbox);
     drop(clock_stream);
     drop(clock_sub);
-    let DdsBackend { node, pubs, streams, polled, .. } = be;
+    let DdsBackend { node, pubs, clients, streams, polled, .. } = be;
     drop(streams);
     drop(polled);
     drop(pubs);
+    drop(clients);
     node.shutdown().await;
     result.map(|()| outcome)
 }

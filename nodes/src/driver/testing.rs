@@ -2,7 +2,7 @@
 //! core subscribes and advertises, keeps every published message, the learned parameters and
 //! the stop, and serves polled inputs from queues the test fills.
 
-use super::endpoint::{MakePublisher, MakeSubscription, PolledSubscription};
+use super::endpoint::{MakeClient, MakePublisher, MakeSubscription, PolledSubscription};
 use super::io::{Backend, InputId, Io};
 use super::{NodeCore, Refused};
 use crate::error::NodeError;
@@ -30,6 +30,9 @@ pub struct TestBackend<In> {
     /// Discovered readers and writers per topic (what `subscription_count` / `publisher_count` say).
     pub readers: BTreeMap<String, usize>,
     pub writers: BTreeMap<String, usize>,
+    /// Service clients, by id, and the service of every request sent, in order.
+    pub clients: Vec<String>,
+    pub calls: Vec<String>,
     /// What the driver's inbox would hold (the harness counts refusals here).
     pub drops: Inbox,
 }
@@ -47,6 +50,8 @@ impl<In> Default for TestBackend<In> {
             polled: BTreeMap::new(),
             readers: BTreeMap::new(),
             writers: BTreeMap::new(),
+            clients: Vec::new(),
+            calls: Vec::new(),
             drops: Inbox::default(),
         }
     }
@@ -105,6 +110,15 @@ impl<In: 'static> Backend<In> for TestBackend<In> {
         if let Some(i) = self.inputs.get_mut(id.0) {
             i.1 = false;
         }
+    }
+    fn client(&mut self, make: Box<dyn MakeClient>) -> usize {
+        self.clients.push(make.service().to_owned());
+        self.clients.len() - 1
+    }
+    fn call(&mut self, client: usize, _req: &mut dyn Any) -> bool {
+        let Some(service) = self.clients.get(client).cloned() else { return false };
+        self.calls.push(service);
+        true
     }
     fn publish(&mut self, out: usize, msg: &mut dyn Any) {
         if let Some(m) = self.makers.get(out).and_then(|mk| mk.take_boxed(msg)) {
