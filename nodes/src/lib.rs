@@ -24,6 +24,7 @@ pub mod allocator;
 pub mod assignment;
 pub mod bag;
 pub mod bin_support;
+pub mod bridge;
 pub mod cli;
 pub mod controller;
 pub mod conv;

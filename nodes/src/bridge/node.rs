@@ -1,0 +1,584 @@
+//! `crazyflie_bridge`'s run as a state machine ([`Phase`]), a [`NodeCore`] around [`Flight`]
+//! (the vehicles) and [`SimCore`] (the mission's steps, commands and record, as `swarm_sim`
+//! keeps them in real time):
+//!
+//! - **WaitingForPlan**: the allocator's assignments (one complete plan version) and a pose of
+//!   every robot, within the start-up timeout; the robots of `crazyflies.yaml` must be the
+//!   plan's team at the plan's bases.
+//! - **TakingOff**: every robot climbs to its altitude; each is flying once there, or left out.
+//! - **Starting**: step 0 (the measured positions) is published and re-sent every `resend` until
+//!   every robot's controller has answered it, within the start-up timeout.
+//! - **Covering**: step k is published at sim time t₀ + k·dt (stamped k·dt, the step protocol of
+//!   `swarm_sim`'s real-time mode) with the measured positions; the setpoints follow each
+//!   robot's latest command.
+//! - **Landing**: every robot descends; once all are down, each is told its setpoint stream
+//!   ended (`notify_setpoints_stop`), and the node ends.
+
+use super::flight::{Command, Flight, FlightEvent, Setpoint, P3};
+use super::{BridgeOptions, BridgeOutcome, PoseSource};
+use crate::assignment::plan_from;
+use crate::conv::{pose_array, pose_stamped};
+use crate::driver::{Check, ClientId, Io, NodeCore, Out};
+use crate::error::NodeError;
+use crate::inbox::{Inbox, RateLimited};
+use crate::refusal::Refusal;
+use crate::sim::{Mode, SimCore};
+use crate::time::{earliest, Every, Moment};
+use crate::topics;
+use coverage_core::layer1::Layer1Plan;
+use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionAssignment, RegionStatus};
+use coverage_msgs::crazyflie_interfaces::{FullState, NotifySetpointsStopRequest, NotifySetpointsStopResponse};
+use coverage_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion, Twist, TwistStamped, Vector3};
+use coverage_msgs::std_msgs::Header;
+use coverage_msgs::tf2_msgs::TFMessage;
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+pub enum BridgeInput {
+    Assignment(Box<RegionAssignment>),
+    Tf(TFMessage),
+    Pose(usize, PoseStamped),
+    Cmd(usize, TwistStamped),
+    RegionStatus(usize, RegionStatus),
+    ControllerStatus(usize, ControllerStatus),
+}
+
+/// Where the mission is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Phase {
+    WaitingForPlan,
+    TakingOff,
+    Starting,
+    Covering,
+    Landing,
+    Done,
+}
+
+struct Pubs {
+    setpoints: Vec<Out<FullState>>,
+    poses: Vec<Out<PoseStamped>>,
+    all: Out<PoseArray>,
+    notify: Vec<ClientId<NotifySetpointsStopRequest>>,
+}
+
+/// The bridge: the mission's phases around [`Flight`] and [`SimCore`].
+pub struct BridgeNode {
+    opts: BridgeOptions,
+    phase: Phase,
+    by_version: BTreeMap<u32, BTreeMap<u32, RegionAssignment>>,
+    plan: Option<Layer1Plan>,
+    flight: Flight,
+    core: Option<SimCore>,
+    pubs: Option<Pubs>,
+    /// Crazyflie name → robot index (0-based).
+    index: BTreeMap<String, usize>,
+    deadline: Moment,
+    resend: Every,
+    setpoint_timer: Every,
+    /// Covering: when step 0 went out (sim time of the mission's t = 0).
+    cover_t0: Moment,
+    warn_close: RateLimited,
+    warn_frame: RateLimited,
+    too_close_ticks: u64,
+    last_progress: Moment,
+    started_at: Option<Moment>,
+    failure: Option<String>,
+}
+
+impl BridgeNode {
+    pub fn new(opts: BridgeOptions) -> BridgeNode {
+        let names: Vec<String> = opts.crazyflies.iter().map(|c| c.name.clone()).collect();
+        let index = names.iter().enumerate().map(|(i, n)| (n.clone(), i)).collect();
+        let period = crate::conv::period_from_hz(opts.flight.setpoint_rate_hz);
+        BridgeNode {
+            flight: Flight::new(opts.flight.clone(), &opts.field, &names),
+            phase: Phase::WaitingForPlan,
+            by_version: BTreeMap::new(),
+            plan: None,
+            core: None,
+            pubs: None,
+            index,
+            deadline: Moment::ZERO + opts.startup_timeout,
+            resend: Every::starting(Moment::ZERO, opts.resend),
+            setpoint_timer: Every::starting(Moment::ZERO, period),
+            cover_t0: Moment::ZERO,
+            warn_close: RateLimited::default(),
+            warn_frame: RateLimited::default(),
+            too_close_ticks: 0,
+            last_progress: Moment::ZERO,
+            started_at: None,
+            failure: None,
+            opts,
+        }
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    pub fn flight(&self) -> &Flight {
+        &self.flight
+    }
+
+    fn on_assignment(&mut self, a: RegionAssignment, io: &mut Io<'_, BridgeInput>) -> Result<(), Refusal> {
+        if self.phase != Phase::WaitingForPlan || self.plan.is_some() {
+            return Ok(());
+        }
+        let set = self.by_version.entry(a.plan_version).or_default();
+        set.insert(a.region_index, a.clone());
+        if set.len() != a.region_count as usize {
+            return Ok(());
+        }
+        let msgs: Vec<RegionAssignment> = set.values().cloned().collect();
+        let plan = match plan_from(&msgs) {
+            Ok(p) => p,
+            Err(e) => {
+                self.by_version.remove(&a.plan_version);
+                return Err(e.into());
+            }
+        };
+        self.by_version.clear();
+        if let Some((scenario, l, start)) = &self.opts.expect {
+            if plan.scenario != *scenario || plan.l() != *l || plan.start != *start {
+                self.fail(
+                    io,
+                    format!(
+                        "the assignments on {} are for scenario '{}', ℓ = {}, start {}, not the '{scenario}', ℓ = {l}, \
+                         start {start} this mission was started with (another allocator on this ROS_DOMAIN_ID?)",
+                        topics::ASSIGNMENTS,
+                        plan.scenario,
+                        plan.l(),
+                        plan.start
+                    ),
+                );
+                return Ok(());
+            }
+        }
+        if let Err(e) =
+            super::crazyflies::check_against(&self.opts.crazyflies, &plan.bases, plan.start, &self.opts.crazyflies_path)
+        {
+            self.fail(io, e.to_string());
+            return Ok(());
+        }
+        io.learn_plan(&a);
+        log::info!(
+            "plan version {}: {} robots in {} regions; waiting for every robot's pose",
+            a.plan_version,
+            plan.robots(),
+            plan.l()
+        );
+        self.advertise(&plan, io);
+        self.plan = Some(plan);
+        self.maybe_take_off(io);
+        Ok(())
+    }
+
+    fn advertise(&mut self, plan: &Layer1Plan, io: &mut Io<'_, BridgeInput>) {
+        let n = plan.robots();
+        let names: Vec<String> = self.opts.crazyflies.iter().map(|c| c.name.clone()).collect();
+        let pubs = Pubs {
+            setpoints: names
+                .iter()
+                .map(|c| io.advertise_like(&topics::cf_cmd_full_state(c), topics::CF_CMD_FULL_STATE, 1))
+                .collect(),
+            poses: (1..=n).map(|i| io.advertise(&topics::pose(i), 1)).collect(),
+            all: io.advertise(topics::POSES, 1),
+            notify: names
+                .iter()
+                .map(|c| {
+                    io.client::<NotifySetpointsStopRequest, NotifySetpointsStopResponse>(
+                        &topics::cf_notify_setpoints_stop(c),
+                        "crazyflie_interfaces",
+                        "NotifySetpointsStop",
+                    )
+                })
+                .collect(),
+        };
+        for i in 0..n {
+            io.subscribe(&topics::cmd_vel(i + 1), 1, Check::DecodeOnly, move |m| BridgeInput::Cmd(i, m));
+            io.subscribe(&topics::controller_status(i + 1), 1, Check::Validate, move |m| {
+                BridgeInput::ControllerStatus(i, m)
+            });
+        }
+        for j in 0..plan.l() {
+            io.subscribe(&topics::region_status(j + 1), 1, Check::Validate, move |m| BridgeInput::RegionStatus(j, m));
+        }
+        self.pubs = Some(pubs);
+    }
+
+    fn fail(&mut self, io: &mut Io<'_, BridgeInput>, why: String) {
+        log::error!("{why}");
+        self.failure = Some(why.clone());
+        io.fail(NodeError::Run(why));
+    }
+
+    /// With the plan and every pose: the climb starts.
+    fn maybe_take_off(&mut self, io: &mut Io<'_, BridgeInput>) {
+        if self.phase != Phase::WaitingForPlan || self.plan.is_none() || !self.flight.has_every_pose() {
+            return;
+        }
+        let now = io.now();
+        for (i, cf) in self.opts.crazyflies.iter().enumerate() {
+            let p = self.flight.pose(i).unwrap_or_default();
+            let b = P3::new(cf.initial_position[0], cf.initial_position[1], cf.initial_position[2]);
+            let d = ((p.x - b.x).powi(2) + (p.y - b.y).powi(2)).sqrt();
+            if d > super::crazyflies::BASE_TOLERANCE_M * 4.0 {
+                log::warn!(
+                    "robot {} ({}): measured at ({:.3}, {:.3}), {d:.3} m from its initial_position: it takes off \
+                     from where it is",
+                    i + 1,
+                    cf.name,
+                    p.x,
+                    p.y
+                );
+            }
+        }
+        self.flight.take_off(now);
+        self.phase = Phase::TakingOff;
+        self.started_at = Some(now);
+        self.setpoint_timer = Every::now(now, self.setpoint_timer.period);
+        log::info!(
+            "take-off: {} robots to {} (climb {} s)",
+            self.flight.n(),
+            (0..self.flight.n())
+                .map(|i| format!("{:.2} m", self.opts.flight.altitude_of(i)))
+                .collect::<Vec<_>>()
+                .join(", "),
+            self.opts.flight.takeoff_duration_s
+        );
+    }
+
+    /// Every robot's flight is settled: step 0 goes out.
+    fn start_mission(&mut self, io: &mut Io<'_, BridgeInput>) {
+        let now = io.now();
+        let Some(plan) = self.plan.clone() else { return };
+        let mut core = match SimCore::new(Mode::Realtime, plan, self.opts.duration_s, false, false, now) {
+            Ok(c) => c,
+            Err(e) => return self.fail(io, e.to_string()),
+        };
+        core.out.record.engine = "crazyswarm2".into();
+        let measured: Vec<_> = (0..self.flight.n()).map(|i| self.flight.pose(i).unwrap_or_default().xy()).collect();
+        core.place(&measured, now);
+        self.core = Some(core);
+        self.phase = Phase::Starting;
+        self.deadline = now + self.opts.startup_timeout;
+        self.resend = Every::starting(now, self.opts.resend);
+        self.publish_step(io);
+        log::info!("every robot settled: step 0 published, waiting for every controller's answer");
+    }
+
+    fn publish_step(&self, io: &mut Io<'_, BridgeInput>) {
+        let (Some(c), Some(p)) = (&self.core, &self.pubs) else { return };
+        let stamp = c.clock.stamp(c.k);
+        io.publish(p.all, pose_array(&c.pos, stamp));
+        for (&o, x) in p.poses.iter().zip(&c.pos) {
+            io.publish(o, pose_stamped(*x, stamp));
+        }
+    }
+
+    fn command(&self, i: usize, now: Moment) -> Command {
+        let Some(c) = &self.core else { return Command::NotYet };
+        match c.latest_command(i, self.opts.cmd_timeout, now) {
+            Some(u) => Command::Fresh(u),
+            None if c.missing().0.contains(&(i + 1)) => Command::NotYet,
+            None => Command::Stale,
+        }
+    }
+
+    /// One setpoint tick: the flight's monitors and every robot's setpoint.
+    fn on_setpoint_tick(&mut self, io: &mut Io<'_, BridgeInput>) {
+        let now = io.now();
+        if matches!(self.phase, Phase::TakingOff | Phase::Starting | Phase::Covering)
+            && self.opts.land_request.load(std::sync::atomic::Ordering::SeqCst)
+        {
+            self.failure = Some("landed on a shutdown signal".into());
+            self.land(io, "shutdown signal");
+        }
+        let covering = self.phase == Phase::Covering;
+        let cmds: Vec<Command> = (0..self.flight.n()).map(|i| self.command(i, now)).collect();
+        let (sps, events) = self.flight.tick(now, covering, |i| cmds[i]);
+        for e in events {
+            log_event(&e, &self.opts.crazyflies);
+        }
+        if let Some(p) = &self.pubs {
+            let stamp = io.stamp();
+            for (i, sp) in sps.iter().enumerate() {
+                if let Some(sp) = sp {
+                    io.publish(p.setpoints[i], full_state(sp, stamp));
+                }
+            }
+        }
+        let d = self.opts.collision_distance_m;
+        let close = self.flight.pairs_closer_than(d);
+        if !close.is_empty() {
+            self.too_close_ticks += 1;
+            if let Some(line) = self
+                .warn_close
+                .warn(now, || format!("safety: robots closer than D = {d} m in 3-D (robot, robot, m): {close:?}"))
+            {
+                log::error!("{line}");
+            }
+        }
+        match self.phase {
+            Phase::TakingOff if self.flight.climbs_done() => self.start_mission(io),
+            Phase::Landing if self.flight.all_landed() => self.finish_flight(io),
+            _ => {}
+        }
+    }
+
+    fn finish_flight(&mut self, io: &mut Io<'_, BridgeInput>) {
+        if let Some(p) = &self.pubs {
+            for &c in &p.notify {
+                io.call(c, NotifySetpointsStopRequest { group_mask: 0, remain_valid_millisecs: 100 });
+            }
+        }
+        log::info!("every robot landed: setpoint streams stopped (notify_setpoints_stop)");
+        self.phase = Phase::Done;
+        io.stop();
+    }
+
+    fn land(&mut self, io: &mut Io<'_, BridgeInput>, why: &str) {
+        let now = io.now();
+        log::info!("landing every robot: {why}");
+        for e in self.flight.land_all(now) {
+            log_event(&e, &self.opts.crazyflies);
+        }
+        self.phase = Phase::Landing;
+        self.deadline = now + Duration::from_secs_f64(self.opts.flight.land_duration_s + 10.0);
+    }
+
+    /// A step is due (covering).
+    fn on_step_due(&mut self, io: &mut Io<'_, BridgeInput>) {
+        let now = io.now();
+        let measured: Vec<_> = (0..self.flight.n()).map(|i| self.flight.pose(i).unwrap_or_default().xy()).collect();
+        let Some(core) = self.core.as_mut() else { return };
+        if !core.record_step() {
+            self.land(io, "the mission's duration is reached");
+            return;
+        }
+        core.advance_measured(&measured, self.opts.cmd_timeout, now);
+        if self.opts.progress && now.saturating_duration_since(self.last_progress) >= Duration::from_secs(1) {
+            self.last_progress = now;
+            let t = core.k as f64 * core.plan.dt_s;
+            io.progress(format!("t = {t:7.2} s  ζ = {:.4}", coverage_core::world::zeta(&core.zeta_parts).0));
+        }
+        self.publish_step(io);
+    }
+
+    fn next_step_at(&self) -> Option<Moment> {
+        let c = self.core.as_ref()?;
+        (self.phase == Phase::Covering)
+            .then(|| self.cover_t0 + Duration::from_nanos((c.k + 1) * c.clock.dt_ns.max(1) as u64))
+    }
+
+    fn on_pose(&mut self, i: usize, p: &Pose, io: &mut Io<'_, BridgeInput>) {
+        let q = &p.position;
+        if !(q.x.is_finite() && q.y.is_finite() && q.z.is_finite()) {
+            return;
+        }
+        self.flight.on_pose(i, P3::new(q.x, q.y, q.z), io.now());
+        if self.phase == Phase::WaitingForPlan {
+            self.maybe_take_off(io);
+        }
+    }
+}
+
+fn log_event(e: &FlightEvent, cfs: &[super::crazyflies::Crazyflie]) {
+    let name = |r: usize| cfs.get(r - 1).map_or("?", |c| c.name.as_str());
+    match e {
+        FlightEvent::AtAltitude { robot, z } => {
+            log::info!("robot {robot} ({}): at altitude, z = {z:.3} m", name(*robot))
+        }
+        FlightEvent::LeftOut { robot, z, want } => log::error!(
+            "robot {robot} ({}): z = {z:.3} m, not within the tolerance of its altitude {want:.2} m: left out, landing",
+            name(*robot)
+        ),
+        FlightEvent::Hover { robot, why } => log::warn!("robot {robot} ({}): hovering: {}", name(*robot), why.as_str()),
+        FlightEvent::Resumed { robot } => {
+            log::info!("robot {robot} ({}): fresh commands again: flying on", name(*robot))
+        }
+        FlightEvent::Landing { robot, why } => log::warn!("robot {robot} ({}): landing: {why}", name(*robot)),
+        FlightEvent::Landed { robot, z } => log::info!("robot {robot} ({}): landed, z = {z:.3} m", name(*robot)),
+    }
+}
+
+/// A setpoint as Crazyswarm2's `cmd_full_state` (world frame, fixed yaw).
+pub fn full_state(sp: &Setpoint, stamp: coverage_msgs::builtin_interfaces::Time) -> FullState {
+    let (s, c) = (sp.yaw_rad / 2.0).sin_cos();
+    FullState {
+        header: Header { stamp, frame_id: super::WORLD_FRAME.into() },
+        pose: Pose {
+            position: Point { x: sp.pos.x, y: sp.pos.y, z: sp.pos.z },
+            orientation: Quaternion { x: 0.0, y: 0.0, z: s, w: c },
+        },
+        twist: Twist { linear: Vector3 { x: sp.vel.x, y: sp.vel.y, z: sp.vel.z }, angular: Vector3::default() },
+        acc: Vector3::default(),
+    }
+}
+
+impl NodeCore for BridgeNode {
+    type Input = BridgeInput;
+    type Refusal = Refusal;
+    type Outcome = BridgeOutcome;
+
+    fn start(&mut self, io: &mut Io<'_, BridgeInput>) {
+        io.subscribe(topics::ASSIGNMENTS, 64, Check::Validate, |a| BridgeInput::Assignment(Box::new(a)));
+        match self.opts.pose_source {
+            PoseSource::Tf => {
+                io.subscribe(topics::TF, 1, Check::Validate, BridgeInput::Tf);
+            }
+            PoseSource::Pose => {
+                for (i, cf) in self.opts.crazyflies.iter().enumerate() {
+                    io.subscribe_like(&topics::cf_pose(&cf.name), topics::CF_POSE, 1, Check::Validate, move |m| {
+                        BridgeInput::Pose(i, m)
+                    });
+                }
+            }
+        }
+        let now = io.now();
+        self.deadline = now + self.opts.startup_timeout;
+    }
+
+    fn on_input(&mut self, input: BridgeInput, io: &mut Io<'_, BridgeInput>) -> Result<(), Refusal> {
+        match input {
+            BridgeInput::Assignment(a) => return self.on_assignment(*a, io),
+            BridgeInput::Tf(m) => {
+                for t in &m.transforms {
+                    let Some(&i) = self.index.get(&t.child_frame_id) else { continue };
+                    if t.header.frame_id != self.opts.world_frame {
+                        let (got, want) = (t.header.frame_id.clone(), self.opts.world_frame.clone());
+                        if let Some(l) = self.warn_frame.warn(io.now(), || {
+                            format!(
+                                "{}: transform of {} in frame '{got}', not '{want}': ignored",
+                                topics::TF,
+                                t.child_frame_id
+                            )
+                        }) {
+                            log::warn!("{l}");
+                        }
+                        continue;
+                    }
+                    let tr = &t.transform.translation;
+                    let p = Pose { position: Point { x: tr.x, y: tr.y, z: tr.z }, orientation: Quaternion::default() };
+                    self.on_pose(i, &p, io);
+                }
+            }
+            BridgeInput::Pose(i, m) => {
+                if m.header.frame_id != self.opts.world_frame {
+                    return Err(Refusal::Frame(m.header.frame_id));
+                }
+                self.on_pose(i, &m.pose, io);
+            }
+            BridgeInput::Cmd(i, m) => {
+                let now = io.now();
+                if let Some(c) = self.core.as_mut() {
+                    c.on_cmd(i, &m, now)?;
+                }
+                if self.phase == Phase::Starting && self.core.as_ref().is_some_and(|c| c.all_commanded()) {
+                    self.phase = Phase::Covering;
+                    self.cover_t0 = now;
+                    log::info!("every robot answered step 0: covering for {} s", self.opts.duration_s);
+                }
+            }
+            BridgeInput::RegionStatus(j, m) => {
+                if let Some(c) = self.core.as_mut() {
+                    c.on_region_status(j, &m);
+                }
+            }
+            BridgeInput::ControllerStatus(i, m) => {
+                if let Some(c) = self.core.as_mut() {
+                    c.on_ctl_status(i, m);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn next_wake(&self) -> Option<Moment> {
+        let flying = matches!(self.phase, Phase::TakingOff | Phase::Starting | Phase::Covering | Phase::Landing);
+        let deadline = matches!(self.phase, Phase::WaitingForPlan | Phase::Starting | Phase::Landing);
+        earliest([
+            flying.then(|| self.setpoint_timer.next()),
+            deadline.then_some(self.deadline),
+            matches!(self.phase, Phase::Starting | Phase::WaitingForPlan).then(|| self.resend.next()),
+            self.next_step_at(),
+        ])
+    }
+
+    fn on_wake(&mut self, io: &mut Io<'_, BridgeInput>) {
+        let now = io.now();
+        if self.phase == Phase::WaitingForPlan && self.opts.land_request.load(std::sync::atomic::Ordering::SeqCst) {
+            self.failure = Some("stopped on a shutdown signal before the take-off".into());
+            self.phase = Phase::Done;
+            io.stop();
+            return;
+        }
+        if self.next_step_at().is_some_and(|t| t <= now) {
+            self.on_step_due(io);
+        }
+        if matches!(self.phase, Phase::TakingOff | Phase::Starting | Phase::Covering | Phase::Landing)
+            && self.setpoint_timer.fire(now)
+        {
+            self.on_setpoint_tick(io);
+        }
+        if matches!(self.phase, Phase::Starting | Phase::WaitingForPlan) && self.resend.fire(now) {
+            // Step 0 again while the controllers join (waiting for the plan: only a wake-up to
+            // see a shutdown request).
+            if self.phase == Phase::Starting {
+                self.publish_step(io);
+            }
+        }
+        let deadline = matches!(self.phase, Phase::WaitingForPlan | Phase::Starting | Phase::Landing);
+        if deadline && now >= self.deadline {
+            match self.phase {
+                Phase::WaitingForPlan => {
+                    let why = if self.plan.is_none() {
+                        format!(
+                            "start-up: no complete set of region assignments on {} within {:?} (is task_allocator \
+                             running on this ROS_DOMAIN_ID?)",
+                            topics::ASSIGNMENTS,
+                            self.opts.startup_timeout
+                        )
+                    } else {
+                        format!(
+                            "start-up: no pose of robots {:?} within {:?} (is Crazyswarm2's server running, and \
+                             --pose-source {} right?)",
+                            self.flight.without_pose(),
+                            self.opts.startup_timeout,
+                            self.opts.pose_source.as_str()
+                        )
+                    };
+                    self.fail(io, why);
+                }
+                Phase::Starting => {
+                    let (robots, _) = self.core.as_ref().map(|c| c.missing()).unwrap_or_default();
+                    log::error!(
+                        "start-up: no answer to step 0 within {:?} from the controllers of robots {robots:?}: landing",
+                        self.opts.startup_timeout
+                    );
+                    self.failure = Some(format!("no answer to step 0 from robots {robots:?}"));
+                    self.land(io, "start-up failed");
+                }
+                Phase::Landing => {
+                    log::error!("landing: not every robot reported down within the landing deadline");
+                    self.failure = Some("landing deadline".into());
+                    self.finish_flight(io);
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn finish(self, inbox: &Inbox) -> BridgeOutcome {
+        let wall = self.started_at.map_or(Duration::ZERO, |_| Duration::ZERO);
+        BridgeOutcome {
+            sim: self.core.map(|c| c.finish(wall)),
+            robots: self.flight.reports(),
+            min_distance_3d_m: self.flight.min_distance_3d_m,
+            too_close_ticks: self.too_close_ticks,
+            dropped: inbox.dropped(),
+            failure: self.failure,
+            completed: self.phase == Phase::Done,
+        }
+    }
+}
