@@ -1,8 +1,8 @@
 # The mission on Crazyflies: the project's nodes against a running Crazyswarm2 server (the
 # hardware's crazyflie_server, or crazyflie_sim); this spec does not start Crazyswarm2.
 #   swarm launch launch_specs/crazyswarm2.yaml config:=config/arena.yaml crazyflies:=config/crazyflies-arena.yaml duration:=20
-# One task_allocator, one density_server per region 1..ℓ, one coverage_controller per robot, and
-# crazyflie_bridge last, which takes off, covers for `duration` seconds and lands (docs/hardware.md).
+# One task_allocator, one density_server per region 1..ℓ, one coverage_controller per robot,
+# swarm_viz (viz:=true), and crazyflie_bridge last, which takes off, covers for `duration` seconds and lands (docs/hardware.md).
 # sim:=true (crazyflie_sim): every node on Crazyswarm2's /clock, poses from /tf; sim:=false (the
 # hardware): wall time, poses from each /cfK/pose.
 # Supervision: crazyflie_bridge and task_allocator are on_exit: shutdown (the launch ends when the
@@ -22,6 +22,7 @@ launch:
   - arg: { name: "startup_timeout_s", default: "60", description: "the bridge lands and fails if the plan, a pose or a controller's answer to step 0 is missing by then" }
   - arg: { name: "respawn", default: "true", description: "start a controller or density server again when it exits" }
   - arg: { name: "respawn_delay", default: "1.0", description: "seconds between such an exit and the new start" }
+  - arg: { name: "viz", default: "false", description: "start swarm_viz (/swarm/markers for RViz)" }
   - arg: { name: "record", default: "", description: "the mission's run record (JSONL), '' = none" }
   - arg: { name: "report", default: "", description: "the flight report (JSON: altitudes, tracking errors, setpoint gaps, safety events), '' = none" }
   - let: { name: "robots", value: "$(scenario_robots $(var config) $(var scenario))" }
@@ -75,6 +76,18 @@ launch:
             respawn_delay: "$(var respawn_delay)"
             param:
               - { name: "use_sim_time", value: "$(var sim)" }
+  - node:
+      pkg: "coverage_swarm"
+      exec: "swarm_viz"
+      name: "swarm_viz"
+      namespace: "/"
+      if: "$(var viz)"
+      args: ""
+      ros_args: "--enclave /swarm_viz"
+      respawn: "$(var respawn)"
+      respawn_delay: "$(var respawn_delay)"
+      param:
+        - { name: "use_sim_time", value: "$(var sim)" }
   - node:
       pkg: "coverage_swarm"
       exec: "crazyflie_bridge"

@@ -572,7 +572,12 @@ fn every_shipped_spec_has_one_dead_man_limit_and_supervises_its_nodes() {
             n.args.iter().position(|w| w == f).map(|i| n.args[i + 1].clone())
         };
         let default_respawn = load(&[]).args.iter().find(|(k, _)| k == "respawn").map(|(_, v)| v == "true");
-        let realtime = load(&[]).nodes.iter().any(|n| flag_of(n, "--mode").as_deref() == Some("realtime"));
+        // The vehicle backend is swarm_sim or crazyflie_bridge (which always flies in real time).
+        let backend = |n: &NodeProc| matches!(exe(n).as_str(), "swarm_sim" | "crazyflie_bridge");
+        let realtime = load(&[])
+            .nodes
+            .iter()
+            .any(|n| flag_of(n, "--mode").as_deref() == Some("realtime") || exe(n) == "crazyflie_bridge");
         assert_eq!(default_respawn, Some(realtime), "{}: respawn by default in real time only", file.display());
         for (cli, respawn) in [
             (vec!["viz:=true"], realtime),
@@ -581,10 +586,10 @@ fn every_shipped_spec_has_one_dead_man_limit_and_supervises_its_nodes() {
         ] {
             let p = load(&cli);
             let what = format!("{} {cli:?}", file.display());
-            let sim: Vec<&NodeProc> = p.nodes.iter().filter(|n| exe(n) == "swarm_sim").collect();
+            let sim: Vec<&NodeProc> = p.nodes.iter().filter(|n| backend(n)).collect();
             assert_eq!(sim.len(), 1, "{what}");
             let timeout = flag_of(sim[0], "--cmd-timeout-ms")
-                .unwrap_or_else(|| panic!("{what}: swarm_sim has no --cmd-timeout-ms"));
+                .unwrap_or_else(|| panic!("{what}: {} has no --cmd-timeout-ms", sim[0].label));
             if let Some(given) = cli.iter().find_map(|a| a.strip_prefix("stale_after_ms:=")) {
                 assert_eq!(timeout, given, "{what}");
             }
@@ -596,7 +601,7 @@ fn every_shipped_spec_has_one_dead_man_limit_and_supervises_its_nodes() {
             let delay = cli.iter().find_map(|a| a.strip_prefix("respawn_delay:=")).unwrap_or("1.0");
             for n in &p.nodes {
                 match exe(n).as_str() {
-                    "swarm_sim" | "task_allocator" => {
+                    "swarm_sim" | "crazyflie_bridge" | "task_allocator" => {
                         assert_eq!(
                             n.policy,
                             Policy { on_exit: OnExit::Shutdown, ..Policy::default() },

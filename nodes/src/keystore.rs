@@ -150,7 +150,7 @@ pub fn grants(role: &Role, robots: usize, regions: usize) -> Grants {
         return g;
     }
     for spec in topics::TOPICS {
-        if spec.publisher == role.kind() {
+        if spec.publisher.split(',').any(|s| s.trim() == role.kind()) {
             g.publish.extend(expand(spec, role, robots, regions));
         }
         if spec.subscribers.split(',').any(|s| s.trim() == role.kind()) {

@@ -171,14 +171,14 @@ pub const TOPICS: &[TopicSpec] = &[
         name: "/swarm/poses",
         type_name: "geometry_msgs/msg/PoseArray",
         qos: QosClass::Stream,
-        publisher: "swarm_sim or crazyflie_bridge",
+        publisher: "swarm_sim, crazyflie_bridge",
         subscribers: "density_server, coverage_controller, swarm_viz, task_allocator",
     },
     TopicSpec {
         name: "/robot_N/pose",
         type_name: "geometry_msgs/msg/PoseStamped",
         qos: QosClass::Stream,
-        publisher: "swarm_sim or crazyflie_bridge",
+        publisher: "swarm_sim, crazyflie_bridge",
         subscribers: "coverage_controller",
     },
     TopicSpec {
@@ -214,7 +214,7 @@ pub const TOPICS: &[TopicSpec] = &[
         type_name: "coverage_swarm_msgs/msg/RegionStatus",
         qos: QosClass::Stream,
         publisher: "density_server",
-        subscribers: "swarm_sim",
+        subscribers: "swarm_sim, crazyflie_bridge",
     },
     TopicSpec {
         name: "/region_J/density_grid",
@@ -228,14 +228,14 @@ pub const TOPICS: &[TopicSpec] = &[
         type_name: "geometry_msgs/msg/TwistStamped",
         qos: QosClass::Stream,
         publisher: "coverage_controller",
-        subscribers: "swarm_sim or crazyflie_bridge",
+        subscribers: "swarm_sim, crazyflie_bridge",
     },
     TopicSpec {
         name: "/robot_N/controller_status",
         type_name: "coverage_swarm_msgs/msg/ControllerStatus",
         qos: QosClass::Stream,
         publisher: "coverage_controller",
-        subscribers: "swarm_sim, task_allocator",
+        subscribers: "swarm_sim, crazyflie_bridge, task_allocator",
     },
     TopicSpec {
         name: "/swarm/markers",
@@ -328,6 +328,8 @@ mod tests {
     use coverage_msgs::rosgraph_msgs::Clock;
     use coverage_msgs::sensor_msgs::BatteryState;
     use coverage_msgs::visualization_msgs::MarkerArray;
+    use coverage_msgs::crazyflie_interfaces::FullState;
+    use coverage_msgs::tf2_msgs::TFMessage;
     use coverage_msgs::RosMessage;
 
     #[test]
@@ -346,6 +348,9 @@ mod tests {
             (controller_status(40), ControllerStatus::TYPE_NAME),
             (MARKERS.to_owned(), MarkerArray::TYPE_NAME),
             (TARGETS.to_owned(), OccupancyGrid::TYPE_NAME),
+            (CF_CMD_FULL_STATE.to_owned(), FullState::TYPE_NAME),
+            (TF.to_owned(), TFMessage::TYPE_NAME),
+            (CF_POSE.to_owned(), PoseStamped::TYPE_NAME),
         ];
         assert_eq!(cases.len(), TOPICS.len(), "every entry is checked");
         for (name, ty) in cases {
@@ -367,6 +372,8 @@ mod tests {
         assert_eq!(qos_of(MARKERS, 4), qos::display());
         assert_eq!(qos_of(TARGETS, 4).durability, Durability::Volatile, "matches ros2 topic pub's default writer");
         assert_eq!(qos_of(TARGETS, 4).history, History::KeepLast { depth: 1 });
+        assert_eq!(qos_of(TF, 4), qos::sampled(qos::STREAM_DEPTH), "best effort: a lost pose is superseded");
+        assert_eq!(qos_of(CF_CMD_FULL_STATE, 4), qos::stream());
     }
 
     #[test]
