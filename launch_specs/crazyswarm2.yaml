@@ -3,8 +3,8 @@
 #   swarm launch launch_specs/crazyswarm2.yaml config:=config/arena.yaml crazyflies:=config/crazyflies-arena.yaml duration:=20
 # One task_allocator, one density_server per region 1..ℓ, one coverage_controller per robot,
 # swarm_viz (viz:=true), and crazyflie_bridge last, which takes off, covers for `duration` seconds and lands (docs/hardware.md).
-# sim:=true (crazyflie_sim): every node on Crazyswarm2's /clock, poses from /tf; sim:=false (the
-# hardware): wall time, poses from each /cfK/pose.
+# crazyflie_sim: the defaults (every node on Crazyswarm2's /clock, poses from /tf); hardware:
+# sim:=false pose_source:=pose (wall time, poses from each /cfK/pose).
 # Supervision: crazyflie_bridge and task_allocator are on_exit: shutdown (the launch ends when the
 # bridge has landed every robot, and fails unless that exit is 0); a controller or density server
 # that dies is started again respawn_delay later. One dead-man limit: stale_after_ms is both the
@@ -17,7 +17,8 @@ launch:
   - arg: { name: "regions", default: "$(allocation_regions $(var config))", description: "ℓ (default: the config's allocation.regions)" }
   - arg: { name: "start", default: "0", description: "base-station set, 0-based" }
   - arg: { name: "duration", default: "20", description: "coverage time after the take-off, seconds" }
-  - arg: { name: "sim", default: "true", description: "true: crazyflie_sim (its /clock, poses from /tf); false: hardware (wall time, /cfK/pose)" }
+  - arg: { name: "sim", default: "true", description: "true: every node on Crazyswarm2's /clock (crazyflie_sim); false: wall time (hardware)" }
+  - arg: { name: "pose_source", default: "tf", description: "tf: poses from /tf (crazyflie_sim); pose: from each /cfK/pose (the hardware server)" }
   - arg: { name: "stale_after_ms", default: "500", description: "the dead-man limit: the controllers' --stale-after-ms and the bridge's --cmd-timeout-ms (one value for both)" }
   - arg: { name: "startup_timeout_s", default: "60", description: "the bridge lands and fails if the plan, a pose or a controller's answer to step 0 is missing by then" }
   - arg: { name: "respawn", default: "true", description: "start a controller or density server again when it exits" }
@@ -26,16 +27,6 @@ launch:
   - arg: { name: "record", default: "", description: "the mission's run record (JSONL), '' = none" }
   - arg: { name: "report", default: "", description: "the flight report (JSON: altitudes, tracking errors, setpoint gaps, safety events), '' = none" }
   - let: { name: "robots", value: "$(scenario_robots $(var config) $(var scenario))" }
-  - group:
-      if: "$(var sim)"
-      scoped: false
-      children:
-        - let: { name: "pose_source", value: "tf" }
-  - group:
-      unless: "$(var sim)"
-      scoped: false
-      children:
-        - let: { name: "pose_source", value: "pose" }
   - node:
       pkg: "coverage_swarm"
       exec: "task_allocator"

@@ -20,6 +20,10 @@ SWARM="${CARGO_TARGET_DIR:-target}/debug/swarm" bash tests/slurm/run.sh
 echo "== interop (rclpy on Fast DDS, the Jazzy wheels; installs .venv from PyPI on first use)"
 # The node binaries `cargo test` just built (debug); saves a release build of the workspace.
 INTEROP_PROFILE=debug bash tests/interop/run.sh
+echo "== Crazyswarm2 in the loop (crazyflie_sim with the firmware's controllers, built under ~/.cache on first use; about 5 minutes)"
+CF_SIM_ENV=$(bash scripts/setup-crazyswarm2-sim.sh)
+export CF_SIM_ENV
+cargo test --test crazyswarm2 -- --ignored --test-threads 1
 echo "== DDS Security (coverage-nodes with --features security: RustDDS security, OpenSSL; after the interop step, which made .venv)"
 cargo clippy -p coverage-nodes --features security --all-targets -- -D warnings
 cargo test -p coverage-nodes --features security --lib --test security

@@ -319,6 +319,10 @@ impl BridgeNode {
                 log::error!("{line}");
             }
         }
+        if self.phase == Phase::Covering && (0..self.flight.n()).all(|i| !self.flight.in_mission(i)) {
+            self.failure = Some("every robot left the mission (see the warnings above)".into());
+            self.land(io, "no robot is left in the mission");
+        }
         match self.phase {
             Phase::TakingOff if self.flight.climbs_done() => self.start_mission(io),
             Phase::Landing if self.flight.all_landed() => self.finish_flight(io),
