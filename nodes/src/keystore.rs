@@ -149,11 +149,14 @@ pub fn grants(role: &Role, robots: usize, regions: usize) -> Grants {
         g.subscribe.push("rr/*Reply".into());
         return g;
     }
+    // Each entry of a publisher or subscriber list starts with the node kind ("swarm_sim (with
+    // `adaptive.battery`)").
+    let named = |list: &str| list.split(',').any(|s| s.split_whitespace().next() == Some(role.kind()));
     for spec in topics::TOPICS {
-        if spec.publisher.split(',').any(|s| s.trim() == role.kind()) {
+        if named(spec.publisher) {
             g.publish.extend(expand(spec, role, robots, regions));
         }
-        if spec.subscribers.split(',').any(|s| s.trim() == role.kind()) {
+        if named(spec.subscribers) {
             g.subscribe.extend(expand(spec, role, robots, regions));
         }
     }
@@ -598,6 +601,10 @@ mod tests {
         for n in 1..=4 {
             assert!(sim.subscribe.contains(&format!("rt/robot_{n}/cmd_vel")));
         }
+        // The battery states (adaptive.battery): from swarm_sim to each robot's controller.
+        assert!(sim.publish.contains(&"rt/robot_3/battery_state".to_owned()), "{:?}", sim.publish);
+        let c = grants(&Role::Controller(3), 4, 2);
+        assert!(c.subscribe.contains(&"rt/robot_3/battery_state".to_owned()), "{:?}", c.subscribe);
         let ds = grants(&Role::DensityServer(2), 4, 2);
         assert!(ds.publish.contains(&"rt/region_2/status".to_owned()));
         assert!(!ds.publish.contains(&"rt/region_1/status".to_owned()));
