@@ -31,6 +31,7 @@ pub const TF: &str = "/tf";
 /// The topic-table entries of a Crazyflie's own topics (`cfK` is its name in `crazyflies.yaml`).
 pub const CF_CMD_FULL_STATE: &str = "/cfK/cmd_full_state";
 pub const CF_POSE: &str = "/cfK/pose";
+pub const CF_STATUS: &str = "/cfK/status";
 
 /// `/NAME/cmd_full_state` of the Crazyflie `NAME`.
 pub fn cf_cmd_full_state(name: &str) -> String {
@@ -39,6 +40,10 @@ pub fn cf_cmd_full_state(name: &str) -> String {
 /// `/NAME/pose` of the Crazyflie `NAME` (the hardware server's pose).
 pub fn cf_pose(name: &str) -> String {
     format!("/{name}/pose")
+}
+/// `/NAME/status` of the Crazyflie `NAME` (the hardware server's battery and link status).
+pub fn cf_status(name: &str) -> String {
+    format!("/{name}/status")
 }
 /// `/NAME/notify_setpoints_stop` (service) of the Crazyflie `NAME`.
 pub fn cf_notify_setpoints_stop(name: &str) -> String {
@@ -185,7 +190,7 @@ pub const TOPICS: &[TopicSpec] = &[
         name: "/robot_N/battery_state",
         type_name: "sensor_msgs/msg/BatteryState",
         qos: QosClass::Stream,
-        publisher: "swarm_sim (with `adaptive.battery`)",
+        publisher: "swarm_sim (with `adaptive.battery`), crazyflie_bridge (with `--battery-status`)",
         subscribers: "coverage_controller (with `--pose-source swarm\\|topic`; acts on it when the plan has batteries), external tools",
     },
     TopicSpec {
@@ -272,6 +277,13 @@ pub const TOPICS: &[TopicSpec] = &[
         publisher: "Crazyswarm2's crazyflie_server (hardware)",
         subscribers: "crazyflie_bridge (`--pose-source pose`)",
     },
+    TopicSpec {
+        name: "/cfK/status",
+        type_name: "crazyflie_interfaces/msg/Status",
+        qos: QosClass::Sensor,
+        publisher: "Crazyswarm2's crazyflie_server (hardware)",
+        subscribers: "crazyflie_bridge (`--battery-status`)",
+    },
 ];
 
 /// The entry of a topic name (`/robot_3/pose` finds `/robot_N/pose`).
@@ -322,14 +334,14 @@ pub fn markdown_table() -> String {
 mod tests {
     use super::*;
     use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, DensityPatch, RegionAssignment, RegionStatus};
+    use coverage_msgs::crazyflie_interfaces::FullState;
     use coverage_msgs::diagnostic_msgs::DiagnosticArray;
     use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
     use coverage_msgs::nav_msgs::OccupancyGrid;
     use coverage_msgs::rosgraph_msgs::Clock;
     use coverage_msgs::sensor_msgs::BatteryState;
-    use coverage_msgs::visualization_msgs::MarkerArray;
-    use coverage_msgs::crazyflie_interfaces::FullState;
     use coverage_msgs::tf2_msgs::TFMessage;
+    use coverage_msgs::visualization_msgs::MarkerArray;
     use coverage_msgs::RosMessage;
 
     #[test]
@@ -351,6 +363,7 @@ mod tests {
             (CF_CMD_FULL_STATE.to_owned(), FullState::TYPE_NAME),
             (TF.to_owned(), TFMessage::TYPE_NAME),
             (CF_POSE.to_owned(), PoseStamped::TYPE_NAME),
+            (CF_STATUS.to_owned(), coverage_msgs::crazyflie_interfaces::Status::TYPE_NAME),
         ];
         assert_eq!(cases.len(), TOPICS.len(), "every entry is checked");
         for (name, ty) in cases {

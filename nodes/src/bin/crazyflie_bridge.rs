@@ -33,6 +33,11 @@ struct Cli {
     /// Poses from /tf (crazyflie_sim) or from each /cfK/pose (the hardware server).
     #[arg(long, value_enum, default_value = "tf")]
     pose_source: PoseSource,
+    /// Each robot's /cfK/status (the hardware server): land a robot whose battery stays below its
+    /// crazyflies.yaml voltage_critical, and publish /robot_N/battery_state (default: with
+    /// --pose-source pose).
+    #[arg(long, value_name = "BOOL", action = clap::ArgAction::Set)]
+    battery_status: Option<bool>,
     /// The dead-man limit (the controllers' --stale-after-ms): a robot whose cmd_vel is older
     /// hovers, then lands after the config's flight.hover_before_land_s (1 to 600000).
     #[arg(long, value_name = "MS", default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..=MAX_MS as u64))]
@@ -101,6 +106,7 @@ fn main() -> ExitCode {
                 collision_distance_m: sel.config.control.cbf.collision_distance_m,
                 duration_s: d,
                 pose_source: cli.pose_source,
+                battery_status: cli.battery_status.unwrap_or(cli.pose_source == PoseSource::Pose),
                 world_frame: coverage_nodes::bridge::WORLD_FRAME.into(),
                 cmd_timeout: Duration::from_millis(cli.cmd_timeout_ms),
                 startup_timeout: duration_from_secs(s),

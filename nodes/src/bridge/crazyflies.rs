@@ -22,7 +22,12 @@ pub struct Crazyflie {
     pub name: String,
     /// `initial_position`, m (world frame).
     pub initial_position: [f64; 3],
+    /// `robot_types.<type>.battery.voltage_critical`, V ([`DEFAULT_VOLTAGE_CRITICAL_V`] if absent).
+    pub voltage_critical_v: f64,
 }
+
+/// Crazyswarm2's default `voltage_critical` of a Crazyflie 2.1 (one LiPo cell).
+pub const DEFAULT_VOLTAGE_CRITICAL_V: f64 = 3.7;
 
 /// Why `crazyflies.yaml` cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -91,7 +96,22 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<Crazyflie>, CrazyfliesError> 
                 field(&format!("{}[{a}]", f("initial_position")), format!("not a finite number: {c:?}"))
             })?;
         }
-        out.push(Crazyflie { name: name.to_owned(), initial_position: xyz });
+        let voltage_critical_v = match v.get("type").and_then(Value::as_str) {
+            Some(t) => match doc.get("robot_types").and_then(|r| r.get(t)) {
+                None => return Err(field(&f("type"), format!("'{t}' is not in robot_types"))),
+                Some(rt) => match rt.get("battery").and_then(|b| b.get("voltage_critical")) {
+                    None => DEFAULT_VOLTAGE_CRITICAL_V,
+                    Some(c) => c.as_f64().filter(|x| x.is_finite() && (2.5..=5.0).contains(x)).ok_or_else(|| {
+                        field(
+                            &format!("robot_types.{t}.battery.voltage_critical"),
+                            format!("must be a voltage in [2.5, 5.0], got {c:?}"),
+                        )
+                    })?,
+                },
+            },
+            None => DEFAULT_VOLTAGE_CRITICAL_V,
+        };
+        out.push(Crazyflie { name: name.to_owned(), initial_position: xyz, voltage_critical_v });
     }
     if out.is_empty() {
         return Err(field("robots", "no robot has enabled: true".into()));
@@ -135,7 +155,7 @@ pub fn check_against(cfs: &[Crazyflie], bases: &[Vec2], start: usize, path: &str
 mod tests {
     use super::*;
 
-    const FILE: &str = "fileversion: 3\nrobots:\n  cf7:\n    enabled: true\n    initial_position: [1.0, 0.5, 0.0]\n    type: cf21\n  cf2:\n    enabled: false\n    initial_position: [9.0, 9.0, 0.0]\n  cf3:\n    enabled: true\n    initial_position: [0.0, 2.0, 0.0]\n";
+    const FILE: &str = "fileversion: 3\nrobots:\n  cf7:\n    enabled: true\n    initial_position: [1.0, 0.5, 0.0]\n    type: cf21\n  cf2:\n    enabled: false\n    initial_position: [9.0, 9.0, 0.0]\n  cf3:\n    enabled: true\n    initial_position: [0.0, 2.0, 0.0]\nrobot_types:\n  cf21:\n    battery: {voltage_warning: 3.8, voltage_critical: 3.65}\n";
 
     #[test]
     fn enabled_robots_in_file_order_are_robots_1_to_n() {
@@ -143,6 +163,8 @@ mod tests {
         let names: Vec<&str> = cfs.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(names, ["cf7", "cf3"]);
         assert_eq!(cfs[1].initial_position, [0.0, 2.0, 0.0]);
+        assert_eq!(cfs[0].voltage_critical_v, 3.65, "from robot_types.cf21");
+        assert_eq!(cfs[1].voltage_critical_v, DEFAULT_VOLTAGE_CRITICAL_V, "no type");
         check_against(&cfs, &[v2(1.0, 0.5), v2(0.0, 2.01)], 0, "c.yaml").unwrap();
     }
 
@@ -166,6 +188,11 @@ mod tests {
             ("robots:\n  'a/b': {enabled: true, initial_position: [0, 0, 0]}", "robots.a/b"),
             ("robots:\n  cf1: {enabled: false, initial_position: [0, 0, 0]}", "no robot has enabled"),
             ("robots: [", "not YAML"),
+            ("robots:\n  cf1: {enabled: true, initial_position: [0, 0, 0], type: big}", "robots.cf1.type: 'big'"),
+            (
+                "robots:\n  cf1: {enabled: true, initial_position: [0, 0, 0], type: t}\nrobot_types: {t: {battery: {voltage_critical: 9}}}",
+                "robot_types.t.battery.voltage_critical",
+            ),
         ] {
             let e = parse(text, "c.yaml").unwrap_err().to_string();
             assert!(e.contains(want), "{text:?}: {e}");

@@ -15,13 +15,18 @@
 //!
 //! Monitors, every tick, for a robot in the air: its pose older than `pose_timeout_s` → hover,
 //! then land; outside the geofence (the field grown by `geofence_margin_m`, below
-//! `max_altitude_m`) → hover (at the fence), then land.
+//! `max_altitude_m`) → hover (at the fence), then land; its battery voltage (hardware) below its
+//! critical voltage for [`LOW_VOLTAGE_FOR`] → land.
 
 use crate::time::Moment;
 use coverage_core::config::flight::FlightConfig;
 use coverage_core::geom::Field;
 use coverage_core::geom::{v2, Vec2};
 use std::time::Duration;
+
+/// How long a battery voltage must stay below the critical one before the robot lands (a motor
+/// burst sags the voltage for a moment).
+pub const LOW_VOLTAGE_FOR: Duration = Duration::from_secs(1);
 
 /// A point or velocity in the world frame, m or m/s.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -126,6 +131,8 @@ pub struct RobotReport {
     pub hovers: Vec<String>,
     /// The last measured height, m.
     pub final_z_m: f64,
+    /// The lowest battery voltage reported (hardware), V; NaN without reports.
+    pub battery_min_v: f64,
 }
 
 struct Robot {
@@ -135,6 +142,8 @@ struct Robot {
     reference: P3,
     pose: Option<(P3, Moment)>,
     last_setpoint: Option<Moment>,
+    /// Since when the battery voltage is below `critical` (V).
+    low_voltage: Option<Moment>,
     report: RobotReport,
 }
 
@@ -169,11 +178,13 @@ impl Flight {
                 reference: P3::default(),
                 pose: None,
                 last_setpoint: None,
+                low_voltage: None,
                 report: RobotReport {
                     name: name.clone(),
                     altitude_m: cfg.altitude_of(i),
                     cover_z_min_m: f64::INFINITY,
                     cover_z_max_m: f64::NEG_INFINITY,
+                    battery_min_v: f64::NAN,
                     ..RobotReport::default()
                 },
             })
@@ -215,6 +226,20 @@ impl Flight {
         if let Some(r) = self.robots.get_mut(i) {
             r.pose = Some((p, now));
             r.report.final_z_m = p.z;
+        }
+    }
+
+    /// A battery voltage of robot `i` (0-based) against its critical voltage.
+    pub fn on_voltage(&mut self, i: usize, v: f64, critical_v: f64, now: Moment) {
+        let Some(r) = self.robots.get_mut(i) else { return };
+        if !v.is_finite() {
+            return;
+        }
+        r.report.battery_min_v = if r.report.battery_min_v.is_nan() { v } else { r.report.battery_min_v.min(v) };
+        if v < critical_v {
+            r.low_voltage.get_or_insert(now);
+        } else {
+            r.low_voltage = None;
         }
     }
 
@@ -334,6 +359,15 @@ impl Flight {
                     r.report.hovers.push(why.as_str().to_owned());
                     events.push(FlightEvent::Hover { robot: i + 1, why });
                 }
+            }
+            let low = self.robots[i].low_voltage.is_some_and(|t| now.saturating_duration_since(t) >= LOW_VOLTAGE_FOR);
+            if low
+                && matches!(
+                    self.robots[i].phase,
+                    FlightPhase::Climbing { .. } | FlightPhase::Flying | FlightPhase::Hovering { .. }
+                )
+            {
+                events.extend(self.land(i, now, "battery critical"));
             }
             let phase = self.robots[i].phase;
             match phase {
@@ -608,6 +642,28 @@ mod tests {
         let mut g = airborne();
         let (_, ev) = g.tick(at(3.2), false, |_| Command::Stale);
         assert!(ev.is_empty());
+    }
+
+    #[test]
+    fn a_battery_below_its_critical_voltage_for_a_second_lands_the_robot() {
+        let mut f = airborne();
+        let fresh = |s: f64, f: &mut Flight| {
+            f.on_pose(0, P3::new(0.5, 0.5, 0.5), at(s));
+            f.on_pose(1, P3::new(1.5, 0.5, 0.75), at(s));
+        };
+        f.on_voltage(0, 3.6, 3.7, at(3.0));
+        fresh(3.5, &mut f);
+        let (_, ev) = f.tick(at(3.5), true, |_| Command::Fresh(v2(0.0, 0.0)));
+        assert!(ev.is_empty(), "a sag shorter than a second: {ev:?}");
+        // Back above, then low again: the second counts from the new drop.
+        f.on_voltage(0, 3.9, 3.7, at(3.6));
+        f.on_voltage(0, 3.6, 3.7, at(3.7));
+        fresh(4.5, &mut f);
+        assert!(f.tick(at(4.5), true, |_| Command::Fresh(v2(0.0, 0.0))).1.is_empty());
+        fresh(4.7, &mut f);
+        let (_, ev) = f.tick(at(4.7), true, |_| Command::Fresh(v2(0.0, 0.0)));
+        assert_eq!(ev, vec![FlightEvent::Landing { robot: 1, why: "battery critical" }]);
+        assert_eq!(f.reports()[0].battery_min_v, 3.6);
     }
 
     #[test]

@@ -67,6 +67,8 @@ pub struct BridgeOptions {
     /// Coverage time, s (after the take-off).
     pub duration_s: f64,
     pub pose_source: PoseSource,
+    /// Subscribe each `/cfK/status` (hardware): the battery monitor, and `/robot_N/battery_state`.
+    pub battery_status: bool,
     pub world_frame: String,
     /// The dead-man limit: a robot whose latest command is older hovers (then lands after the
     /// flight's `hover_before_land_s`).
@@ -133,6 +135,7 @@ struct RobotJson<'a> {
     setpoints: u64,
     hovers: &'a [String],
     final_z_m: f64,
+    battery_min_v: Option<f64>,
 }
 
 fn finite_or_zero(x: f64) -> f64 {
@@ -161,6 +164,7 @@ pub fn report_json(o: &BridgeOutcome) -> String {
             setpoints: r.setpoints,
             hovers: &r.hovers,
             final_z_m: r.final_z_m,
+            battery_min_v: r.battery_min_v.is_finite().then_some(r.battery_min_v),
         })
         .collect();
     let (steps, full, d2, timeouts, zeta) = match &o.sim {

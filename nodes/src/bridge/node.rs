@@ -27,8 +27,9 @@ use crate::time::{earliest, Every, Moment};
 use crate::topics;
 use coverage_core::layer1::Layer1Plan;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionAssignment, RegionStatus};
-use coverage_msgs::crazyflie_interfaces::{FullState, NotifySetpointsStopRequest, NotifySetpointsStopResponse};
+use coverage_msgs::crazyflie_interfaces::{FullState, NotifySetpointsStopRequest, NotifySetpointsStopResponse, Status};
 use coverage_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion, Twist, TwistStamped, Vector3};
+use coverage_msgs::sensor_msgs::BatteryState;
 use coverage_msgs::std_msgs::Header;
 use coverage_msgs::tf2_msgs::TFMessage;
 use std::collections::BTreeMap;
@@ -41,6 +42,8 @@ pub enum BridgeInput {
     Cmd(usize, TwistStamped),
     RegionStatus(usize, RegionStatus),
     ControllerStatus(usize, ControllerStatus),
+    /// `/cfK/status` (hardware): the battery voltage.
+    Status(usize, Status),
 }
 
 /// Where the mission is.
@@ -59,6 +62,8 @@ struct Pubs {
     poses: Vec<Out<PoseStamped>>,
     all: Out<PoseArray>,
     notify: Vec<ClientId<NotifySetpointsStopRequest>>,
+    /// `--battery-status`: each robot's `/robot_N/battery_state` from its `/cfK/status`.
+    batteries: Vec<Out<BatteryState>>,
 }
 
 /// The bridge: the mission's phases around [`Flight`] and [`SimCore`].
@@ -193,7 +198,19 @@ impl BridgeNode {
                     )
                 })
                 .collect(),
+            batteries: if self.opts.battery_status {
+                (1..=n).map(|i| io.advertise(&topics::battery_state(i), plan.l())).collect()
+            } else {
+                Vec::new()
+            },
         };
+        if self.opts.battery_status {
+            for (i, cf) in self.opts.crazyflies.iter().enumerate() {
+                io.subscribe_like(&topics::cf_status(&cf.name), topics::CF_STATUS, 1, Check::Validate, move |m| {
+                    BridgeInput::Status(i, m)
+                });
+            }
+        }
         for i in 0..n {
             io.subscribe(&topics::cmd_vel(i + 1), 1, Check::DecodeOnly, move |m| BridgeInput::Cmd(i, m));
             io.subscribe(&topics::controller_status(i + 1), 1, Check::Validate, move |m| {
@@ -387,6 +404,45 @@ impl BridgeNode {
     }
 }
 
+impl BridgeNode {
+    /// A Crazyflie's status: its voltage to the battery monitor and, once the mission has steps,
+    /// as `/robot_N/battery_state` (the share of the range from the critical voltage to a full
+    /// cell, [`FULL_CELL_V`]: a rough estimate the controllers' return rule can act on).
+    fn on_status(&mut self, i: usize, m: &Status, io: &mut Io<'_, BridgeInput>) {
+        let Some(cf) = self.opts.crazyflies.get(i) else { return };
+        let v = f64::from(m.battery_voltage);
+        let crit = cf.voltage_critical_v;
+        self.flight.on_voltage(i, v, crit, io.now());
+        let (Some(c), Some(p)) = (&self.core, &self.pubs) else { return };
+        let Some(&out) = p.batteries.get(i) else { return };
+        let pct = ((v - crit) / (FULL_CELL_V - crit)).clamp(0.0, 1.0) as f32;
+        io.publish(
+            out,
+            BatteryState {
+                header: Header { stamp: c.clock.stamp(c.k), frame_id: format!("robot_{}", i + 1) },
+                voltage: m.battery_voltage,
+                temperature: f32::NAN,
+                current: f32::NAN,
+                charge: f32::NAN,
+                capacity: f32::NAN,
+                design_capacity: f32::NAN,
+                percentage: pct,
+                power_supply_status: BatteryState::POWER_SUPPLY_STATUS_DISCHARGING,
+                power_supply_health: BatteryState::POWER_SUPPLY_HEALTH_GOOD,
+                power_supply_technology: BatteryState::POWER_SUPPLY_TECHNOLOGY_LIPO,
+                present: true,
+                cell_voltage: vec![m.battery_voltage],
+                cell_temperature: Vec::new(),
+                location: cf.name.clone(),
+                serial_number: String::new(),
+            },
+        );
+    }
+}
+
+/// A full LiPo cell, V.
+pub const FULL_CELL_V: f64 = 4.2;
+
 fn log_event(e: &FlightEvent, cfs: &[super::crazyflies::Crazyflie]) {
     let name = |r: usize| cfs.get(r - 1).map_or("?", |c| c.name.as_str());
     match e {
@@ -494,6 +550,7 @@ impl NodeCore for BridgeNode {
                     c.on_ctl_status(i, m);
                 }
             }
+            BridgeInput::Status(i, m) => self.on_status(i, &m, io),
         }
         Ok(())
     }
