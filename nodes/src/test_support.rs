@@ -14,3 +14,13 @@ pub fn paper(l: usize, start: usize) -> (Config, PreparedScenario, Layer1Plan) {
     let plan = layer1_plan(&config, &sc, l, start);
     (config, sc, plan)
 }
+
+/// config/arena.yaml (the Crazyflie arena), its scenario prepared for its ℓ, and the plan of start 0.
+pub fn arena() -> (Config, PreparedScenario, Layer1Plan) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/arena.yaml");
+    let config = Config::load(&path).expect("config/arena.yaml");
+    let l = config.allocation.regions;
+    let sc = prepare(&config, "arena", &[l]).expect("the arena scenario");
+    let plan = layer1_plan(&config, &sc, l, 0);
+    (config, sc, plan)
+}

@@ -643,3 +643,188 @@ impl NodeCore for BridgeNode {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::assignment::assignment_messages;
+    use crate::bridge::crazyflies::Crazyflie;
+    use crate::conv::twist_stamped;
+    use crate::driver::testing::Harness;
+    use coverage_core::geom::v2;
+    use coverage_msgs::builtin_interfaces::Time;
+    use coverage_msgs::geometry_msgs::{Transform, TransformStamped};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+
+    fn at(s: f64) -> Moment {
+        Moment::ZERO + Duration::from_secs_f64(s)
+    }
+
+    fn options(plan: &Layer1Plan) -> BridgeOptions {
+        let (cfg, _, _) = crate::test_support::arena();
+        BridgeOptions {
+            crazyflies: plan
+                .bases
+                .iter()
+                .enumerate()
+                .map(|(i, b)| Crazyflie {
+                    name: format!("cf{}", i + 1),
+                    initial_position: [b.x, b.y, 0.0],
+                    voltage_critical_v: 3.7,
+                })
+                .collect(),
+            crazyflies_path: "crazyflies.yaml".into(),
+            flight: cfg.flight.clone().unwrap(),
+            field: cfg.field(),
+            collision_distance_m: cfg.control.cbf.collision_distance_m,
+            duration_s: 1.0,
+            pose_source: PoseSource::Tf,
+            battery_status: false,
+            world_frame: "world".into(),
+            cmd_timeout: Duration::from_millis(500),
+            startup_timeout: Duration::from_secs(10),
+            resend: Duration::from_millis(250),
+            progress: false,
+            expect: Some(("arena".into(), plan.l(), 0)),
+            record: None,
+            report: None,
+            land_request: Arc::new(AtomicBool::new(false)),
+            ros: Default::default(),
+        }
+    }
+
+    fn tf(ps: &[(usize, f64, f64, f64)], frame: &str) -> BridgeInput {
+        BridgeInput::Tf(TFMessage {
+            transforms: ps
+                .iter()
+                .map(|&(i, x, y, z)| TransformStamped {
+                    header: Header { stamp: Time::ZERO, frame_id: frame.into() },
+                    child_frame_id: format!("cf{}", i + 1),
+                    transform: Transform { translation: Vector3 { x, y, z }, rotation: Quaternion::default() },
+                })
+                .collect(),
+        })
+    }
+
+    /// Every robot measured at its base at height `z`, at `now`.
+    fn poses_at(h: &mut Harness<BridgeNode>, plan: &Layer1Plan, z: f64, now: Moment) {
+        let ps: Vec<_> = plan.bases.iter().enumerate().map(|(i, b)| (i, b.x, b.y, z)).collect();
+        h.input(tf(&ps, "world"), now).unwrap();
+    }
+
+    fn planned(opts: BridgeOptions, plan: &Layer1Plan) -> Harness<BridgeNode> {
+        let mut h = Harness::start(BridgeNode::new(opts), Moment::ZERO);
+        for a in assignment_messages(plan, Time::ZERO) {
+            h.input(BridgeInput::Assignment(Box::new(a)), Moment::ZERO).unwrap();
+        }
+        h
+    }
+
+    #[test]
+    fn takes_off_once_it_has_the_plan_and_every_pose_then_covers_on_the_step_grid_and_lands() {
+        let (_, _, plan) = crate::test_support::arena();
+        let n = plan.robots();
+        let mut h = planned(options(&plan), &plan);
+        assert_eq!(h.core.phase(), Phase::WaitingForPlan, "no pose yet");
+        assert!(h.io.advertised("/cf1/cmd_full_state") && h.io.subscribed("/robot_3/cmd_vel"));
+        // A transform in another frame is no pose.
+        let ps: Vec<_> = plan.bases.iter().enumerate().map(|(i, b)| (i, b.x, b.y, 0.0)).collect();
+        h.input(tf(&ps, "odom"), at(0.1)).unwrap();
+        assert_eq!(h.core.phase(), Phase::WaitingForPlan);
+        poses_at(&mut h, &plan, 0.0, at(0.2));
+        assert_eq!(h.core.phase(), Phase::TakingOff);
+        // The climb: setpoints at 50 Hz, each robot to its layer.
+        let mut t = 0.2;
+        while t < 2.8 {
+            t += 0.02;
+            poses_at(&mut h, &plan, 0.0, at(t));
+            h.run_until(at(t));
+        }
+        let sps = h.io.take::<FullState>("/cf3/cmd_full_state");
+        assert!(sps.len() >= 125, "{} setpoints in 2.6 s", sps.len());
+        assert!((sps.last().unwrap().pose.position.z - 1.0).abs() < 1e-9, "robot 3 climbs to 1.0 m");
+        // At altitude (within the tolerance): step 0 goes out with the measured positions.
+        for (i, z) in [(0usize, 0.46), (1, 0.71), (2, 0.95)] {
+            let b = plan.bases[i];
+            h.input(tf(&[(i, b.x, b.y, z)], "world"), at(t)).unwrap();
+        }
+        t += 0.02;
+        h.run_until(at(t));
+        assert_eq!(h.core.phase(), Phase::Starting);
+        let p0 = h.io.take::<PoseArray>(topics::POSES);
+        assert_eq!(p0.last().unwrap().header.stamp, Time::ZERO);
+        // Every controller answers step 0: covering; steps every dt (0.05 s) stamped k·dt.
+        let cover_t0 = at(t);
+        for i in 0..n {
+            h.input(BridgeInput::Cmd(i, twist_stamped(v2(0.1, 0.0), Time::ZERO)), cover_t0).unwrap();
+        }
+        assert_eq!(h.core.phase(), Phase::Covering);
+        for (i, z) in [(0usize, 0.46), (1, 0.71), (2, 0.95)] {
+            let b = plan.bases[i];
+            h.input(tf(&[(i, b.x, b.y, z)], "world"), cover_t0 + Duration::from_millis(40)).unwrap();
+        }
+        h.run_until(cover_t0 + Duration::from_millis(60));
+        let steps = h.io.take::<PoseArray>(topics::POSES);
+        assert_eq!(steps.len(), 1, "step 1 at t0 + 50 ms");
+        assert_eq!(steps[0].header.stamp, Time::from_nanos(50_000_000));
+        // The commands move the references (velocity feed-forward 0.1 m/s in x).
+        let sp = h.io.take::<FullState>("/cf1/cmd_full_state");
+        assert!(sp.iter().any(|s| (s.twist.linear.x - 0.1).abs() < 1e-12), "{:?}", sp.last());
+    }
+
+    #[test]
+    fn a_plan_for_other_bases_than_crazyflies_yaml_fails_the_start() {
+        let (_, _, plan) = crate::test_support::arena();
+        let mut o = options(&plan);
+        o.crazyflies[1].initial_position[0] += 0.3;
+        let mut h = planned(o, &plan);
+        let e = format!("{:?}", h.io.stopped);
+        assert!(e.contains("robots.cf2.initial_position") && e.contains("robot 2's base"), "{e}");
+        assert!(!h.io.advertised("/cf1/cmd_full_state"), "nothing flies");
+        poses_at(&mut h, &plan, 0.0, at(0.1));
+        assert_eq!(h.core.phase(), Phase::WaitingForPlan);
+    }
+
+    #[test]
+    fn a_missing_pose_fails_the_start_naming_the_robots() {
+        let (_, _, plan) = crate::test_support::arena();
+        let mut h = planned(options(&plan), &plan);
+        let b = plan.bases[0];
+        h.input(tf(&[(0, b.x, b.y, 0.0)], "world"), at(0.1)).unwrap();
+        h.run_until(at(11.0));
+        let e = format!("{:?}", h.io.stopped);
+        assert!(e.contains("no pose of robots [2, 3]"), "{e}");
+    }
+
+    #[test]
+    fn a_shutdown_request_lands_every_robot_and_then_stops_the_streams() {
+        let (_, _, plan) = crate::test_support::arena();
+        let o = options(&plan);
+        let flag = o.land_request.clone();
+        let mut h = planned(o, &plan);
+        poses_at(&mut h, &plan, 0.0, at(0.0));
+        let mut t = 0.0;
+        while t < 1.0 {
+            t += 0.02;
+            poses_at(&mut h, &plan, 0.2, at(t));
+            h.run_until(at(t));
+        }
+        flag.store(true, std::sync::atomic::Ordering::SeqCst);
+        while t < 5.0 && h.io.stopped.is_none() {
+            t += 0.02;
+            poses_at(&mut h, &plan, 0.0, at(t));
+            h.run_until(at(t));
+        }
+        assert!(matches!(h.io.stopped, Some(Ok(()))), "{:?}", h.io.stopped);
+        assert_eq!(h.core.phase(), Phase::Done);
+        let last = h.io.take::<FullState>("/cf2/cmd_full_state");
+        assert!(last.last().unwrap().pose.position.z.abs() < 1e-3, "descended to the ground: {:?}", last.last());
+        assert_eq!(
+            h.io.calls,
+            ["/cf1/notify_setpoints_stop", "/cf2/notify_setpoints_stop", "/cf3/notify_setpoints_stop"]
+        );
+        let out = h.finish();
+        assert_eq!(out.failure.as_deref(), Some("landed on a shutdown signal"));
+    }
+}
