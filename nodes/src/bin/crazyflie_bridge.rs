@@ -110,6 +110,7 @@ fn main() -> ExitCode {
                 world_frame: coverage_nodes::bridge::WORLD_FRAME.into(),
                 cmd_timeout: Duration::from_millis(cli.cmd_timeout_ms),
                 startup_timeout: duration_from_secs(s),
+                cmd_from_controller_only: true,
                 resend: Duration::from_millis(250),
                 progress: cli.progress,
                 expect: Some((sel.scenario.clone(), sel.regions, sel.start)),

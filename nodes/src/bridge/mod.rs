@@ -74,6 +74,8 @@ pub struct BridgeOptions {
     /// flight's `hover_before_land_s`).
     pub cmd_timeout: Duration,
     pub startup_timeout: Duration,
+    /// Take `/robot_N/cmd_vel` only from the writer of node `/robot_N/coverage_controller`.
+    pub cmd_from_controller_only: bool,
     pub resend: Duration,
     pub progress: bool,
     /// The (scenario, ℓ, start) asked for: a plan that differs is refused.
@@ -211,6 +213,11 @@ pub fn bridge_param_table(opts: &BridgeOptions) -> Result<ParamTable, NodeError>
         ),
         ParamSpec::fixed("setpoint_rate_hz", ParameterValue::Double(f.setpoint_rate_hz), "cmd_full_state rate, Hz"),
         ParamSpec::fixed("crazyflies", ParameterValue::String(opts.crazyflies_path.clone()), "crazyflies.yaml"),
+        ParamSpec::fixed(
+            "cmd_from_controller_only",
+            ParameterValue::Boolean(opts.cmd_from_controller_only),
+            "take /robot_N/cmd_vel only from the writer of node /robot_N/coverage_controller (false: from any writer)",
+        ),
     ];
     specs.extend(plan_specs());
     let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
@@ -222,10 +229,14 @@ pub fn bridge_param_table(opts: &BridgeOptions) -> Result<ParamTable, NodeError>
 /// shut down again), then writes the record and the report.
 pub async fn run_crazyflie_bridge(
     ctx: &Context,
-    opts: BridgeOptions,
+    mut opts: BridgeOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<BridgeOutcome, NodeError> {
     let table = bridge_param_table(&opts)?;
+    opts.cmd_from_controller_only = table
+        .value("cmd_from_controller_only")
+        .and_then(crate::params::as_bool)
+        .unwrap_or(opts.cmd_from_controller_only);
     let decl = NodeDecl::new(&opts.ros, topics::node_name(topics::CRAZYFLIE_BRIDGE_NODE), table);
     let (record, report) = (opts.record.clone(), opts.report.clone());
     let out = drive(ctx, decl, BridgeNode::new(opts), shutdown).await?;

@@ -18,10 +18,11 @@ use super::flight::{Command, Flight, FlightEvent, Setpoint, P3};
 use super::{BridgeOptions, BridgeOutcome, PoseSource};
 use crate::assignment::plan_from;
 use crate::conv::{pose_array, pose_stamped};
-use crate::driver::{Check, ClientId, Io, NodeCore, Out};
+use crate::driver::{Check, ClientId, Io, NodeCore, Out, TopicKind};
 use crate::error::NodeError;
 use crate::inbox::{Inbox, RateLimited};
 use crate::refusal::Refusal;
+use crate::sim::gate::{CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
 use crate::sim::{Mode, SimCore};
 use crate::time::{earliest, Every, Moment};
 use crate::topics;
@@ -39,7 +40,9 @@ pub enum BridgeInput {
     Assignment(Box<RegionAssignment>),
     Tf(TFMessage),
     Pose(usize, PoseStamped),
-    Cmd(usize, TwistStamped),
+    Cmd(usize, TwistStamped, Gid),
+    /// A participant's `ros_discovery_info`: which node owns which writer (the command gate).
+    Discovery(ParticipantInfo),
     RegionStatus(usize, RegionStatus),
     ControllerStatus(usize, ControllerStatus),
     /// `/cfK/status` (hardware): the battery voltage.
@@ -77,6 +80,9 @@ pub struct BridgeNode {
     pubs: Option<Pubs>,
     /// Crazyflie name → robot index (0-based).
     index: BTreeMap<String, usize>,
+    /// Commands only from each robot's controller (as swarm_sim's `cmd_from_controller_only`).
+    writers: NodeWriters,
+    gate: CmdGate,
     deadline: Moment,
     resend: Every,
     setpoint_timer: Every,
@@ -87,6 +93,8 @@ pub struct BridgeNode {
     too_close_ticks: u64,
     last_progress: Moment,
     started_at: Option<Moment>,
+    /// The time of the latest callback (the flight's length when it ends).
+    last_now: Moment,
     failure: Option<String>,
 }
 
@@ -103,6 +111,11 @@ impl BridgeNode {
             core: None,
             pubs: None,
             index,
+            writers: NodeWriters::default(),
+            gate: CmdGate::new(
+                (1..=opts.crazyflies.len()).map(topics::controller_node).collect(),
+                opts.cmd_from_controller_only,
+            ),
             deadline: Moment::ZERO + opts.startup_timeout,
             resend: Every::starting(Moment::ZERO, opts.resend),
             setpoint_timer: Every::starting(Moment::ZERO, period),
@@ -112,6 +125,7 @@ impl BridgeNode {
             too_close_ticks: 0,
             last_progress: Moment::ZERO,
             started_at: None,
+            last_now: Moment::ZERO,
             failure: None,
             opts,
         }
@@ -211,8 +225,16 @@ impl BridgeNode {
                 });
             }
         }
+        io.subscribe_with_writer(topics::ROS_DISCOVERY_INFO, 64, TopicKind::Dds, Check::DecodeOnly, |m, _| {
+            BridgeInput::Discovery(m)
+        });
+        if !self.opts.cmd_from_controller_only {
+            log::warn!("cmd_from_controller_only is false: any writer on this domain can command the robots");
+        }
         for i in 0..n {
-            io.subscribe(&topics::cmd_vel(i + 1), 1, Check::DecodeOnly, move |m| BridgeInput::Cmd(i, m));
+            io.subscribe_with_writer(&topics::cmd_vel(i + 1), 1, TopicKind::Ros, Check::DecodeOnly, move |m, w| {
+                BridgeInput::Cmd(i, m, w)
+            });
             io.subscribe(&topics::controller_status(i + 1), 1, Check::Validate, move |m| {
                 BridgeInput::ControllerStatus(i, m)
             });
@@ -405,6 +427,27 @@ impl BridgeNode {
 }
 
 impl BridgeNode {
+    /// Commands through the gate: to the mission, or refused on the robot's topic.
+    fn on_cmds(&mut self, gated: Vec<Gated>, io: &mut Io<'_, BridgeInput>) {
+        let now = io.now();
+        for g in gated {
+            let (i, r) = g.into_result();
+            let r = match (r, self.core.as_mut()) {
+                (Ok(m), Some(c)) => c.on_cmd(i, &m, now),
+                (Ok(_), None) => Ok(()),
+                (Err(e), _) => Err(e),
+            };
+            if let Err(e) = r {
+                io.drop(&topics::cmd_vel(i + 1), &e);
+            }
+        }
+        if self.phase == Phase::Starting && self.core.as_ref().is_some_and(|c| c.all_commanded()) {
+            self.phase = Phase::Covering;
+            self.cover_t0 = now;
+            log::info!("every robot answered step 0: covering for {} s", self.opts.duration_s);
+        }
+    }
+
     /// A Crazyflie's status: its voltage to the battery monitor and, once the mission has steps,
     /// as `/robot_N/battery_state` (the share of the range from the critical voltage to a full
     /// cell, [`FULL_CELL_V`]: a rough estimate the controllers' return rule can act on).
@@ -500,6 +543,7 @@ impl NodeCore for BridgeNode {
     }
 
     fn on_input(&mut self, input: BridgeInput, io: &mut Io<'_, BridgeInput>) -> Result<(), Refusal> {
+        self.last_now = io.now();
         match input {
             BridgeInput::Assignment(a) => return self.on_assignment(*a, io),
             BridgeInput::Tf(m) => {
@@ -529,16 +573,14 @@ impl NodeCore for BridgeNode {
                 }
                 self.on_pose(i, &m.pose, io);
             }
-            BridgeInput::Cmd(i, m) => {
-                let now = io.now();
-                if let Some(c) = self.core.as_mut() {
-                    c.on_cmd(i, &m, now)?;
-                }
-                if self.phase == Phase::Starting && self.core.as_ref().is_some_and(|c| c.all_commanded()) {
-                    self.phase = Phase::Covering;
-                    self.cover_t0 = now;
-                    log::info!("every robot answered step 0: covering for {} s", self.opts.duration_s);
-                }
+            BridgeInput::Cmd(i, m, w) => {
+                let gated = self.gate.on_cmd(i, w, m, &self.writers);
+                self.on_cmds(gated, io);
+            }
+            BridgeInput::Discovery(info) => {
+                self.writers.update(&info)?;
+                let released = self.gate.release(&self.writers);
+                self.on_cmds(released, io);
             }
             BridgeInput::RegionStatus(j, m) => {
                 if let Some(c) = self.core.as_mut() {
@@ -568,6 +610,7 @@ impl NodeCore for BridgeNode {
 
     fn on_wake(&mut self, io: &mut Io<'_, BridgeInput>) {
         let now = io.now();
+        self.last_now = now;
         if self.phase == Phase::WaitingForPlan && self.opts.land_request.load(std::sync::atomic::Ordering::SeqCst) {
             self.failure = Some("stopped on a shutdown signal before the take-off".into());
             self.phase = Phase::Done;
@@ -631,7 +674,8 @@ impl NodeCore for BridgeNode {
     }
 
     fn finish(self, inbox: &Inbox) -> BridgeOutcome {
-        let wall = self.started_at.map_or(Duration::ZERO, |_| Duration::ZERO);
+        // From the take-off to the last callback, on the node's clock (sim time in simulation).
+        let wall = self.started_at.map_or(Duration::ZERO, |t| self.last_now.saturating_duration_since(t));
         BridgeOutcome {
             sim: self.core.map(|c| c.finish(wall)),
             robots: self.flight.reports(),
@@ -684,6 +728,7 @@ mod tests {
             world_frame: "world".into(),
             cmd_timeout: Duration::from_millis(500),
             startup_timeout: Duration::from_secs(10),
+            cmd_from_controller_only: false,
             resend: Duration::from_millis(250),
             progress: false,
             expect: Some(("arena".into(), plan.l(), 0)),
@@ -757,7 +802,7 @@ mod tests {
         // Every controller answers step 0: covering; steps every dt (0.05 s) stamped k·dt.
         let cover_t0 = at(t);
         for i in 0..n {
-            h.input(BridgeInput::Cmd(i, twist_stamped(v2(0.1, 0.0), Time::ZERO)), cover_t0).unwrap();
+            h.input(BridgeInput::Cmd(i, twist_stamped(v2(0.1, 0.0), Time::ZERO), Gid::default()), cover_t0).unwrap();
         }
         assert_eq!(h.core.phase(), Phase::Covering);
         for (i, z) in [(0usize, 0.46), (1, 0.71), (2, 0.95)] {
