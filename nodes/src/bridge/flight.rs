@@ -10,6 +10,9 @@
 //!   the measured position; the velocity feed-forward is the command. Otherwise it holds.
 //! - **Hovering** (a safety reason): holds the reference; lands after `hover_before_land_s`.
 //!   A robot whose commands went stale hovers and flies on if they come back in time.
+//! - **Homing** (the operator's land or go-home): the reference flies to the robot's base at its
+//!   altitude at `home_speed_mps` per axis; within [`HOME_RADIUS_M`] of it, the robot descends.
+//! - **Stopped** (emergency stop): no more setpoints (the backend stops the motors).
 //! - **Descending**: a minimum-jerk ramp down to the ground height it took off from, then
 //!   **Landed** (no more setpoints; the backend tells the firmware the stream ended).
 //!
@@ -27,6 +30,9 @@ use std::time::Duration;
 /// How long a battery voltage must stay below the critical one before the robot lands (a motor
 /// burst sags the voltage for a moment).
 pub const LOW_VOLTAGE_FOR: Duration = Duration::from_secs(1);
+
+/// A homing robot descends once its reference is this close to its base (horizontally).
+pub const HOME_RADIUS_M: f64 = 0.05;
 
 /// A point or velocity in the world frame, m or m/s.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -80,11 +86,24 @@ impl HoverReason {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum FlightPhase {
     Grounded,
-    Climbing { from: P3, t0: Moment },
+    Climbing {
+        from: P3,
+        t0: Moment,
+    },
     Flying,
-    Hovering { since: Moment, why: HoverReason },
-    Descending { from: P3, t0: Moment },
+    Hovering {
+        since: Moment,
+        why: HoverReason,
+    },
+    /// Flying back to its base at its altitude (the operator's land or go-home), then down.
+    Homing,
+    Descending {
+        from: P3,
+        t0: Moment,
+    },
     Landed,
+    /// Emergency stop: no more setpoints, for good.
+    Stopped,
 }
 
 /// A robot's latest command as the mission sees it.
@@ -107,6 +126,7 @@ pub enum FlightEvent {
     Resumed { robot: usize },
     Landing { robot: usize, why: &'static str },
     Landed { robot: usize, z: f64 },
+    Homing { robot: usize },
 }
 
 /// Per-robot measurements of a flight.
@@ -139,6 +159,8 @@ struct Robot {
     phase: FlightPhase,
     altitude: f64,
     ground_z: f64,
+    /// Its base (the take-off pad, horizontally).
+    home: Vec2,
     reference: P3,
     pose: Option<(P3, Moment)>,
     last_setpoint: Option<Moment>,
@@ -156,6 +178,8 @@ pub struct Flight {
     last_tick: Option<Moment>,
     /// Smallest 3-D distance between two robots in the air, m.
     pub min_distance_3d_m: f64,
+    /// Homing speed per axis, m/s (the actuator box of the plan).
+    pub home_speed_mps: f64,
 }
 
 /// s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and ds/dτ on [0, 1].
@@ -175,6 +199,7 @@ impl Flight {
                 phase: FlightPhase::Grounded,
                 altitude: cfg.altitude_of(i),
                 ground_z: 0.0,
+                home: v2(0.0, 0.0),
                 reference: P3::default(),
                 pose: None,
                 last_setpoint: None,
@@ -196,6 +221,7 @@ impl Flight {
             robots,
             last_tick: None,
             min_distance_3d_m: f64::INFINITY,
+            home_speed_mps: 0.3,
         }
     }
 
@@ -248,6 +274,7 @@ impl Flight {
         for r in &mut self.robots {
             if let (FlightPhase::Grounded, Some((p, _))) = (r.phase, r.pose) {
                 r.ground_z = p.z;
+                r.home = p.xy();
                 r.reference = p;
                 r.phase = FlightPhase::Climbing { from: p, t0: now };
             }
@@ -262,12 +289,41 @@ impl Flight {
     fn land(&mut self, i: usize, now: Moment, why: &'static str) -> Option<FlightEvent> {
         let r = &mut self.robots[i];
         match r.phase {
-            FlightPhase::Climbing { .. } | FlightPhase::Flying | FlightPhase::Hovering { .. } => {
+            FlightPhase::Climbing { .. } | FlightPhase::Flying | FlightPhase::Hovering { .. } | FlightPhase::Homing => {
                 r.phase = FlightPhase::Descending { from: r.reference, t0: now };
                 Some(FlightEvent::Landing { robot: i + 1, why })
             }
             _ => None,
         }
+    }
+
+    /// Robot `i` (0-based) flies home and lands there (None if it is not in the air to do so).
+    pub fn go_home(&mut self, i: usize) -> Option<FlightEvent> {
+        let r = &mut self.robots[i];
+        match r.phase {
+            FlightPhase::Climbing { .. } | FlightPhase::Flying | FlightPhase::Hovering { .. } => {
+                r.phase = FlightPhase::Homing;
+                Some(FlightEvent::Homing { robot: i + 1 })
+            }
+            _ => None,
+        }
+    }
+
+    /// Emergency stop: every robot streams nothing from now on.
+    pub fn stop_all(&mut self) {
+        for r in &mut self.robots {
+            r.phase = FlightPhase::Stopped;
+        }
+    }
+
+    /// An operator's pause ends: a robot that hovers for it flies on.
+    pub fn resume(&mut self, i: usize) -> Option<FlightEvent> {
+        let r = &mut self.robots[i];
+        if let FlightPhase::Hovering { why: HoverReason::Operator, .. } = r.phase {
+            r.phase = FlightPhase::Flying;
+            return Some(FlightEvent::Resumed { robot: i + 1 });
+        }
+        None
     }
 
     /// Robot `i` hovers for `why` (an operator's pause, or a monitor).
@@ -288,9 +344,11 @@ impl Flight {
         self.robots.iter().all(|r| !matches!(r.phase, FlightPhase::Climbing { .. } | FlightPhase::Grounded))
     }
 
-    /// Whether every robot is down.
+    /// Whether every robot is down (or stopped).
     pub fn all_landed(&self) -> bool {
-        self.robots.iter().all(|r| matches!(r.phase, FlightPhase::Landed | FlightPhase::Grounded))
+        self.robots
+            .iter()
+            .all(|r| matches!(r.phase, FlightPhase::Landed | FlightPhase::Grounded | FlightPhase::Stopped))
     }
 
     /// Whether robot `i` takes part in coverage (flying or hovering for a fault that may clear).
@@ -307,6 +365,7 @@ impl Flight {
             FlightPhase::Climbing { .. }
                 | FlightPhase::Flying
                 | FlightPhase::Hovering { .. }
+                | FlightPhase::Homing
                 | FlightPhase::Descending { .. }
         )
     }
@@ -336,7 +395,7 @@ impl Flight {
         for i in 0..self.n() {
             let (phase, pose) = (self.robots[i].phase, self.robots[i].pose);
             // Monitors: a stale pose, the geofence.
-            if matches!(phase, FlightPhase::Climbing { .. } | FlightPhase::Flying)
+            if matches!(phase, FlightPhase::Climbing { .. } | FlightPhase::Flying | FlightPhase::Homing)
                 || matches!(phase, FlightPhase::Hovering { why: HoverReason::NoCommand | HoverReason::Operator, .. })
             {
                 let stale = pose.is_none_or(|(_, at)| now.saturating_duration_since(at) > pose_timeout);
@@ -364,7 +423,10 @@ impl Flight {
             if low
                 && matches!(
                     self.robots[i].phase,
-                    FlightPhase::Climbing { .. } | FlightPhase::Flying | FlightPhase::Hovering { .. }
+                    FlightPhase::Climbing { .. }
+                        | FlightPhase::Flying
+                        | FlightPhase::Hovering { .. }
+                        | FlightPhase::Homing
                 )
             {
                 events.extend(self.land(i, now, "battery critical"));
@@ -406,7 +468,13 @@ impl Flight {
                         events.push(FlightEvent::Landed { robot: i + 1, z: pose.map_or(f64::NAN, |(p, _)| p.z) });
                     }
                 }
-                FlightPhase::Grounded | FlightPhase::Landed => {}
+                FlightPhase::Homing => {
+                    let r = &self.robots[i];
+                    if (r.reference.xy() - r.home).norm() <= HOME_RADIUS_M {
+                        events.extend(self.land(i, now, "home"));
+                    }
+                }
+                FlightPhase::Grounded | FlightPhase::Landed | FlightPhase::Stopped => {}
             }
         }
         let sps = (0..self.n()).map(|i| self.setpoint(i, now, dt, covering, command(i))).collect();
@@ -419,10 +487,22 @@ impl Flight {
         let yaw_rad = self.cfg.yaw_rad;
         let leash = self.cfg.leash_m;
         let (takeoff_s, land_s) = (self.cfg.takeoff_duration_s, self.cfg.land_duration_s);
+        let home_speed = self.home_speed_mps;
         let r = &mut self.robots[i];
         let mut vel = P3::default();
         match r.phase {
-            FlightPhase::Grounded | FlightPhase::Landed => return None,
+            FlightPhase::Grounded | FlightPhase::Landed | FlightPhase::Stopped => return None,
+            FlightPhase::Homing => {
+                let to = r.home - r.reference.xy();
+                let step = home_speed * dt;
+                let (dx, dy) = (to.x.clamp(-step, step), to.y.clamp(-step, step));
+                r.reference.x += dx;
+                r.reference.y += dy;
+                r.reference.z = r.altitude;
+                if dt > 0.0 {
+                    vel = P3::new(dx / dt, dy / dt, 0.0);
+                }
+            }
             FlightPhase::Climbing { from, t0 } => {
                 let (s, ds) = min_jerk(now.saturating_duration_since(t0).as_secs_f64() / takeoff_s);
                 r.reference = P3::new(from.x, from.y, from.z + (r.altitude - from.z) * s);
@@ -664,6 +744,57 @@ mod tests {
         let (_, ev) = f.tick(at(4.7), true, |_| Command::Fresh(v2(0.0, 0.0)));
         assert_eq!(ev, vec![FlightEvent::Landing { robot: 1, why: "battery critical" }]);
         assert_eq!(f.reports()[0].battery_min_v, 3.6);
+    }
+
+    #[test]
+    fn homing_flies_to_the_pad_at_altitude_then_lands_and_a_stop_streams_nothing() {
+        let mut f = airborne();
+        f.home_speed_mps = 0.5;
+        // Robot 1 flown 0.3 m east of its pad.
+        let mut t = 3.0;
+        while t < 4.5 {
+            t += 0.02;
+            f.on_pose(0, P3::new(0.5, 0.5, 0.5), at(t));
+            f.on_pose(1, P3::new(1.5, 0.5, 0.75), at(t));
+            f.tick(at(t), true, |i| if i == 0 { Command::Fresh(v2(0.2, 0.0)) } else { Command::Fresh(v2(0.0, 0.0)) });
+        }
+        assert_eq!(f.go_home(0), Some(FlightEvent::Homing { robot: 1 }));
+        let mut landing = false;
+        let t_home = t;
+        while t < 8.0 && !landing {
+            t += 0.02;
+            f.on_pose(0, P3::new(0.5, 0.5, 0.5), at(t));
+            f.on_pose(1, P3::new(1.5, 0.5, 0.75), at(t));
+            let (sp, ev) = f.tick(at(t), true, |_| Command::Fresh(v2(1.0, 0.0)));
+            landing = ev.contains(&FlightEvent::Landing { robot: 1, why: "home" });
+            if !landing {
+                let s = sp[0].unwrap();
+                assert_eq!(s.pos.z, 0.5, "at its altitude");
+                assert!(s.vel.x <= 0.0 && s.vel.x >= -0.5 - 1e-9, "toward the pad, at most 0.5 m/s: {s:?}");
+            }
+        }
+        assert!(landing, "{:?}", f.phase(0));
+        assert!(t - t_home < 1.0, "0.2 m of leash at 0.5 m/s: {}", t - t_home);
+        f.stop_all();
+        let (sp, _) = f.tick(at(t + 0.02), true, |_| Command::Fresh(v2(0.0, 0.0)));
+        assert!(sp.iter().all(Option::is_none), "nothing after an emergency stop");
+        assert!(f.all_landed());
+    }
+
+    #[test]
+    fn an_operator_pause_hovers_without_landing_until_resumed() {
+        let mut f = airborne();
+        assert!(f.hover(0, HoverReason::Operator, at(3.0)).is_some());
+        for k in 1..=100 {
+            let s = 3.0 + 0.05 * k as f64;
+            f.on_pose(0, P3::new(0.5, 0.5, 0.5), at(s));
+            f.on_pose(1, P3::new(1.5, 0.5, 0.75), at(s));
+            let (sp, ev) = f.tick(at(s), true, |_| Command::Fresh(v2(0.2, 0.0)));
+            assert!(ev.is_empty(), "{ev:?}");
+            assert_eq!(sp[0].unwrap().vel, P3::default());
+        }
+        assert_eq!(f.resume(0), Some(FlightEvent::Resumed { robot: 1 }));
+        assert_eq!(f.phase(0), FlightPhase::Flying);
     }
 
     #[test]

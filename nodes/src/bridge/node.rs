@@ -502,6 +502,7 @@ fn log_event(e: &FlightEvent, cfs: &[super::crazyflies::Crazyflie]) {
         }
         FlightEvent::Landing { robot, why } => log::warn!("robot {robot} ({}): landing: {why}", name(*robot)),
         FlightEvent::Landed { robot, z } => log::info!("robot {robot} ({}): landed, z = {z:.3} m", name(*robot)),
+        FlightEvent::Homing { robot } => log::warn!("robot {robot} ({}): flying home to land", name(*robot)),
     }
 }
 
