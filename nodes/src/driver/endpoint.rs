@@ -1,7 +1,7 @@
 //! Typed endpoints behind [`super::io::Io`]'s untyped backend: a publisher or subscription of
 //! one message type, created on a [`RosNode`] when the core asks for it.
 
-use super::io::{Check, InputId, TopicKind};
+use super::io::{CallId, Check, InputId, TopicKind};
 use crate::error::NodeError;
 use crate::inbox::{DropKind, Inbox};
 use crate::ros::RosNode;
@@ -312,5 +312,198 @@ where
             )
             .map_err(NodeError::ros)?;
         Ok(Box::new(Client { client, service: self.service.clone() }))
+    }
+}
+
+/// What a served service answers to a request refused before the core saw it (one that fails
+/// `validate()`): a response that says so, or None when the type cannot say it (an `Empty`
+/// reply would read as success; the client gets no reply).
+pub trait ErrorReply: Sized {
+    fn refusal(why: &str) -> Option<Self>;
+}
+
+impl ErrorReply for coverage_msgs::std_srvs::TriggerResponse {
+    fn refusal(why: &str) -> Option<Self> {
+        Some(Self::new(false, format!("refused: {why}")))
+    }
+}
+
+impl ErrorReply for coverage_msgs::std_srvs::SetBoolResponse {
+    fn refusal(why: &str) -> Option<Self> {
+        Some(Self::new(false, format!("refused: {why}")))
+    }
+}
+
+impl ErrorReply for coverage_msgs::std_srvs::EmptyResponse {
+    fn refusal(_why: &str) -> Option<Self> {
+        None
+    }
+}
+
+/// A request the check refused: its kind, the reason, and the error reply (boxed response) if
+/// the type has one.
+pub type RefusedCall = (DropKind, String, Option<Box<dyn Any + Send>>);
+
+/// A service server to create: `name` of the service type `S`, each request the core's input.
+pub trait MakeServer<In>: Send {
+    fn service(&self) -> &str;
+    /// The server (answers go through it) and the stream of its requests as inputs `id`; `server`
+    /// is the index [`CallId`]s carry.
+    #[allow(clippy::type_complexity)]
+    fn create(
+        self: Box<Self>,
+        node: &mut RosNode,
+        id: InputId,
+        server: usize,
+    ) -> Result<(Box<dyn ErasedServer>, BoxStream<'static, (InputId, Received<In>)>), NodeError>;
+    /// A request (`req`, an `Option<S::Request>`) through the check, as the driver's stream does
+    /// it: the core's input, or the refusal (for a backend without DDS).
+    fn input(&self, call: CallId, req: &mut dyn Any) -> Result<In, RefusedCall>;
+}
+
+/// A created server, fed a boxed response of its type.
+pub trait ErasedServer: Send {
+    /// Sends the response to `request`; false if it was not sent (wrong type, write error).
+    fn respond(&self, request: ros2_client::RmwRequestId, resp: Box<dyn Any + Send>) -> bool;
+}
+
+pub struct TypedServer<S, F> {
+    service: String,
+    f: F,
+    _m: PhantomData<fn(S)>,
+}
+
+impl<S, F> TypedServer<S, F> {
+    pub fn new(service: &str, f: F) -> TypedServer<S, F> {
+        TypedServer { service: service.to_owned(), f, _m: PhantomData }
+    }
+}
+
+/// A received request through `validate()`: the core's input, or the refusal with its error reply.
+fn check_request<Req: Validate, Resp: ErrorReply + Send + 'static, In>(
+    call: CallId,
+    req: Req,
+    f: &impl Fn(CallId, Req) -> In,
+) -> Result<In, RefusedCall> {
+    match req.validate() {
+        Ok(()) => Ok(f(call, req)),
+        Err(e) => {
+            let why = e.to_string();
+            let reply = Resp::refusal(&why).map(|r| Box::new(r) as Box<dyn Any + Send>);
+            Err((DropKind::Invalid, why, reply))
+        }
+    }
+}
+
+type WireServer<S> = ros2_client::Server<
+    Wire<<S as coverage_msgs::RosService>::Request>,
+    Wire<<S as coverage_msgs::RosService>::Response>,
+>;
+
+struct Server<S: coverage_msgs::RosService> {
+    server: Arc<WireServer<S>>,
+    service: String,
+}
+
+fn send_response<S: coverage_msgs::RosService>(
+    server: &WireServer<S>,
+    service: &str,
+    request: ros2_client::RmwRequestId,
+    resp: Box<dyn Any + Send>,
+) -> bool
+where
+    S::Request: 'static,
+    S::Response: 'static,
+{
+    let Ok(r) = resp.downcast::<S::Response>() else {
+        log::warn!("{service}: a response of another type than {} was not sent", S::RESPONSE_TYPE_NAME);
+        return false;
+    };
+    match server.send_response(request, Wire(*r)) {
+        Ok(()) => true,
+        Err(e) => {
+            log::warn!("{service}: response not sent: {e:?}");
+            false
+        }
+    }
+}
+
+impl<S> ErasedServer for Server<S>
+where
+    S: coverage_msgs::RosService + 'static,
+    S::Request: 'static,
+    S::Response: 'static,
+    WireServer<S>: Send + Sync,
+{
+    fn respond(&self, request: ros2_client::RmwRequestId, resp: Box<dyn Any + Send>) -> bool {
+        send_response::<S>(&self.server, &self.service, request, resp)
+    }
+}
+
+impl<S, F, In> MakeServer<In> for TypedServer<S, F>
+where
+    S: coverage_msgs::RosService + 'static,
+    S::Request: Validate + Send + Sync + 'static,
+    S::Response: ErrorReply + Send + Sync + 'static,
+    F: Fn(CallId, S::Request) -> In + Send + Sync + 'static,
+    In: Send + 'static,
+    WireServer<S>: Send + Sync,
+{
+    fn service(&self) -> &str {
+        &self.service
+    }
+
+    fn create(
+        self: Box<Self>,
+        node: &mut RosNode,
+        id: InputId,
+        server: usize,
+    ) -> Result<(Box<dyn ErasedServer>, BoxStream<'static, (InputId, Received<In>)>), NodeError> {
+        let name = ros2_client::Name::parse(&self.service)
+            .map_err(|e| NodeError::Usage(format!("service {}: {e:?}", self.service)))?;
+        let qos = crate::qos::service();
+        let srv = node
+            .node
+            .create_server::<Wire<S::Request>, Wire<S::Response>>(
+                ros2_client::ServiceMapping::Enhanced,
+                &name,
+                &ros2_client::ServiceTypeName::new(S::PACKAGE, S::NAME),
+                qos.clone(),
+                qos,
+            )
+            .map_err(NodeError::ros)?;
+        let srv = Arc::new(srv);
+        let (replier, service, f) = (srv.clone(), self.service.clone(), Arc::new(self.f));
+        // An owned stream over the server: each item is one request, checked; a refused one is
+        // answered here with the type's error reply.
+        let s = futures::stream::unfold(srv.clone(), |s| async move {
+            let r = s.async_receive_request().await;
+            Some((r, s))
+        })
+        .map(move |r| {
+            let received = match r {
+                Err(e) => Err((DropKind::Undecodable, format!("{e:?}"))),
+                Ok((request, Wire(req))) => {
+                    match check_request::<_, S::Response, _>(CallId { server, request }, req, &*f) {
+                        Ok(input) => Ok(input),
+                        Err((kind, why, reply)) => {
+                            if let Some(reply) = reply {
+                                send_response::<S>(&replier, &service, request, reply);
+                            }
+                            Err((kind, why))
+                        }
+                    }
+                }
+            };
+            (id, received)
+        });
+        Ok((Box::new(Server::<S> { server: srv, service: self.service.clone() }), s.boxed()))
+    }
+
+    fn input(&self, call: CallId, req: &mut dyn Any) -> Result<In, RefusedCall> {
+        let Some(r) = req.downcast_mut::<Option<S::Request>>().and_then(Option::take) else {
+            return Err((DropKind::Undecodable, format!("not a {}", S::REQUEST_TYPE_NAME), None));
+        };
+        check_request::<_, S::Response, _>(call, r, &self.f)
     }
 }

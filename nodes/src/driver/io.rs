@@ -6,14 +6,15 @@
 //! tests.
 
 use super::endpoint::{
-    MakeClient, MakePublisher, MakeSubscription, PolledSubscription, TypedClient, TypedPub, TypedSub,
+    ErrorReply, MakeClient, MakePublisher, MakeServer, MakeSubscription, PolledSubscription, TypedClient, TypedPub,
+    TypedServer, TypedSub,
 };
 use crate::error::NodeError;
 use crate::inbox::DropKind;
 use crate::time::Moment;
 use coverage_msgs::builtin_interfaces::Time;
 use coverage_msgs::rmw_dds_common::Gid;
-use coverage_msgs::{RosMessage, Validate};
+use coverage_msgs::{RosMessage, RosService, Validate};
 use ros2_client::ParameterValue;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -66,6 +67,15 @@ impl<Req> Debug for ClientId<Req> {
     }
 }
 
+/// One request received by a service server of the core: answer it with [`Io::respond`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CallId {
+    /// The server's index in the backend.
+    pub(crate) server: usize,
+    /// The client's request id (on DDS; a backend without DDS numbers its calls).
+    pub(crate) request: ros2_client::RmwRequestId,
+}
+
 /// A core's handle on one of its subscriptions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct InputId(pub usize);
@@ -105,6 +115,10 @@ pub trait Backend<In> {
     fn client(&mut self, make: Box<dyn MakeClient>) -> usize;
     /// `req` is an `Option<Req>` of the client's request type; false if it was not sent.
     fn call(&mut self, client: usize, req: &mut dyn Any) -> bool;
+    /// A service server: its requests arrive as inputs of the returned id.
+    fn serve(&mut self, make: Box<dyn MakeServer<In>>) -> InputId;
+    /// `resp` is a boxed response of the call's service type; false if it was not sent.
+    fn respond(&mut self, call: CallId, resp: Box<dyn Any + Send>) -> bool;
     /// `msg` is an `Option<M>` of the output's type: the backend takes the message out of it.
     fn publish(&mut self, out: usize, msg: &mut dyn Any);
     /// At most `max` samples received on a polled subscription since the last drain (invalid
@@ -200,6 +214,32 @@ impl<'a, In: Send + 'static> Io<'a, In> {
     pub fn call<Req: 'static>(&mut self, client: ClientId<Req>, req: Req) -> bool {
         let mut slot = Some(req);
         self.backend.call(client.id, &mut slot)
+    }
+
+    /// A server of the service `name` of type `S` (`crate::qos::service()`, ros2-client's
+    /// enhanced service mapping, what rclpy on Fast DDS uses). Each request goes through the
+    /// same path as a topic sample: one that does not decode is dropped and counted; one that
+    /// fails `validate()` is dropped, counted and answered with the type's error reply
+    /// ([`ErrorReply`]); the rest becomes the core's input `f(call, request)`, which the core
+    /// answers with [`Io::respond`] (in that callback or later).
+    pub fn serve<S>(&mut self, name: &str, f: impl Fn(CallId, S::Request) -> In + Send + Sync + 'static) -> InputId
+    where
+        S: RosService + 'static,
+        S::Request: Validate + Send + Sync + 'static,
+        S::Response: ErrorReply + Send + Sync + 'static,
+        ros2_client::Server<super::endpoint::Wire<S::Request>, super::endpoint::Wire<S::Response>>: Send + Sync,
+    {
+        self.backend.serve(Box::new(TypedServer::<S, _>::new(name, f)))
+    }
+
+    /// Answers a request received by a server of type `S`; false if it could not be sent (the
+    /// backend warns).
+    pub fn respond<S>(&mut self, call: CallId, resp: S::Response) -> bool
+    where
+        S: RosService,
+        S::Response: Send + 'static,
+    {
+        self.backend.respond(call, Box::new(resp))
     }
 
     /// A subscription of `topic` with the topic table's QoS; each sample, checked by `check`,

@@ -13,10 +13,11 @@ pub mod endpoint;
 pub mod io;
 pub mod testing;
 
-pub use io::{Check, ClientId, InputId, Io, Out, Refused, TopicKind};
+pub use io::{CallId, Check, ClientId, InputId, Io, Out, Refused, TopicKind};
 
 use self::endpoint::{
-    Drain, ErasedClient, ErasedPub, MakeClient, MakePublisher, MakeSubscription, PolledSubscription, Received,
+    Drain, ErasedClient, ErasedPub, ErasedServer, MakeClient, MakePublisher, MakeServer, MakeSubscription,
+    PolledSubscription, Received,
 };
 use self::io::Backend;
 use crate::error::NodeError;
@@ -103,6 +104,7 @@ struct DdsBackend<'c, In> {
     params: ParamTable,
     pubs: Vec<Option<Box<dyn ErasedPub>>>,
     clients: Vec<Option<Box<dyn ErasedClient>>>,
+    servers: Vec<Option<Box<dyn ErasedServer>>>,
     /// Input id → its topic (for drop warnings), whether it is still subscribed.
     topics: Vec<(String, Option<AbortHandle>)>,
     streams: SelectAll<BoxStream<'static, (InputId, Received<In>)>>,
@@ -185,6 +187,32 @@ impl<In: Send + 'static> Backend<In> for DdsBackend<'_, In> {
     fn call(&mut self, client: usize, req: &mut dyn Any) -> bool {
         match self.clients.get(client) {
             Some(Some(c)) => c.call(req),
+            _ => false,
+        }
+    }
+
+    fn serve(&mut self, make: Box<dyn MakeServer<In>>) -> InputId {
+        let id = InputId(self.topics.len());
+        let name = make.service().to_owned();
+        match make.create(&mut self.node, id, self.servers.len()) {
+            Ok((server, s)) => {
+                let (handle, reg) = AbortHandle::new_pair();
+                self.streams.push(Abortable::new(s, reg).boxed());
+                self.topics.push((name, Some(handle)));
+                self.servers.push(Some(server));
+            }
+            Err(e) => {
+                self.topics.push((name, None));
+                self.servers.push(None);
+                self.fail(e);
+            }
+        }
+        id
+    }
+
+    fn respond(&mut self, call: CallId, resp: Box<dyn Any + Send>) -> bool {
+        match self.servers.get(call.server) {
+            Some(Some(s)) => s.respond(call.request, resp),
             _ => false,
         }
     }
@@ -290,6 +318,7 @@ pub async fn drive<C: NodeCore>(
         params: decl.params,
         pubs: Vec::new(),
         clients: Vec::new(),
+        servers: Vec::new(),
         topics: Vec::new(),
         streams: SelectAll::new(),
         polled: BTreeMap::new(),
@@ -360,11 +389,12 @@ pub async fn drive<C: NodeCore>(
     let outcome = core.finish(&be.inbox);
     drop(clock_stream);
     drop(clock_sub);
-    let DdsBackend { node, pubs, clients, streams, polled, .. } = be;
+    let DdsBackend { node, pubs, clients, servers, streams, polled, .. } = be;
     drop(streams);
     drop(polled);
     drop(pubs);
     drop(clients);
+    drop(servers);
     node.shutdown().await;
     result.map(|()| outcome)
 }

@@ -1,14 +1,16 @@
 //! A [`Backend`] without DDS, for driving a [`NodeCore`] in unit tests: it records the topics a
 //! core subscribes and advertises, keeps every published message, the learned parameters and
-//! the stop, and serves polled inputs from queues the test fills.
+//! the stop, serves polled inputs from queues the test fills, and records the services a core
+//! serves and every response it sends ([`Harness::call`] makes a request).
 
-use super::endpoint::{MakeClient, MakePublisher, MakeSubscription, PolledSubscription};
-use super::io::{Backend, InputId, Io};
+use super::endpoint::{MakeClient, MakePublisher, MakeServer, MakeSubscription, PolledSubscription};
+use super::io::{Backend, CallId, InputId, Io};
 use super::{NodeCore, Refused};
 use crate::error::NodeError;
 use crate::inbox::Inbox;
 use crate::time::Moment;
 use coverage_msgs::builtin_interfaces::Time;
+use coverage_msgs::RosService;
 use ros2_client::ParameterValue;
 use std::any::Any;
 use std::collections::{BTreeMap, VecDeque};
@@ -33,6 +35,13 @@ pub struct TestBackend<In> {
     /// Service clients, by id, and the service of every request sent, in order.
     pub clients: Vec<String>,
     pub calls: Vec<String>,
+    /// Served services, by server index.
+    pub served: Vec<String>,
+    servers: Vec<Box<dyn MakeServer<In>>>,
+    /// Every response sent, in order: (service, call, boxed response), error replies of
+    /// refused requests included.
+    pub responses: Vec<(String, CallId, Box<dyn Any + Send>)>,
+    next_call: i64,
     /// What the driver's inbox would hold (the harness counts refusals here).
     pub drops: Inbox,
 }
@@ -52,6 +61,10 @@ impl<In> Default for TestBackend<In> {
             writers: BTreeMap::new(),
             clients: Vec::new(),
             calls: Vec::new(),
+            served: Vec::new(),
+            servers: Vec::new(),
+            responses: Vec::new(),
+            next_call: 0,
             drops: Inbox::default(),
         }
     }
@@ -90,6 +103,44 @@ impl<In: 'static> TestBackend<In> {
     pub fn advertised(&self, topic: &str) -> bool {
         self.outputs.iter().any(|t| t == topic)
     }
+
+    pub fn serves(&self, service: &str) -> bool {
+        self.served.iter().any(|s| s == service)
+    }
+
+    /// The responses of type `R` sent on `service`, in order (removed).
+    pub fn take_responses<R: 'static>(&mut self, service: &str) -> Vec<R> {
+        let mut out = Vec::new();
+        let mut keep = Vec::new();
+        for (s, c, r) in self.responses.drain(..) {
+            if s == service && r.is::<R>() {
+                out.push(*r.downcast::<R>().expect("checked"));
+            } else {
+                keep.push((s, c, r));
+            }
+        }
+        self.responses = keep;
+        out
+    }
+
+    /// A request of `service` as the driver would deliver it: the core's input, or (refused by
+    /// the check: counted, its error reply recorded) the reason.
+    fn request<R: 'static>(&mut self, service: &str, req: R) -> Result<(CallId, In), String> {
+        let server = self.served.iter().position(|s| s == service).ok_or_else(|| format!("{service} is not served"))?;
+        self.next_call += 1;
+        let request = ros2_client::RmwRequestId { sequence_number: self.next_call, ..Default::default() };
+        let call = CallId { server, request };
+        match self.servers[server].input(call, &mut Some(req)) {
+            Ok(input) => Ok((call, input)),
+            Err((kind, why, reply)) => {
+                self.drops.drop(service, kind, &why);
+                if let Some(r) = reply {
+                    self.responses.push((service.to_owned(), call, r));
+                }
+                Err(why)
+            }
+        }
+    }
 }
 
 impl<In: 'static> Backend<In> for TestBackend<In> {
@@ -118,6 +169,17 @@ impl<In: 'static> Backend<In> for TestBackend<In> {
     fn call(&mut self, client: usize, _req: &mut dyn Any) -> bool {
         let Some(service) = self.clients.get(client).cloned() else { return false };
         self.calls.push(service);
+        true
+    }
+    fn serve(&mut self, make: Box<dyn MakeServer<In>>) -> InputId {
+        self.served.push(make.service().to_owned());
+        self.servers.push(make);
+        self.inputs.push((self.served.last().cloned().unwrap_or_default(), true));
+        InputId(self.inputs.len() - 1)
+    }
+    fn respond(&mut self, call: CallId, resp: Box<dyn Any + Send>) -> bool {
+        let Some(service) = self.served.get(call.server).cloned() else { return false };
+        self.responses.push((service, call, resp));
         true
     }
     fn publish(&mut self, out: usize, msg: &mut dyn Any) {
@@ -179,6 +241,25 @@ impl<C: NodeCore> Harness<C> {
         })
     }
 
+    /// Calls the core's service `service` of type `S` at `now`: the response the core sent to
+    /// this call within the callback (None: not yet), or why the request was refused (by the
+    /// check, whose error reply is then in `io.responses`, or by the core).
+    pub fn call<S: RosService>(
+        &mut self,
+        service: &str,
+        req: S::Request,
+        now: Moment,
+    ) -> Result<Option<S::Response>, String>
+    where
+        S::Request: 'static,
+        S::Response: 'static,
+    {
+        let (call, input) = self.io.request(service, req)?;
+        self.input(input, now)?;
+        let at = self.io.responses.iter().position(|(_, c, r)| *c == call && r.is::<S::Response>());
+        Ok(at.map(|i| *self.io.responses.remove(i).2.downcast::<S::Response>().expect("checked")))
+    }
+
     pub fn param(&mut self, name: &str, value: ParameterValue, now: Moment) {
         self.core.on_param(name, &value, &mut Io::new(now, Time::ZERO, &mut self.io));
     }
@@ -209,5 +290,91 @@ impl<C: NodeCore> Harness<C> {
 
     pub fn finish(self) -> C::Outcome {
         self.core.finish(&self.io.drops)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::inbox::DropKind;
+    use crate::refusal::Refusal;
+    use coverage_msgs::std_srvs::TriggerResponse;
+    use coverage_msgs::{Validate, ValidationError};
+
+    /// A service whose request can fail `validate()` (std_srvs' requests never do).
+    struct Probe;
+
+    #[derive(serde::Serialize, serde::Deserialize, Clone, Default)]
+    struct ProbeRequest {
+        value: f64,
+    }
+
+    impl Validate for ProbeRequest {
+        fn validate(&self) -> Result<(), ValidationError> {
+            if self.value.is_finite() {
+                Ok(())
+            } else {
+                Err(ValidationError::NotFinite { field: "value".into() })
+            }
+        }
+    }
+
+    impl RosService for Probe {
+        const PACKAGE: &'static str = "probe";
+        const NAME: &'static str = "Probe";
+        const TYPE_NAME: &'static str = "probe/srv/Probe";
+        const REQUEST_TYPE_NAME: &'static str = "probe/srv/Probe_Request";
+        const RESPONSE_TYPE_NAME: &'static str = "probe/srv/Probe_Response";
+        type Request = ProbeRequest;
+        type Response = TriggerResponse;
+    }
+
+    /// Answers every request with its value, the even ones at once and the odd ones at the next
+    /// input.
+    #[derive(Default)]
+    struct Echo {
+        later: Option<(CallId, f64)>,
+    }
+
+    impl NodeCore for Echo {
+        type Input = (CallId, ProbeRequest);
+        type Refusal = Refusal;
+        type Outcome = ();
+        fn start(&mut self, io: &mut Io<'_, Self::Input>) {
+            io.serve::<Probe>("/probe", |c, r| (c, r));
+        }
+        fn on_input(&mut self, (call, r): Self::Input, io: &mut Io<'_, Self::Input>) -> Result<(), Refusal> {
+            if let Some((c, v)) = self.later.take() {
+                io.respond::<Probe>(c, TriggerResponse::new(true, v.to_string()));
+            }
+            if (r.value as i64) % 2 == 0 {
+                io.respond::<Probe>(call, TriggerResponse::new(true, r.value.to_string()));
+            } else {
+                self.later = Some((call, r.value));
+            }
+            Ok(())
+        }
+        fn finish(self, _inbox: &Inbox) {}
+    }
+
+    #[test]
+    fn a_served_request_reaches_the_core_and_an_invalid_one_gets_the_error_reply() {
+        let mut h = Harness::start(Echo::default(), Moment::ZERO);
+        assert!(h.io.serves("/probe"));
+        let r = h.call::<Probe>("/probe", ProbeRequest { value: 2.0 }, Moment::ZERO).unwrap();
+        assert_eq!(r, Some(TriggerResponse::new(true, "2")));
+        // Answered later: no response within its callback, then the next input's.
+        assert_eq!(h.call::<Probe>("/probe", ProbeRequest { value: 3.0 }, Moment::ZERO).unwrap(), None);
+        assert_eq!(h.call::<Probe>("/probe", ProbeRequest { value: 4.0 }, Moment::ZERO).unwrap().unwrap().message, "4");
+        assert_eq!(h.io.take_responses::<TriggerResponse>("/probe"), vec![TriggerResponse::new(true, "3")]);
+        // Refused by the check: counted, answered with the error reply, never seen by the core.
+        let e = h.call::<Probe>("/probe", ProbeRequest { value: f64::NAN }, Moment::ZERO).unwrap_err();
+        assert!(e.contains("value"), "{e}");
+        assert_eq!(h.io.dropped(Some(DropKind::Invalid)), 1);
+        let replies = h.io.take_responses::<TriggerResponse>("/probe");
+        assert_eq!(replies.len(), 1);
+        assert!(!replies[0].success && replies[0].message.starts_with("refused: value"), "{replies:?}");
+        assert!(h.core.later.is_none());
+        assert!(h.call::<Probe>("/other", ProbeRequest::default(), Moment::ZERO).is_err(), "not served");
     }
 }
