@@ -114,30 +114,42 @@ pub struct Grants {
 /// Expands a table name with `N` / `J` for `role`: a controller gets only its own robot's
 /// topics, a density server only its own region's; any other role every robot's / region's.
 fn expand(spec: &TopicSpec, role: &Role, robots: usize, regions: usize) -> Vec<String> {
-    let dds = |n: String| format!("rt{n}");
-    if spec.name.contains("robot_N") {
+    expand_name(spec.name, role, robots, regions).into_iter().map(|n| format!("rt{n}")).collect()
+}
+
+/// [`expand`] of a bare ROS name (no DDS prefix).
+fn expand_name(name: &str, role: &Role, robots: usize, regions: usize) -> Vec<String> {
+    if name.contains("robot_N") {
         let ids: Vec<usize> = match role {
             Role::Controller(n) => vec![*n],
             _ => (1..=robots).collect(),
         };
-        ids.into_iter().map(|i| dds(spec.name.replace("robot_N", &format!("robot_{i}")))).collect()
-    } else if spec.name.contains("region_J") {
+        ids.into_iter().map(|i| name.replace("robot_N", &format!("robot_{i}"))).collect()
+    } else if name.contains("region_J") {
         let ids: Vec<usize> = match role {
             Role::DensityServer(j) => vec![*j],
             _ => (1..=regions).collect(),
         };
-        ids.into_iter().map(|i| dds(spec.name.replace("region_J", &format!("region_{i}")))).collect()
+        ids.into_iter().map(|i| name.replace("region_J", &format!("region_{i}"))).collect()
     } else {
-        vec![dds(spec.name.to_owned())]
+        vec![name.to_owned()]
     }
+}
+
+/// The node kinds a table field names: `swarm_sim or crazyflie_bridge`, `a, b`, the first word of
+/// each (`swarm_sim (with …)`).
+fn names(field: &str) -> impl Iterator<Item = &str> {
+    field.split(',').flat_map(|s| s.split(" or ")).filter_map(|s| s.split_whitespace().next())
 }
 
 /// Least privilege from the topic graph: a node publishes what the table says it publishes and
 /// subscribes what it reads, with `N`/`J` narrowed to its own robot/region where it has one; it
 /// serves only its own parameter services; every node may use ros2-client's infrastructure topics
 /// (`ros_discovery_info`, `rt/rosout`, `rt/parameter_events`) and read `/clock` (ros2-client's
-/// spinner subscribes it in every node). The operator reads every `rt/` topic and is the only
-/// enclave that may send parameter requests.
+/// spinner subscribes it in every node). The server of a service of [`topics::SERVICES`] (the
+/// operator's commands) may read its requests and write its replies. The operator reads every
+/// `rt/` topic and is the only enclave that may send service requests: parameter requests and
+/// the operator's commands.
 pub fn grants(role: &Role, robots: usize, regions: usize) -> Grants {
     let mut g = Grants {
         publish: vec!["ros_discovery_info".into(), "rt/rosout".into(), "rt/parameter_events".into()],
@@ -150,11 +162,19 @@ pub fn grants(role: &Role, robots: usize, regions: usize) -> Grants {
         return g;
     }
     for spec in topics::TOPICS {
-        if spec.publisher == role.kind() {
+        if names(spec.publisher).any(|p| p == role.kind()) {
             g.publish.extend(expand(spec, role, robots, regions));
         }
-        if spec.subscribers.split(',').any(|s| s.trim() == role.kind()) {
+        if names(spec.subscribers).any(|s| s == role.kind()) {
             g.subscribe.extend(expand(spec, role, robots, regions));
+        }
+    }
+    for spec in topics::SERVICES {
+        if names(spec.server).any(|s| s == role.kind()) {
+            for name in expand_name(spec.name, role, robots, regions) {
+                g.subscribe.push(format!("rq{name}Request"));
+                g.publish.push(format!("rr{name}Reply"));
+            }
         }
     }
     let fqn = role.enclave();
@@ -601,6 +621,49 @@ mod tests {
         let ds = grants(&Role::DensityServer(2), 4, 2);
         assert!(ds.publish.contains(&"rt/region_2/status".to_owned()));
         assert!(!ds.publish.contains(&"rt/region_1/status".to_owned()));
+    }
+
+    /// DDS Security's topic expressions (fnmatch): `*` matches any run of characters.
+    fn glob(pattern: &str, name: &str) -> bool {
+        match pattern.split_once('*') {
+            None => pattern == name,
+            Some((head, tail)) => {
+                name.starts_with(head) && (0..=name.len() - head.len()).any(|i| glob(tail, &name[head.len() + i..]))
+            }
+        }
+    }
+
+    #[test]
+    fn only_the_operator_may_call_the_operator_services_and_only_the_sim_serves_them() {
+        assert!(glob("rq/*Request", "rq/swarm/landRequest") && !glob("rt/*", "rq/swarm/landRequest"));
+        let services = [
+            "/swarm/emergency_stop".to_owned(),
+            "/swarm/land".to_owned(),
+            "/swarm/pause".to_owned(),
+            crate::operator::go_home(3),
+        ];
+        for role in Role::all(4, 2) {
+            let g = grants(&role, 4, 2);
+            let publishes = |t: &str| g.publish.iter().any(|p| glob(p, t));
+            let subscribes = |t: &str| g.subscribe.iter().any(|p| glob(p, t));
+            for s in &services {
+                let (rq, rr) = (format!("rq{s}Request"), format!("rr{s}Reply"));
+                assert_eq!(publishes(&rq), role == Role::Operator, "{role:?} publishes {rq}");
+                assert_eq!(subscribes(&rr), role == Role::Operator, "{role:?} subscribes {rr}");
+                assert_eq!(subscribes(&rq), role == Role::Sim, "{role:?} subscribes {rq}");
+                assert_eq!(publishes(&rr), role == Role::Sim, "{role:?} publishes {rr}");
+            }
+            assert_eq!(publishes("rt/swarm/operator_state"), role == Role::Sim, "{role:?}");
+        }
+        let sim = grants(&Role::Sim, 4, 2);
+        assert!(sim.subscribe.contains(&"rq/robot_4/go_homeRequest".to_owned()), "every robot's go_home");
+        let x = permissions_xml(
+            "/swarm_sim",
+            &sim,
+            &Validity { not_before: "2026-01-01T00:00:00".into(), not_after: "2036-01-01T00:00:00".into() },
+        );
+        assert!(x.contains("<topic>rq/swarm/emergency_stopRequest</topic>"), "{x}");
+        assert!(x.contains("<topic>rr/swarm/emergency_stopReply</topic>"), "{x}");
     }
 
     #[test]

@@ -34,6 +34,7 @@ pub mod driver;
 pub mod error;
 pub mod inbox;
 pub mod keystore;
+pub mod operator;
 pub mod params;
 pub mod plan;
 pub mod qos;

@@ -203,6 +203,13 @@ pub const TOPICS: &[TopicSpec] = &[
         subscribers: "external tools",
     },
     TopicSpec {
+        name: "/swarm/operator_state",
+        type_name: "diagnostic_msgs/msg/DiagnosticArray",
+        qos: QosClass::LatchedLast,
+        publisher: "swarm_sim",
+        subscribers: "operator, external tools",
+    },
+    TopicSpec {
         name: "/robot_N/density_patch",
         type_name: "coverage_swarm_msgs/msg/DensityPatch",
         qos: QosClass::Stream,
@@ -274,6 +281,56 @@ pub const TOPICS: &[TopicSpec] = &[
     },
 ];
 
+/// One service of the graph (DDS topics `rq/<name>Request` and `rr/<name>Reply`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ServiceSpec {
+    /// The name, with `N` for the robot number.
+    pub name: &'static str,
+    /// The ROS type name (`pkg/srv/Type`).
+    pub type_name: &'static str,
+    pub server: &'static str,
+    /// Who may call it (under DDS Security: the only enclaves that may publish its requests).
+    pub clients: &'static str,
+}
+
+/// Every service the nodes serve besides each node's parameter services: the operator's
+/// commands ([`crate::operator`]).
+pub const SERVICES: &[ServiceSpec] = &[
+    ServiceSpec {
+        name: crate::operator::EMERGENCY_STOP,
+        type_name: "std_srvs/srv/Trigger",
+        server: "swarm_sim",
+        clients: "operator",
+    },
+    ServiceSpec {
+        name: crate::operator::LAND,
+        type_name: "std_srvs/srv/Trigger",
+        server: "swarm_sim",
+        clients: "operator",
+    },
+    ServiceSpec {
+        name: crate::operator::PAUSE,
+        type_name: "std_srvs/srv/SetBool",
+        server: "swarm_sim",
+        clients: "operator",
+    },
+    ServiceSpec {
+        name: crate::operator::GO_HOME,
+        type_name: "std_srvs/srv/Trigger",
+        server: "swarm_sim",
+        clients: "operator",
+    },
+];
+
+/// The service table as the documentation shows it (one markdown row per service).
+pub fn services_markdown_table() -> String {
+    let mut s = String::from("| service | type | server | clients |\n|---|---|---|---|\n");
+    for t in SERVICES {
+        s.push_str(&format!("| `{}` | `{}` | {} | {} |\n", t.name, t.type_name, t.server, t.clients));
+    }
+    s
+}
+
 /// The entry of a topic name (`/robot_3/pose` finds `/robot_N/pose`).
 pub fn spec_of(topic: &str) -> Option<&'static TopicSpec> {
     let generic = generic_name(topic);
@@ -339,6 +396,7 @@ mod tests {
             (battery_state(2), BatteryState::TYPE_NAME),
             (CLOCK.to_owned(), Clock::TYPE_NAME),
             (DIAGNOSTICS.to_owned(), DiagnosticArray::TYPE_NAME),
+            (crate::operator::STATE_TOPIC.to_owned(), DiagnosticArray::TYPE_NAME),
             (density_patch(12), DensityPatch::TYPE_NAME),
             (region_status(2), RegionStatus::TYPE_NAME),
             (density_grid(6), OccupancyGrid::TYPE_NAME),
@@ -346,6 +404,9 @@ mod tests {
             (controller_status(40), ControllerStatus::TYPE_NAME),
             (MARKERS.to_owned(), MarkerArray::TYPE_NAME),
             (TARGETS.to_owned(), OccupancyGrid::TYPE_NAME),
+            (CF_CMD_FULL_STATE.to_owned(), coverage_msgs::crazyflie_interfaces::FullState::TYPE_NAME),
+            (TF.to_owned(), coverage_msgs::tf2_msgs::TFMessage::TYPE_NAME),
+            (CF_POSE.to_owned(), PoseStamped::TYPE_NAME),
         ];
         assert_eq!(cases.len(), TOPICS.len(), "every entry is checked");
         for (name, ty) in cases {
@@ -367,6 +428,35 @@ mod tests {
         assert_eq!(qos_of(MARKERS, 4), qos::display());
         assert_eq!(qos_of(TARGETS, 4).durability, Durability::Volatile, "matches ros2 topic pub's default writer");
         assert_eq!(qos_of(TARGETS, 4).history, History::KeepLast { depth: 1 });
+    }
+
+    #[test]
+    fn the_operator_state_is_latched_and_every_operator_service_is_in_the_table() {
+        use coverage_msgs::std_srvs::{SetBool, Trigger};
+        use coverage_msgs::RosService;
+        use ros2_client::qos::{Durability, History};
+        let q = qos_of(crate::operator::STATE_TOPIC, 4);
+        assert_eq!((q.durability, q.history), (Durability::TransientLocal, History::KeepLast { depth: 1 }));
+        let ty = |name: &str| SERVICES.iter().find(|s| s.name == generic_name(name)).map(|s| s.type_name);
+        assert_eq!(ty(crate::operator::EMERGENCY_STOP), Some(Trigger::TYPE_NAME));
+        assert_eq!(ty(crate::operator::LAND), Some(Trigger::TYPE_NAME));
+        assert_eq!(ty(crate::operator::PAUSE), Some(SetBool::TYPE_NAME));
+        assert_eq!(ty(&crate::operator::go_home(7)), Some(Trigger::TYPE_NAME));
+        assert_eq!(SERVICES.len(), 4);
+    }
+
+    #[test]
+    fn the_documented_service_table_is_this_one() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/operator.md");
+        let doc = std::fs::read_to_string(&path).unwrap();
+        let (begin, end) = ("<!-- services:begin -->\n", "<!-- services:end -->");
+        let a = doc.find(begin).expect("services:begin marker") + begin.len();
+        let b = doc.find(end).expect("services:end marker");
+        assert_eq!(
+            doc[a..b],
+            services_markdown_table(),
+            "docs/operator.md's service table differs from topics::SERVICES"
+        );
     }
 
     #[test]
