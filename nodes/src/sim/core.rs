@@ -15,10 +15,15 @@
 //! non-finite one is dropped and the robot commands zero; one beyond the actuator box is clamped
 //! (counted); in real time a zero command for the step last applied is a hold that supersedes the
 //! robot's previous command (a controller whose inputs went stale stops its robot at once).
+//!
+//! The operator state ([`SimCore::operator`], [`crate::operator`]) overrides the commands of the
+//! robots it concerns at every integration: zero (paused, emergency-stopped), or the way back to
+//! the base (landing, sent home: proportional, at most the actuator limit, zero within 5 cm).
 
 use super::Mode;
 use crate::conv::{velocity, StepClock};
 use crate::inbox::RateLimited;
+use crate::operator::{home_command, Action, OperatorState, HOME_GAIN_PER_S};
 use crate::refusal::Refusal;
 use crate::time::Moment;
 use coverage_core::cbf::CbfStats;
@@ -153,6 +158,10 @@ pub struct SimCore {
     warn_empty: RateLimited,
     /// Batteries (`adaptive.battery`): the model, each robot's energy and whether it is landed.
     pub battery: Option<SimBatteries>,
+    /// The operator's commands ([`crate::operator`]): applied to every integration from the one
+    /// after the change on (both modes: the step being waited for in lockstep, the next tick in
+    /// real time).
+    pub operator: OperatorState,
     pub out: SimOutcome,
 }
 
@@ -225,6 +234,7 @@ impl SimCore {
             warn_timeout: RateLimited::default(),
             warn_empty: RateLimited::default(),
             battery: None,
+            operator: OperatorState::new(n),
             out: SimOutcome {
                 record,
                 steps: 0,
@@ -556,6 +566,28 @@ impl SimCore {
     /// The command of every robot for step k: lockstep its own, real time the latest (zero once
     /// older than `cmd_timeout`, counted and warned).
     fn step_commands(&mut self, cmd_timeout: Duration, now: Moment) -> Vec<Vec2> {
+        let mut us = self.controller_commands(cmd_timeout, now);
+        self.apply_operator(&mut us);
+        us
+    }
+
+    /// The operator state over the controllers' commands: zero for a paused or emergency-stopped
+    /// robot, the way home ([`crate::operator::home_command`], at most the actuator limit) for a
+    /// landing one or one sent home.
+    fn apply_operator(&self, us: &mut [Vec2]) {
+        if self.operator.is_normal() {
+            return;
+        }
+        for (i, u) in us.iter_mut().enumerate() {
+            *u = match self.operator.action(i + 1) {
+                Action::Follow => *u,
+                Action::Hold | Action::Stop => v2(0.0, 0.0),
+                Action::Home => home_command(self.pos[i], self.plan.bases[i], HOME_GAIN_PER_S, self.umax),
+            };
+        }
+    }
+
+    fn controller_commands(&mut self, cmd_timeout: Duration, now: Moment) -> Vec<Vec2> {
         let n = self.n();
         match self.mode {
             // Only complete steps advance in lockstep: every command is there.

@@ -11,6 +11,13 @@
 //! - **Finishing** (lockstep): the last step's poses are re-sent until every controller's status
 //!   of that step is in (the record's solver counts), within the command timeout.
 //! - **Done**: the node stops; the caller writes the record.
+//!
+//! From the plan on, the node serves the operator's services ([`crate::operator`]:
+//! `/swarm/emergency_stop`, `/swarm/land`, `/swarm/pause`, `/robot_N/go_home`) and latches the
+//! operator state on `/swarm/operator_state`. A request changes [`SimCore::operator`] at once and
+//! is answered at once; the change applies to the next integration (real time: the next tick;
+//! lockstep: the step being waited for, once complete). The run goes on to its end either way,
+//! so the record is written.
 
 use super::core::{SimCore, SimOutcome, Wait};
 use super::gate::{CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
@@ -19,9 +26,10 @@ use crate::assignment::plan_from;
 use crate::bag::recorder::SimBag;
 use crate::conv::{battery_state, pose_array, pose_stamped};
 use crate::diagnostics::{Diagnostics, RobotHealth, SwarmHealth};
-use crate::driver::{Check, Io, NodeCore, Out, TopicKind};
+use crate::driver::{CallId, Check, Io, NodeCore, Out, TopicKind};
 use crate::error::NodeError;
 use crate::inbox::{DropKind, Inbox};
+use crate::operator::{self, Request};
 use crate::params::{as_bool, as_f64, as_i64};
 use crate::refusal::Refusal;
 use crate::time::{earliest, Every, Moment};
@@ -33,6 +41,7 @@ use coverage_msgs::diagnostic_msgs::DiagnosticArray;
 use coverage_msgs::geometry_msgs::{PoseArray, PoseStamped, TwistStamped};
 use coverage_msgs::rosgraph_msgs::Clock;
 use coverage_msgs::sensor_msgs::BatteryState;
+use coverage_msgs::std_srvs::{SetBool, SetBoolRequest, Trigger};
 use ros2_client::ParameterValue;
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
@@ -44,6 +53,8 @@ pub enum SimInput {
     RegionStatus(usize, RegionStatus),
     ControllerStatus(usize, ControllerStatus),
     Discovery(ParticipantInfo),
+    /// An operator request on its service.
+    Operator(CallId, Request),
 }
 
 /// Where the run is.
@@ -64,6 +75,7 @@ struct Pubs {
     all: Out<PoseArray>,
     diagnostics: Out<DiagnosticArray>,
     batteries: Vec<Out<BatteryState>>,
+    operator_state: Out<DiagnosticArray>,
 }
 
 /// The real-time ticker: due every `period`; a late wake-up skips the ticks it missed
@@ -267,6 +279,7 @@ impl SimNode {
                 Some(_) => (1..=n).map(|i| io.advertise(&topics::battery_state(i), l)).collect(),
                 None => Vec::new(),
             },
+            operator_state: io.advertise(operator::STATE_TOPIC, 1),
         };
         for i in 0..n {
             io.subscribe_with_writer(&topics::cmd_vel(i + 1), q, TopicKind::Ros, Check::DecodeOnly, move |m, w| {
@@ -284,6 +297,12 @@ impl SimNode {
         io.subscribe_with_writer(topics::ROS_DISCOVERY_INFO, 64, TopicKind::Dds, Check::DecodeOnly, |m, _| {
             SimInput::Discovery(m)
         });
+        io.serve::<Trigger>(operator::EMERGENCY_STOP, |c, _| SimInput::Operator(c, Request::EmergencyStop));
+        io.serve::<Trigger>(operator::LAND, |c, _| SimInput::Operator(c, Request::Land));
+        io.serve::<SetBool>(operator::PAUSE, |c, r: SetBoolRequest| SimInput::Operator(c, Request::Pause(r.data)));
+        for i in 1..=n {
+            io.serve::<Trigger>(&operator::go_home(i), move |c, _| SimInput::Operator(c, Request::GoHome(i)));
+        }
         let enforce = self.opts.cmd_from_controller_only;
         if !enforce {
             log::warn!("cmd_from_controller_only is false: any writer on this domain can command the robots");
@@ -299,6 +318,31 @@ impl SimNode {
         self.ticker = Ticker::new(now, self.opts.rate_hz);
         self.publish_step(io, true);
         self.publish_batteries(0, io);
+        self.publish_operator_state(io);
+    }
+
+    /// The latched operator state.
+    fn publish_operator_state(&self, io: &mut Io<'_, SimInput>) {
+        let (Some(c), Some(p)) = (&self.core, &self.pubs) else { return };
+        io.publish(p.operator_state, c.operator.to_msg(c.clock.stamp(c.k)));
+    }
+
+    /// An operator request: the state changes at once (the next integration applies it), the
+    /// reply says what was done; a change is logged and published.
+    fn on_operator(&mut self, call: CallId, req: Request, io: &mut Io<'_, SimInput>) {
+        let Some(core) = self.core.as_mut() else { return };
+        let reply = core.operator.apply(req);
+        let service = req.service();
+        if reply.changed {
+            log::warn!("{service}: {} (step {} on); {}", reply.message, core.k, core.operator.describe());
+            self.publish_operator_state(io);
+        } else {
+            log::info!("{service}: {} (success: {})", reply.message, reply.success);
+        }
+        match req {
+            Request::Pause(_) => io.respond::<SetBool>(call, reply.set_bool()),
+            _ => io.respond::<Trigger>(call, reply.trigger()),
+        };
     }
 
     /// Step k's poses: `/swarm/poses` first (what the density servers, the next hop, wait for),
@@ -622,6 +666,10 @@ impl NodeCore for SimNode {
                 }
                 Ok(())
             }
+            SimInput::Operator(call, req) => {
+                self.on_operator(call, req, io);
+                Ok(())
+            }
         };
         self.after_input(io);
         r
@@ -928,5 +976,182 @@ mod tests {
         let c = h.core.core().unwrap();
         assert_eq!((c.k, c.out.missed_ticks), (4, 5));
         assert_eq!(h.core.next_wake().map(|w| w > at_ms(181)), Some(true), "re-armed on the period grid, no burst");
+    }
+
+    // Operator services.
+
+    use crate::operator::HOME_TOLERANCE_M;
+    use coverage_msgs::diagnostic_msgs::DiagnosticArray as StateMsg;
+    use coverage_msgs::std_srvs::{SetBoolResponse, TriggerRequest, TriggerResponse};
+
+    /// Real time at 50 Hz, every robot answered step 0 at 1 ms: running, ticks at 21, 41, … ms.
+    fn running_real_time() -> (Harness<SimNode>, Layer1Plan) {
+        let opts = SimOptions { mode: Mode::Realtime, rate_hz: 50.0, duration_s: 60.0, ..SimOptions::default() };
+        let (mut h, plan) = started(opts);
+        let stamp = latest_poses_stamp(&mut h).unwrap();
+        for i in 0..plan.robots() {
+            h.input(SimInput::Cmd(i, twist_stamped(Vec2::new(0.0, 0.0), stamp), Gid::new([3; 16])), at_ms(1)).unwrap();
+        }
+        assert_eq!(h.core.phase(), &Phase::Running);
+        (h, plan)
+    }
+
+    /// Ticks `from..from + ticks` (tick j at 21 + 20·j ms), every robot commanded `u(i)` before
+    /// each; the positions after each tick.
+    fn ticks(h: &mut Harness<SimNode>, from: u64, count: u64, u: impl Fn(usize) -> Vec2) -> Vec<Vec<Vec2>> {
+        let mut out = Vec::new();
+        for j in from..from + count {
+            let t = at_ms(21 + 20 * j);
+            let (n, stamp) = {
+                let c = h.core.core().unwrap();
+                (c.n(), c.clock.stamp(c.k))
+            };
+            for i in 0..n {
+                h.input(SimInput::Cmd(i, twist_stamped(u(i), stamp), Gid::new([3; 16])), t).unwrap();
+            }
+            h.run_until(t);
+            out.push(h.core.core().unwrap().pos.clone());
+        }
+        out
+    }
+
+    fn trigger(h: &mut Harness<SimNode>, service: &str, tick: u64) -> TriggerResponse {
+        // Between two ticks.
+        h.call::<Trigger>(service, TriggerRequest::default(), at_ms(31 + 20 * tick)).unwrap().expect("answered at once")
+    }
+
+    fn pause(h: &mut Harness<SimNode>, data: bool, tick: u64) -> SetBoolResponse {
+        h.call::<SetBool>(operator::PAUSE, SetBoolRequest { data }, at_ms(31 + 20 * tick)).unwrap().expect("answered")
+    }
+
+    fn latest_state(h: &mut Harness<SimNode>) -> String {
+        h.io.take::<StateMsg>(operator::STATE_TOPIC).last().expect("a state sample").status[0].message.clone()
+    }
+
+    #[test]
+    fn the_operator_services_are_served_from_the_plan_on_and_the_state_is_latched() {
+        let (mut h, plan) = started(SimOptions::default());
+        for s in [operator::EMERGENCY_STOP, operator::LAND, operator::PAUSE] {
+            assert!(h.io.serves(s), "{s}");
+        }
+        assert!((1..=plan.robots()).all(|i| h.io.serves(&operator::go_home(i))));
+        assert!(!h.io.serves(&operator::go_home(plan.robots() + 1)));
+        assert_eq!(latest_state(&mut h), "normal", "the initial state is published with step 0");
+    }
+
+    #[test]
+    fn emergency_stop_zeroes_every_robot_for_good_and_the_run_still_ends() {
+        let opts = SimOptions { mode: Mode::Realtime, rate_hz: 50.0, duration_s: 2.0, ..SimOptions::default() };
+        let (mut h, plan) = started(opts);
+        let stamp = latest_poses_stamp(&mut h).unwrap();
+        for i in 0..plan.robots() {
+            h.input(SimInput::Cmd(i, twist_stamped(Vec2::new(0.0, 0.0), stamp), Gid::new([3; 16])), at_ms(1)).unwrap();
+        }
+        let moving = ticks(&mut h, 0, 5, |_| Vec2::new(0.2, 0.1));
+        assert_ne!(moving[3], moving[4], "the controllers' commands move the robots");
+        let r = trigger(&mut h, operator::EMERGENCY_STOP, 4);
+        assert!(r.success && r.message.contains("emergency stop"), "{r:?}");
+        assert_eq!(latest_state(&mut h), "emergency_stopped");
+        let still = ticks(&mut h, 5, 20, |i| Vec2::new(0.3, -0.2 * i as f64));
+        assert!(still.iter().all(|p| *p == moving[4]), "no robot moves after the emergency stop");
+        assert!(h.core.core().unwrap().robots.iter().all(|r| r.speed_mps == 0.0));
+        // Final: nothing resumes or lands it.
+        assert!(!pause(&mut h, false, 25).success);
+        assert!(!trigger(&mut h, operator::LAND, 25).success);
+        assert!(!trigger(&mut h, &operator::go_home(1), 25).success);
+        assert!(ticks(&mut h, 26, 5, |_| Vec2::new(0.3, 0.3)).iter().all(|p| *p == moving[4]));
+        assert!(trigger(&mut h, operator::EMERGENCY_STOP, 30).success, "a second stop is a success, no change");
+        // The run goes on to its end (2 s = 100 steps) and writes its record.
+        h.run_until(at_ms(3_000));
+        assert!(matches!(h.io.stopped, Some(Ok(()))), "{:?}", h.io.stopped);
+        let out = h.finish().unwrap();
+        assert!(out.completed && out.steps == 100, "{} steps", out.steps);
+    }
+
+    #[test]
+    fn pause_holds_every_robot_until_resume() {
+        let (mut h, _) = running_real_time();
+        let u = |_| Vec2::new(0.1, 0.1);
+        let before = ticks(&mut h, 0, 3, u);
+        let r = pause(&mut h, true, 2);
+        assert!(r.success && r.message.contains("paused"), "{r:?}");
+        assert_eq!(latest_state(&mut h), "paused");
+        let held = ticks(&mut h, 3, 10, u);
+        assert!(held.iter().all(|p| *p == before[2]), "paused robots hold in place");
+        assert!(!pause(&mut h, true, 12).message.is_empty());
+        let r = pause(&mut h, false, 12);
+        assert!(r.success && r.message.contains("resumed"), "{r:?}");
+        assert_eq!(latest_state(&mut h), "normal");
+        let after = ticks(&mut h, 13, 2, u);
+        let d = after[0][0] - before[2][0];
+        assert!((d - Vec2::new(0.002, 0.002)).norm() < 1e-9, "resumed: one step of the controllers' 0.1 m/s: {d:?}");
+    }
+
+    /// Moves every robot away from its base for 1 s at `away`, then calls `service` and runs
+    /// 10 s of ticks with the controllers still commanding `away`; the positions of each tick.
+    fn away_then(service: &str) -> (Harness<SimNode>, Layer1Plan, Vec<Vec<Vec2>>, Vec<Vec2>) {
+        let (mut h, plan) = running_real_time();
+        let away = |i: usize| Vec2::new(if i.is_multiple_of(2) { 0.8 } else { -0.8 }, 0.2);
+        let out = ticks(&mut h, 0, 50, away);
+        let left = out[49].clone();
+        assert!(left.iter().zip(&plan.bases).all(|(p, b)| (p - b).norm() > 0.2), "every robot left its base");
+        let r = trigger(&mut h, service, 49);
+        assert!(r.success, "{r:?}");
+        assert!(!h.io.take::<StateMsg>(operator::STATE_TOPIC).is_empty(), "the state is published");
+        let home = ticks(&mut h, 50, 500, away);
+        (h, plan, home, left)
+    }
+
+    #[test]
+    fn land_flies_every_robot_to_its_base_at_the_actuator_limit_and_holds_it_there() {
+        let (h, plan, home, left) = away_then(operator::LAND);
+        let umax = plan.control.cbf.max_speed_mps;
+        let dt = plan.dt_s;
+        let first = home[0].iter().zip(&left).map(|(a, b)| (a - b).norm());
+        assert!(first.into_iter().all(|d| (d - umax * dt).abs() < 1e-9), "far from home: at the actuator limit");
+        let mut prev = left;
+        for p in &home {
+            for (a, b) in p.iter().zip(&prev) {
+                assert!((a - b).norm() <= umax * dt + 1e-9, "at most the actuator limit per step");
+            }
+            prev.clone_from(p);
+        }
+        let last = &home[home.len() - 1];
+        for (i, (p, b)) in last.iter().zip(&plan.bases).enumerate() {
+            assert!((p - b).norm() <= HOME_TOLERANCE_M, "robot {}: {:.3} m from its base", i + 1, (p - b).norm());
+        }
+        assert_eq!(home[home.len() - 100], *last, "at the base, held at zero whatever the controllers send");
+        assert_eq!(h.core.core().unwrap().operator.mode, operator::Mode::Landing);
+    }
+
+    #[test]
+    fn go_home_returns_that_robot_alone() {
+        let (_, plan, home, left) = away_then(&operator::go_home(2));
+        let last = &home[home.len() - 1];
+        assert!((last[1] - plan.bases[1]).norm() <= HOME_TOLERANCE_M, "robot 2 is home");
+        assert_eq!(home[home.len() - 100][1], last[1], "and holds there");
+        for i in [0, 2] {
+            assert!((last[i] - plan.bases[i]).norm() > (left[i] - plan.bases[i]).norm(), "robot {} flies on", i + 1);
+        }
+    }
+
+    #[test]
+    fn lockstep_applies_a_request_to_the_step_being_waited_for() {
+        let (mut h, plan) = started(SimOptions { duration_s: 1.0, ..SimOptions::default() });
+        for k in 0..3 {
+            let stamp = latest_poses_stamp(&mut h).unwrap();
+            answer(&mut h, &plan, k, stamp, at_ms(5 * (k + 1)));
+        }
+        let at3 = h.core.core().unwrap().pos.clone();
+        assert_eq!(h.core.core().unwrap().k, 3);
+        let r = h.call::<Trigger>(operator::EMERGENCY_STOP, TriggerRequest::default(), at_ms(16)).unwrap().unwrap();
+        assert!(r.success);
+        for k in 3..6 {
+            let stamp = latest_poses_stamp(&mut h).unwrap();
+            answer(&mut h, &plan, k, stamp, at_ms(20 + 5 * k));
+        }
+        let c = h.core.core().unwrap();
+        assert_eq!(c.k, 6, "lockstep goes on stepping");
+        assert_eq!(c.pos, at3, "from the step being waited for on, every command is zero");
     }
 }
