@@ -3,7 +3,8 @@
 //! with unauthenticated participants (plain RustDDS here, rclpy on Fast DDS without security
 //! plugins) trying to read, command a robot and set a parameter; another enclave's node cannot
 //! publish a robot's command or send parameter requests; expired and wrongly signed credentials
-//! are refused with a clear error. Domains 150–159.
+//! are refused with a clear error; only the operator enclave may call the operator services and
+//! only swarm_sim's serve them. Domains 150–159.
 #![cfg(feature = "security")]
 
 mod common;
@@ -261,6 +262,40 @@ async fn another_enclave_may_not_command_another_robot_nor_send_parameter_reques
         "the operator may not command"
     );
     node.shutdown().await;
+}
+
+/// A std_srvs/Trigger client or server of `name` in `node`: whether the enclave may create it
+/// (its requests' writer and replies' reader, or the reverse).
+fn trigger_endpoint(node: &mut RosNode, name: &str, server: bool) -> Result<(), String> {
+    use coverage_msgs::std_srvs::{TriggerRequest, TriggerResponse};
+    use coverage_nodes::driver::endpoint::Wire;
+    let (name, ty) = (Name::parse(name).unwrap(), ServiceTypeName::new("std_srvs", "Trigger"));
+    let (m, q) = (ServiceMapping::Enhanced, qos::service());
+    if server {
+        let s = node.node.create_server::<Wire<TriggerRequest>, Wire<TriggerResponse>>(m, &name, &ty, q.clone(), q);
+        s.map(drop).map_err(|e| format!("{e:?}"))
+    } else {
+        let c = node.node.create_client::<Wire<TriggerRequest>, Wire<TriggerResponse>>(m, &name, &ty, q.clone(), q);
+        c.map(drop).map_err(|e| format!("{e:?}"))
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn only_the_operator_may_call_the_operator_services_and_only_the_sim_serve_them() {
+    let (_dir, ks) = swarm_keystore("operator-services");
+    let services = [coverage_nodes::operator::EMERGENCY_STOP.to_owned(), coverage_nodes::operator::go_home(2)];
+    for role in [Role::Operator, Role::Sim, Role::Controller(2), Role::Viz] {
+        let ctx = sctx(154, &ks, &role).unwrap();
+        let mut node = RosNode::new(&ctx, "/", "operator_services_probe").unwrap();
+        for s in &services {
+            let client = trigger_endpoint(&mut node, s, false);
+            assert_eq!(client.is_ok(), role == Role::Operator, "{role:?}: client of {s}: {client:?}");
+            let server = trigger_endpoint(&mut node, s, true);
+            assert_eq!(server.is_ok(), role == Role::Sim, "{role:?}: server of {s}: {server:?}");
+        }
+        node.shutdown().await;
+        drop(ctx);
+    }
 }
 
 #[test]
