@@ -311,25 +311,25 @@ pub const SERVICES: &[ServiceSpec] = &[
     ServiceSpec {
         name: crate::operator::EMERGENCY_STOP,
         type_name: "std_srvs/srv/Trigger",
-        server: "swarm_sim",
+        server: "swarm_sim, crazyflie_bridge",
         clients: "operator",
     },
     ServiceSpec {
         name: crate::operator::LAND,
         type_name: "std_srvs/srv/Trigger",
-        server: "swarm_sim",
+        server: "swarm_sim, crazyflie_bridge",
         clients: "operator",
     },
     ServiceSpec {
         name: crate::operator::PAUSE,
         type_name: "std_srvs/srv/SetBool",
-        server: "swarm_sim",
+        server: "swarm_sim, crazyflie_bridge",
         clients: "operator",
     },
     ServiceSpec {
         name: crate::operator::GO_HOME,
         type_name: "std_srvs/srv/Trigger",
-        server: "swarm_sim",
+        server: "swarm_sim, crazyflie_bridge",
         clients: "operator",
     },
 ];

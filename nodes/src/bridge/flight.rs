@@ -281,9 +281,10 @@ impl Flight {
         }
     }
 
-    /// Every robot in the air descends (the mission ends).
+    /// Every robot in the air descends (the mission ends); one flying home lands at its pad.
     pub fn land_all(&mut self, now: Moment) -> Vec<FlightEvent> {
-        (0..self.n()).filter_map(|i| self.land(i, now, "mission end")).collect()
+        let landing: Vec<usize> = (0..self.n()).filter(|&i| self.robots[i].phase != FlightPhase::Homing).collect();
+        landing.into_iter().filter_map(|i| self.land(i, now, "mission end")).collect()
     }
 
     fn land(&mut self, i: usize, now: Moment, why: &'static str) -> Option<FlightEvent> {

@@ -18,9 +18,10 @@ use super::flight::{Command, Flight, FlightEvent, Setpoint, P3};
 use super::{BridgeOptions, BridgeOutcome, PoseSource};
 use crate::assignment::plan_from;
 use crate::conv::{pose_array, pose_stamped};
-use crate::driver::{Check, ClientId, Io, NodeCore, Out, TopicKind};
+use crate::driver::{CallId, Check, ClientId, Io, NodeCore, Out, TopicKind};
 use crate::error::NodeError;
 use crate::inbox::{Inbox, RateLimited};
+use crate::operator::{self, OperatorState, Request};
 use crate::refusal::Refusal;
 use crate::sim::gate::{CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
 use crate::sim::{Mode, SimCore};
@@ -29,9 +30,11 @@ use crate::topics;
 use coverage_core::layer1::Layer1Plan;
 use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionAssignment, RegionStatus};
 use coverage_msgs::crazyflie_interfaces::{FullState, NotifySetpointsStopRequest, NotifySetpointsStopResponse, Status};
+use coverage_msgs::diagnostic_msgs::DiagnosticArray;
 use coverage_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion, Twist, TwistStamped, Vector3};
 use coverage_msgs::sensor_msgs::BatteryState;
 use coverage_msgs::std_msgs::Header;
+use coverage_msgs::std_srvs::{EmptyRequest, EmptyResponse, SetBool, SetBoolRequest, Trigger};
 use coverage_msgs::tf2_msgs::TFMessage;
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -47,6 +50,8 @@ pub enum BridgeInput {
     ControllerStatus(usize, ControllerStatus),
     /// `/cfK/status` (hardware): the battery voltage.
     Status(usize, Status),
+    /// An operator request on its service ([`crate::operator`]).
+    Operator(CallId, Request),
 }
 
 /// Where the mission is.
@@ -57,6 +62,8 @@ pub enum Phase {
     Starting,
     Covering,
     Landing,
+    /// Emergency stop: nothing streams; the node ends once the stop request had time to go out.
+    Stopped,
     Done,
 }
 
@@ -67,6 +74,9 @@ struct Pubs {
     notify: Vec<ClientId<NotifySetpointsStopRequest>>,
     /// `--battery-status`: each robot's `/robot_N/battery_state` from its `/cfK/status`.
     batteries: Vec<Out<BatteryState>>,
+    operator_state: Out<DiagnosticArray>,
+    /// Crazyswarm2's `/all/emergency`.
+    emergency: ClientId<EmptyRequest>,
 }
 
 /// The bridge: the mission's phases around [`Flight`] and [`SimCore`].
@@ -95,8 +105,12 @@ pub struct BridgeNode {
     started_at: Option<Moment>,
     /// The time of the latest callback (the flight's length when it ends).
     last_now: Moment,
+    operator: OperatorState,
     failure: Option<String>,
 }
+
+/// After an emergency stop, how long the node stays up so the stop request reaches Crazyswarm2.
+const STOP_LINGER: Duration = Duration::from_secs(1);
 
 impl BridgeNode {
     pub fn new(opts: BridgeOptions) -> BridgeNode {
@@ -126,6 +140,7 @@ impl BridgeNode {
             last_progress: Moment::ZERO,
             started_at: None,
             last_now: Moment::ZERO,
+            operator: OperatorState::new(opts.crazyflies.len()),
             failure: None,
             opts,
         }
@@ -212,6 +227,8 @@ impl BridgeNode {
                     )
                 })
                 .collect(),
+            operator_state: io.advertise(operator::STATE_TOPIC, 1),
+            emergency: io.client::<EmptyRequest, EmptyResponse>(topics::CF_ALL_EMERGENCY, "std_srvs", "Empty"),
             batteries: if self.opts.battery_status {
                 (1..=n).map(|i| io.advertise(&topics::battery_state(i), plan.l())).collect()
             } else {
@@ -242,7 +259,77 @@ impl BridgeNode {
         for j in 0..plan.l() {
             io.subscribe(&topics::region_status(j + 1), 1, Check::Validate, move |m| BridgeInput::RegionStatus(j, m));
         }
+        io.serve::<Trigger>(operator::EMERGENCY_STOP, |c, _| BridgeInput::Operator(c, Request::EmergencyStop));
+        io.serve::<Trigger>(operator::LAND, |c, _| BridgeInput::Operator(c, Request::Land));
+        io.serve::<SetBool>(operator::PAUSE, |c, r: SetBoolRequest| BridgeInput::Operator(c, Request::Pause(r.data)));
+        for i in 1..=n {
+            io.serve::<Trigger>(&operator::go_home(i), move |c, _| BridgeInput::Operator(c, Request::GoHome(i)));
+        }
+        self.flight.home_speed_mps = plan.control.cbf.max_speed_mps;
+        io.publish(pubs.operator_state, self.operator.to_msg(io.stamp()));
         self.pubs = Some(pubs);
+    }
+
+    /// An operator request: the state changes, the reply says what was done, the robots act:
+    /// emergency stop → Crazyswarm2's `/all/emergency` and no more setpoints; land → every robot
+    /// flies to its pad and lands there; go home → that robot alone; pause → every robot flying
+    /// hovers until resumed.
+    fn on_operator(&mut self, call: CallId, req: Request, io: &mut Io<'_, BridgeInput>) {
+        let reply = self.operator.apply(req);
+        let service = req.service();
+        let now = io.now();
+        if reply.changed {
+            log::warn!("{service}: {}; {}", reply.message, self.operator.describe());
+            if let Some(p) = &self.pubs {
+                io.publish(p.operator_state, self.operator.to_msg(io.stamp()));
+            }
+            match req {
+                Request::EmergencyStop => {
+                    self.flight.stop_all();
+                    if let Some(p) = &self.pubs {
+                        io.call(p.emergency, EmptyRequest::default());
+                    }
+                    log::error!("emergency stop: {} called, no more setpoints", topics::CF_ALL_EMERGENCY);
+                    self.failure = Some("emergency stop".into());
+                    self.phase = Phase::Stopped;
+                    self.deadline = now + STOP_LINGER;
+                }
+                Request::Land => {
+                    for i in 0..self.flight.n() {
+                        if let Some(e) = self.flight.go_home(i) {
+                            log_event(&e, &self.opts.crazyflies);
+                        }
+                    }
+                    self.failure = Some("landed by the operator".into());
+                    self.land(io, "the operator's land");
+                }
+                Request::GoHome(n) => {
+                    if let Some(e) = self.flight.go_home(n - 1) {
+                        log_event(&e, &self.opts.crazyflies);
+                    }
+                }
+                Request::Pause(true) => {
+                    for i in 0..self.flight.n() {
+                        if let Some(e) = self.flight.hover(i, super::flight::HoverReason::Operator, now) {
+                            log_event(&e, &self.opts.crazyflies);
+                        }
+                    }
+                }
+                Request::Pause(false) => {
+                    for i in 0..self.flight.n() {
+                        if let Some(e) = self.flight.resume(i) {
+                            log_event(&e, &self.opts.crazyflies);
+                        }
+                    }
+                }
+            }
+        } else {
+            log::info!("{service}: {} (success: {})", reply.message, reply.success);
+        }
+        match req {
+            Request::Pause(_) => io.respond::<SetBool>(call, reply.set_bool()),
+            _ => io.respond::<Trigger>(call, reply.trigger()),
+        };
     }
 
     fn fail(&mut self, io: &mut Io<'_, BridgeInput>, why: String) {
@@ -359,6 +446,7 @@ impl BridgeNode {
             }
         }
         if self.phase == Phase::Covering && (0..self.flight.n()).all(|i| !self.flight.in_mission(i)) {
+            // (Robots flying home keep flying home: land_all leaves them be.)
             self.failure = Some("every robot left the mission (see the warnings above)".into());
             self.land(io, "no robot is left in the mission");
         }
@@ -387,7 +475,10 @@ impl BridgeNode {
             log_event(&e, &self.opts.crazyflies);
         }
         self.phase = Phase::Landing;
-        self.deadline = now + Duration::from_secs_f64(self.opts.flight.land_duration_s + 10.0);
+        // Homing robots first fly to their pads: the field's diagonal at the homing speed.
+        let f = &self.opts.field;
+        let home_s = (f.max - f.min).norm() / self.flight.home_speed_mps.max(1e-3);
+        self.deadline = now + Duration::from_secs_f64(self.opts.flight.land_duration_s + home_s + 10.0);
     }
 
     /// A step is due (covering).
@@ -594,13 +685,14 @@ impl NodeCore for BridgeNode {
                 }
             }
             BridgeInput::Status(i, m) => self.on_status(i, &m, io),
+            BridgeInput::Operator(call, req) => self.on_operator(call, req, io),
         }
         Ok(())
     }
 
     fn next_wake(&self) -> Option<Moment> {
         let flying = matches!(self.phase, Phase::TakingOff | Phase::Starting | Phase::Covering | Phase::Landing);
-        let deadline = matches!(self.phase, Phase::WaitingForPlan | Phase::Starting | Phase::Landing);
+        let deadline = matches!(self.phase, Phase::WaitingForPlan | Phase::Starting | Phase::Landing | Phase::Stopped);
         earliest([
             flying.then(|| self.setpoint_timer.next()),
             deadline.then_some(self.deadline),
@@ -633,9 +725,13 @@ impl NodeCore for BridgeNode {
                 self.publish_step(io);
             }
         }
-        let deadline = matches!(self.phase, Phase::WaitingForPlan | Phase::Starting | Phase::Landing);
+        let deadline = matches!(self.phase, Phase::WaitingForPlan | Phase::Starting | Phase::Landing | Phase::Stopped);
         if deadline && now >= self.deadline {
             match self.phase {
+                Phase::Stopped => {
+                    self.phase = Phase::Done;
+                    io.stop();
+                }
                 Phase::WaitingForPlan => {
                     let why = if self.plan.is_none() {
                         format!(
@@ -872,5 +968,93 @@ mod tests {
         );
         let out = h.finish();
         assert_eq!(out.failure.as_deref(), Some("landed on a shutdown signal"));
+    }
+
+    /// Through the take-off to covering (every robot at its layer, every controller answered
+    /// step 0); the time it covers from.
+    fn covering(h: &mut Harness<BridgeNode>, plan: &Layer1Plan) -> f64 {
+        poses_at(h, plan, 0.0, at(0.0));
+        let mut t: f64 = 0.0;
+        while h.core.phase() == Phase::TakingOff && t < 10.0 {
+            t += 0.02;
+            for (i, b) in plan.bases.iter().enumerate() {
+                let z = (t / 2.5f64).min(1.0) * h.core.opts.flight.altitude_of(i);
+                h.input(tf(&[(i, b.x, b.y, z)], "world"), at(t)).unwrap();
+            }
+            h.run_until(at(t));
+        }
+        assert_eq!(h.core.phase(), Phase::Starting);
+        for i in 0..plan.robots() {
+            h.input(BridgeInput::Cmd(i, twist_stamped(v2(0.1, 0.0), Time::ZERO), Gid::default()), at(t)).unwrap();
+        }
+        assert_eq!(h.core.phase(), Phase::Covering);
+        t
+    }
+
+    /// Keeps every robot's pose fresh at its layer, every controller commanding 0.1 m/s east for
+    /// the latest step, and wakes the node every 20 ms until `until`.
+    fn fly(h: &mut Harness<BridgeNode>, plan: &Layer1Plan, from: f64, until: f64) -> f64 {
+        let mut t = from;
+        while t < until && h.io.stopped.is_none() {
+            t += 0.02;
+            for (i, b) in plan.bases.iter().enumerate() {
+                let z = h.core.opts.flight.altitude_of(i);
+                h.input(tf(&[(i, b.x, b.y, z)], "world"), at(t)).unwrap();
+            }
+            if let Some(k) = h.core.core.as_ref().map(|c| c.clock.stamp(c.k)) {
+                for i in 0..plan.robots() {
+                    let _ = h.input(BridgeInput::Cmd(i, twist_stamped(v2(0.1, 0.0), k), Gid::default()), at(t));
+                }
+            }
+            h.run_until(at(t));
+        }
+        t
+    }
+
+    #[test]
+    fn an_emergency_stop_calls_all_emergency_stops_every_stream_and_ends_the_node() {
+        let (_, _, plan) = crate::test_support::arena();
+        let mut h = planned(options(&plan), &plan);
+        assert!(h.io.serves(operator::EMERGENCY_STOP) && h.io.serves(&operator::go_home(3)));
+        let t = covering(&mut h, &plan);
+        let t = fly(&mut h, &plan, t, t + 0.5);
+        let r = h.call::<Trigger>(operator::EMERGENCY_STOP, Default::default(), at(t)).unwrap().unwrap();
+        assert!(r.success, "{r:?}");
+        assert_eq!(h.io.calls, [topics::CF_ALL_EMERGENCY]);
+        h.io.take::<FullState>("/cf1/cmd_full_state");
+        fly(&mut h, &plan, t, t + 0.5);
+        assert!(h.io.take::<FullState>("/cf1/cmd_full_state").is_empty(), "no setpoint after the stop");
+        fly(&mut h, &plan, t + 0.5, t + 2.0);
+        assert!(matches!(h.io.stopped, Some(Ok(()))), "ends STOP_LINGER later: {:?}", h.io.stopped);
+        let state = h.io.take::<DiagnosticArray>(operator::STATE_TOPIC);
+        assert!(state.last().unwrap().status[0].message.contains("emergency"), "{:?}", state.last());
+        assert_eq!(h.finish().failure.as_deref(), Some("emergency stop"));
+    }
+
+    #[test]
+    fn a_pause_hovers_every_robot_until_resumed_and_land_flies_each_to_its_pad() {
+        let (_, _, plan) = crate::test_support::arena();
+        let mut h = planned(BridgeOptions { duration_s: 60.0, ..options(&plan) }, &plan);
+        let t = covering(&mut h, &plan);
+        let t = fly(&mut h, &plan, t, t + 0.3);
+        let r = h.call::<SetBool>(operator::PAUSE, SetBoolRequest { data: true }, at(t)).unwrap().unwrap();
+        assert!(r.success);
+        h.io.take::<FullState>("/cf2/cmd_full_state");
+        let t = fly(&mut h, &plan, t, t + 3.0);
+        let held = h.io.take::<FullState>("/cf2/cmd_full_state");
+        assert!(held.iter().all(|s| s.twist.linear.x == 0.0), "held still, never landed, for 3 s");
+        assert_eq!(h.core.phase(), Phase::Covering);
+        h.call::<SetBool>(operator::PAUSE, SetBoolRequest { data: false }, at(t)).unwrap().unwrap();
+        let t = fly(&mut h, &plan, t, t + 0.2);
+        assert!(h.io.take::<FullState>("/cf2/cmd_full_state").iter().any(|s| s.twist.linear.x > 0.0), "flies on");
+        // Land: every robot back over its pad at its altitude, then down, then the streams stop.
+        assert!(h.call::<Trigger>(operator::LAND, Default::default(), at(t)).unwrap().unwrap().success);
+        let t = fly(&mut h, &plan, t, t + 30.0);
+        assert!(matches!(h.io.stopped, Some(Ok(()))), "{:?} at {t}", h.io.stopped);
+        let last = h.io.take::<FullState>("/cf2/cmd_full_state");
+        let p = last.last().unwrap().pose.position;
+        let b = plan.bases[1];
+        assert!((p.x - b.x).abs() <= 0.05 + 1e-9 && (p.y - b.y).abs() <= 0.05 + 1e-9 && p.z < 1e-3, "{p:?}");
+        assert_eq!(h.io.calls.len(), 3, "notify_setpoints_stop per robot: {:?}", h.io.calls);
     }
 }
