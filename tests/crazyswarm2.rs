@@ -193,12 +193,13 @@ fn f(v: &Value, k: &str) -> f64 {
 }
 
 fn args(dir: &Path, extra: &[&str]) -> Vec<String> {
-    let mut a = vec![
-        "duration:=8".to_string(),
+    let mut a: Vec<String> =
+        if extra.iter().any(|e| e.starts_with("duration:=")) { Vec::new() } else { vec!["duration:=8".to_string()] };
+    a.extend([
         "respawn:=false".to_string(),
         format!("record:={}", dir.join("record.jsonl").display()),
         format!("report:={}", dir.join("report.json").display()),
-    ];
+    ]);
     a.extend(extra.iter().map(|s| s.to_string()));
     a
 }
@@ -307,4 +308,28 @@ fn a_killed_controller_a_pose_dropout_and_a_geofence_breach_each_hover_then_land
         }
     }
     assert!(r["completed"] == true, "every robot landed: {r}");
+}
+
+#[test]
+#[ignore = "needs crazyflie_sim (CF_SIM_ENV from scripts/setup-crazyswarm2-sim.sh); scripts/test-all.sh runs it"]
+fn an_emergency_stop_mid_flight_calls_crazyswarm2s_emergency_and_stops_every_stream() {
+    let (dir, domain) = (out_dir("estop"), 83);
+    let _sim = start_sim(&dir, domain);
+    let mut l = Launch::start(&args(&dir, &["duration:=30"]), domain);
+    l.wait_for("every robot answered step 0: covering", Duration::from_secs(300));
+    // An operator's `ros2 service call /swarm/emergency_stop std_srvs/srv/Trigger`, from rclpy.
+    let out =
+        in_sim_env("exec python -u tests/crazyswarm2/call_trigger.py /swarm/emergency_stop", domain).output().unwrap();
+    let reply = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success() && reply.contains("reply: success=True"), "{reply}");
+    let (st, lines) = l.finish(FLIGHT_LIMIT);
+    let all = lines.join("\n");
+    assert!(!st.success(), "an emergency stop fails the mission: {all}");
+    assert!(all.contains("emergency stop: /all/emergency called, no more setpoints"), "{all}");
+    // Crazyswarm2 got the emergency (crazyflie_sim logs it; it stops nothing in simulation).
+    let sim_log = std::fs::read_to_string(dir.join("sim.log")).unwrap();
+    assert!(sim_log.contains("[all] emergency"), "{sim_log}");
+    let r = report(&dir.join("report.json"));
+    assert_eq!(r["failure"], "emergency stop", "{r}");
+    assert_eq!(r["covered_full_duration"], false, "{r}");
 }
