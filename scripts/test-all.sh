@@ -20,6 +20,8 @@ SWARM="${CARGO_TARGET_DIR:-target}/debug/swarm" bash tests/slurm/run.sh
 echo "== interop (rclpy on Fast DDS, the Jazzy wheels; installs .venv from PyPI on first use)"
 # The node binaries `cargo test` just built (debug); saves a release build of the workspace.
 INTEROP_PROFILE=debug bash tests/interop/run.sh
+echo "== REP-2011 type hashes: msgs/tests/golden/type_hashes.txt recomputed by rosidl from the wheels and the .msg/.srv copies"
+.venv/bin/python tests/interop/type_hashes.py --check
 echo "== Crazyswarm2 in the loop (crazyflie_sim with the firmware's controllers, built under ~/.cache on first use; about 5 minutes)"
 CF_SIM_ENV=$(bash scripts/setup-crazyswarm2-sim.sh)
 export CF_SIM_ENV
