@@ -25,6 +25,7 @@ echo "== REP-2011 type hashes: msgs/tests/golden/type_hashes.txt recomputed by r
 echo "== Crazyswarm2 in the loop (crazyflie_sim with the firmware's controllers, built under ~/.cache on first use; about 5 minutes)"
 CF_SIM_ENV=$(bash scripts/setup-crazyswarm2-sim.sh)
 export CF_SIM_ENV
+python3 tests/crazyswarm2/check_hashes.py "$(dirname "$CF_SIM_ENV")/install"
 cargo test --test crazyswarm2 -- --ignored --test-threads 1
 echo "== DDS Security (coverage-nodes with --features security: RustDDS security, OpenSSL; after the interop step, which made .venv)"
 cargo clippy -p coverage-nodes --features security --all-targets -- -D warnings
