@@ -204,14 +204,14 @@ pub const TOPICS: &[TopicSpec] = &[
         name: "/diagnostics",
         type_name: "diagnostic_msgs/msg/DiagnosticArray",
         qos: QosClass::Stream,
-        publisher: "swarm_sim",
+        publisher: "swarm_sim, crazyflie_bridge",
         subscribers: "external tools",
     },
     TopicSpec {
         name: "/swarm/operator_state",
         type_name: "diagnostic_msgs/msg/DiagnosticArray",
         qos: QosClass::LatchedLast,
-        publisher: "swarm_sim",
+        publisher: "swarm_sim, crazyflie_bridge",
         subscribers: "operator, external tools",
     },
     TopicSpec {

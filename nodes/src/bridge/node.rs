@@ -75,6 +75,7 @@ struct Pubs {
     /// `--battery-status`: each robot's `/robot_N/battery_state` from its `/cfK/status`.
     batteries: Vec<Out<BatteryState>>,
     operator_state: Out<DiagnosticArray>,
+    diagnostics: Out<DiagnosticArray>,
     /// Crazyswarm2's `/all/emergency`.
     emergency: ClientId<EmptyRequest>,
 }
@@ -106,8 +107,14 @@ pub struct BridgeNode {
     /// The time of the latest callback (the flight's length when it ends).
     last_now: Moment,
     operator: OperatorState,
+    /// `/diagnostics` at [`DIAGNOSTICS_PERIOD`] once the mission has steps (as swarm_sim's).
+    diagnostics: crate::diagnostics::Diagnostics,
+    diag_timer: Every,
     failure: Option<String>,
 }
+
+/// `/diagnostics` period of the bridge (2 Hz, swarm_sim's default).
+const DIAGNOSTICS_PERIOD: Duration = Duration::from_millis(500);
 
 /// After an emergency stop, how long the node stays up so the stop request reaches Crazyswarm2.
 const STOP_LINGER: Duration = Duration::from_secs(1);
@@ -141,6 +148,8 @@ impl BridgeNode {
             started_at: None,
             last_now: Moment::ZERO,
             operator: OperatorState::new(opts.crazyflies.len()),
+            diagnostics: Default::default(),
+            diag_timer: Every::starting(Moment::ZERO, DIAGNOSTICS_PERIOD),
             failure: None,
             opts,
         }
@@ -228,6 +237,7 @@ impl BridgeNode {
                 })
                 .collect(),
             operator_state: io.advertise(operator::STATE_TOPIC, 1),
+            diagnostics: io.advertise(topics::DIAGNOSTICS, 1),
             emergency: io.client::<EmptyRequest, EmptyResponse>(topics::CF_ALL_EMERGENCY, "std_srvs", "Empty"),
             batteries: if self.opts.battery_status {
                 (1..=n).map(|i| io.advertise(&topics::battery_state(i), plan.l())).collect()
@@ -539,6 +549,14 @@ impl BridgeNode {
         }
     }
 
+    /// `/diagnostics`: the mission's health as swarm_sim reports it (mode `crazyswarm2`).
+    fn publish_diagnostics(&mut self, io: &mut Io<'_, BridgeInput>) {
+        let (Some(c), Some(p)) = (&self.core, &self.pubs) else { return };
+        let mut h = c.health("crazyswarm2", self.opts.cmd_timeout, io.now(), io.dropped(None));
+        h.foreign_cmds = io.dropped(Some(crate::inbox::DropKind::ForeignWriter));
+        io.publish(p.diagnostics, self.diagnostics.build(&h, c.clock.stamp(c.k)));
+    }
+
     /// A Crazyflie's status: its voltage to the battery monitor and, once the mission has steps,
     /// as `/robot_N/battery_state` (the share of the range from the critical voltage to a full
     /// cell, [`FULL_CELL_V`]: a rough estimate the controllers' return rule can act on).
@@ -698,6 +716,7 @@ impl NodeCore for BridgeNode {
             deadline.then_some(self.deadline),
             matches!(self.phase, Phase::Starting | Phase::WaitingForPlan).then(|| self.resend.next()),
             self.next_step_at(),
+            self.core.as_ref().map(|_| self.diag_timer.next()),
         ])
     }
 
@@ -712,6 +731,9 @@ impl NodeCore for BridgeNode {
         }
         if self.next_step_at().is_some_and(|t| t <= now) {
             self.on_step_due(io);
+        }
+        if self.core.is_some() && self.diag_timer.fire(now) {
+            self.publish_diagnostics(io);
         }
         if matches!(self.phase, Phase::TakingOff | Phase::Starting | Phase::Covering | Phase::Landing)
             && self.setpoint_timer.fire(now)
@@ -910,6 +932,9 @@ mod tests {
         let steps = h.io.take::<PoseArray>(topics::POSES);
         assert_eq!(steps.len(), 1, "step 1 at t0 + 50 ms");
         assert_eq!(steps[0].header.stamp, Time::from_nanos(50_000_000));
+        h.run_until(cover_t0 + Duration::from_millis(600));
+        let d = h.io.take::<DiagnosticArray>(topics::DIAGNOSTICS);
+        assert!(!d.is_empty() && d[0].status[0].values.iter().any(|kv| kv.value == "crazyswarm2"), "{:?}", d.first());
         // The commands move the references (velocity feed-forward 0.1 m/s in x).
         let sp = h.io.take::<FullState>("/cf1/cmd_full_state");
         assert!(sp.iter().any(|s| (s.twist.linear.x - 0.1).abs() < 1e-12), "{:?}", sp.last());

@@ -22,6 +22,7 @@
 
 use super::Mode;
 use crate::conv::{velocity, StepClock};
+use crate::diagnostics::{RobotHealth, SwarmHealth};
 use crate::inbox::RateLimited;
 use crate::operator::{home_command, Action, OperatorState, HOME_GAIN_PER_S};
 use crate::refusal::Refusal;
@@ -667,6 +668,50 @@ impl SimCore {
         if !out.is_empty() {
             self.out.outside_field_steps += 1;
             self.warn_outside.warn(now, || format!("safety: step {k}: robots {out:?} outside the field"));
+        }
+    }
+
+    /// The swarm's health as `/diagnostics` reports it; `mode` names the backend's mode, `now` is
+    /// the node's clock (the real-time factor is sim time over it).
+    pub fn health(&self, mode: &'static str, cmd_timeout: Duration, now: Moment, malformed: u64) -> SwarmHealth {
+        let robots = (0..self.n())
+            .map(|i| {
+                let r = &self.robots[i];
+                let mut h = RobotHealth {
+                    position: [self.pos[i].x, self.pos[i].y],
+                    speed_mps: r.speed_mps,
+                    cmd_age_s: r.last_cmd_rx.map(|t| now.saturating_duration_since(t).as_secs_f64()),
+                    clamped: r.clamped,
+                    cmd_timeouts: r.cmd_timeouts,
+                    ..RobotHealth::default()
+                };
+                if let Some(c) = &self.last_ctl[i] {
+                    (h.qp_solves, h.qp_fallbacks, h.stale_events) = (c.qp_solves, c.qp_fallbacks, c.stale_events);
+                    (h.input_age_s, h.inside_region) = (c.input_age_s, c.inside_region);
+                }
+                h
+            })
+            .collect();
+        let sim_t = self.k as f64 * self.plan.dt_s;
+        let o = &self.out;
+        SwarmHealth {
+            mode,
+            step: self.k,
+            sim_time_s: sim_t,
+            real_time_factor: sim_t / now.since_origin().as_secs_f64().max(1e-9),
+            zeta_parts: self.zeta_parts.clone(),
+            cmd_timeouts: o.cmd_timeouts,
+            status_timeouts: o.status_timeouts,
+            nonfinite_cmds: o.nonfinite_cmds,
+            malformed,
+            stale_dropped: o.stale_dropped,
+            foreign_cmds: 0,
+            missed_ticks: o.missed_ticks,
+            too_close_steps: o.too_close_steps,
+            min_distance_m: self.min_distance(),
+            outside_field_steps: o.outside_field_steps,
+            cmd_timeout_s: cmd_timeout.as_secs_f64(),
+            robots,
         }
     }
 

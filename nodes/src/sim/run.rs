@@ -25,7 +25,7 @@ use super::{Mode, SimOptions};
 use crate::assignment::plan_from;
 use crate::bag::recorder::SimBag;
 use crate::conv::{battery_state, pose_array, pose_stamped};
-use crate::diagnostics::{Diagnostics, RobotHealth, SwarmHealth};
+use crate::diagnostics::Diagnostics;
 use crate::driver::{CallId, Check, Io, NodeCore, Out, TopicKind};
 use crate::error::NodeError;
 use crate::inbox::{DropKind, Inbox};
@@ -520,7 +520,7 @@ impl SimNode {
 
     fn publish_diagnostics(&mut self, io: &mut Io<'_, SimInput>) {
         let (Some(core), Some(p)) = (&self.core, &self.pubs) else { return };
-        let mut h = health(core, &self.opts, io.now(), io.dropped(None));
+        let mut h = core.health(self.opts.mode.as_str(), self.opts.cmd_timeout, io.now(), io.dropped(None));
         h.foreign_cmds = io.dropped(Some(DropKind::ForeignWriter));
         io.publish(p.diagnostics, self.diagnostics.build(&h, core.clock.stamp(core.k)));
     }
@@ -770,48 +770,6 @@ impl NodeCore for SimNode {
 }
 
 /// The diagnostics' view of the run at `now`.
-fn health(core: &SimCore, opts: &SimOptions, now: Moment, malformed: u64) -> SwarmHealth {
-    let robots = (0..core.n())
-        .map(|i| {
-            let r = &core.robots[i];
-            let mut h = RobotHealth {
-                position: [core.pos[i].x, core.pos[i].y],
-                speed_mps: r.speed_mps,
-                cmd_age_s: r.last_cmd_rx.map(|t| now.saturating_duration_since(t).as_secs_f64()),
-                clamped: r.clamped,
-                cmd_timeouts: r.cmd_timeouts,
-                ..RobotHealth::default()
-            };
-            if let Some(c) = &core.last_ctl[i] {
-                (h.qp_solves, h.qp_fallbacks, h.stale_events) = (c.qp_solves, c.qp_fallbacks, c.stale_events);
-                (h.input_age_s, h.inside_region) = (c.input_age_s, c.inside_region);
-            }
-            h
-        })
-        .collect();
-    let sim_t = core.k as f64 * core.plan.dt_s;
-    let o = &core.out;
-    SwarmHealth {
-        mode: opts.mode.as_str(),
-        step: core.k,
-        sim_time_s: sim_t,
-        real_time_factor: sim_t / now.since_origin().as_secs_f64().max(1e-9),
-        zeta_parts: core.zeta_parts.clone(),
-        cmd_timeouts: o.cmd_timeouts,
-        status_timeouts: o.status_timeouts,
-        nonfinite_cmds: o.nonfinite_cmds,
-        malformed,
-        stale_dropped: o.stale_dropped,
-        foreign_cmds: 0,
-        missed_ticks: o.missed_ticks,
-        too_close_steps: o.too_close_steps,
-        min_distance_m: core.min_distance(),
-        outside_field_steps: o.outside_field_steps,
-        cmd_timeout_s: opts.cmd_timeout.as_secs_f64(),
-        robots,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
