@@ -56,17 +56,20 @@ struct Proc(Child);
 
 impl Drop for Proc {
     fn drop(&mut self) {
+        // SIGINT to the child's process group; SIGKILL if it has not exited 5 s later.
+        let pgid = self.0.id() as i32;
         // SAFETY: kill(2) on the process group of a child we spawned with its own group.
-        unsafe { libc::kill(-(self.0.id() as i32), libc::SIGINT) };
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_secs(5) {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
+        unsafe { libc::kill(-pgid, libc::SIGINT) };
+        let (exited, wait) = mpsc::channel::<()>();
+        let killer = std::thread::spawn(move || {
+            if wait.recv_timeout(Duration::from_secs(5)).is_err() {
+                // SAFETY: as above.
+                unsafe { libc::kill(-pgid, libc::SIGKILL) };
             }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        unsafe { libc::kill(-(self.0.id() as i32), libc::SIGKILL) };
+        });
         let _ = self.0.wait();
+        let _ = exited.send(());
+        let _ = killer.join();
     }
 }
 
