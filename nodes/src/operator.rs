@@ -137,12 +137,16 @@ pub struct OperatorState {
     pub mode: Mode,
     /// Robots (1-based) sent home by `/robot_N/go_home`.
     pub going_home: BTreeSet<usize>,
+    /// Robots (1-based) the backend took out of the mission (a vehicle landed for a fault, or
+    /// one that did not take off): with `adaptive.reallocation` the allocator re-plans without
+    /// them, as without the robots going home.
+    pub out_of_service: BTreeSet<usize>,
     robots: usize,
 }
 
 impl OperatorState {
     pub fn new(robots: usize) -> OperatorState {
-        OperatorState { mode: Mode::Normal, going_home: BTreeSet::new(), robots }
+        OperatorState { mode: Mode::Normal, going_home: BTreeSet::new(), out_of_service: BTreeSet::new(), robots }
     }
 
     pub fn robots(&self) -> usize {
@@ -163,6 +167,16 @@ impl OperatorState {
     /// Whether every robot follows its controller (nothing to override).
     pub fn is_normal(&self) -> bool {
         self.mode == Mode::Normal && self.going_home.is_empty()
+    }
+
+    /// The backend took robot `robot` (1-based) out of the mission; true if that is news.
+    pub fn take_out(&mut self, robot: usize) -> bool {
+        (1..=self.robots).contains(&robot) && self.out_of_service.insert(robot)
+    }
+
+    /// The robots (1-based) that leave the mission: going home or out of service.
+    pub fn leaving(&self) -> BTreeSet<usize> {
+        self.going_home.union(&self.out_of_service).copied().collect()
     }
 
     /// Applies `req`: the state change and the reply that says what was done.
@@ -213,10 +227,10 @@ impl OperatorState {
     pub fn to_msg(&self, stamp: Time) -> DiagnosticArray {
         let level = match self.mode {
             Mode::EmergencyStopped => DiagnosticStatus::ERROR,
-            Mode::Normal if self.going_home.is_empty() => DiagnosticStatus::OK,
+            Mode::Normal if self.going_home.is_empty() && self.out_of_service.is_empty() => DiagnosticStatus::OK,
             _ => DiagnosticStatus::WARN,
         };
-        let home: Vec<String> = self.going_home.iter().map(usize::to_string).collect();
+        let list = |s: &BTreeSet<usize>| s.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
         DiagnosticArray {
             header: Header::new(stamp, ""),
             status: vec![DiagnosticStatus {
@@ -224,19 +238,54 @@ impl OperatorState {
                 name: STATE_NAME.into(),
                 message: self.mode.as_str().into(),
                 hardware_id: String::new(),
-                values: vec![KeyValue::new("mode", self.mode.as_str()), KeyValue::new("going_home", home.join(","))],
+                values: vec![
+                    KeyValue::new("mode", self.mode.as_str()),
+                    KeyValue::new("going_home", list(&self.going_home)),
+                    KeyValue::new("out_of_service", list(&self.out_of_service)),
+                ],
             }],
         }
     }
 
     /// A log line of the state.
     pub fn describe(&self) -> String {
-        if self.going_home.is_empty() {
-            format!("operator state: {}", self.mode.as_str())
-        } else {
-            format!("operator state: {}, robots {:?} going home", self.mode.as_str(), self.going_home)
+        let mut s = format!("operator state: {}", self.mode.as_str());
+        if !self.going_home.is_empty() {
+            s.push_str(&format!(", robots {:?} going home", self.going_home));
+        }
+        if !self.out_of_service.is_empty() {
+            s.push_str(&format!(", robots {:?} out of service", self.out_of_service));
+        }
+        s
+    }
+}
+
+/// Why a state message does not say which robots leave.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum StateMsgError {
+    #[error("no status named '{STATE_NAME}'")]
+    NoStatus,
+    #[error("value '{key}': '{value}' is not a list of robot numbers in 1..={robots}")]
+    BadList { key: &'static str, value: String, robots: usize },
+}
+
+/// The robots (1-based) a state message ([`OperatorState::to_msg`]) says leave the mission:
+/// `going_home` and `out_of_service`, each checked against a team of `robots`.
+pub fn leaving_of_msg(m: &DiagnosticArray, robots: usize) -> Result<BTreeSet<usize>, StateMsgError> {
+    let st = m.status.iter().find(|s| s.name == STATE_NAME).ok_or(StateMsgError::NoStatus)?;
+    let mut out = BTreeSet::new();
+    for key in ["going_home", "out_of_service"] {
+        let Some(kv) = st.values.iter().find(|kv| kv.key == key) else { continue };
+        let bad = || StateMsgError::BadList { key, value: kv.value.chars().take(64).collect(), robots };
+        for part in kv.value.split(',').filter(|p| !p.is_empty()) {
+            let n: usize = part.trim().parse().map_err(|_| bad())?;
+            if !(1..=robots).contains(&n) {
+                return Err(bad());
+            }
+            out.insert(n);
         }
     }
+    Ok(out)
 }
 
 /// The gain of the way home in swarm_sim, 1/s (the command is this times the distance to the
@@ -315,6 +364,24 @@ mod tests {
         let r = s.apply(Request::GoHome(3));
         assert!(!r.success && r.message.contains("no such robot"), "{r:?}");
         assert!(!s.apply(Request::GoHome(0)).success);
+    }
+
+    #[test]
+    fn robots_out_of_service_are_in_the_message_and_read_back_with_those_going_home() {
+        let mut s = OperatorState::new(4);
+        assert!(s.take_out(2) && !s.take_out(2) && !s.take_out(5) && !s.take_out(0));
+        s.apply(Request::GoHome(4));
+        let m = s.to_msg(Time::ZERO);
+        assert_eq!(m.status[0].level, DiagnosticStatus::WARN);
+        assert_eq!(m.status[0].values[2], KeyValue::new("out_of_service", "2"));
+        assert_eq!(leaving_of_msg(&m, 4).unwrap(), BTreeSet::from([2, 4]));
+        assert_eq!(s.leaving(), BTreeSet::from([2, 4]));
+        let mut bad = m.clone();
+        bad.status[0].values[2].value = "2,9".into();
+        let e = leaving_of_msg(&bad, 4).unwrap_err().to_string();
+        assert!(e.contains("out_of_service") && e.contains("1..=4"), "{e}");
+        bad.status[0].name = "other".into();
+        assert_eq!(leaving_of_msg(&bad, 4), Err(StateMsgError::NoStatus));
     }
 
     #[test]

@@ -53,6 +53,8 @@ pub enum Refusal {
     Percentage,
     #[error("{0}")]
     Announcement(#[from] crate::sim::gate::InfoRefused),
+    #[error("{0}")]
+    OperatorState(#[from] crate::operator::StateMsgError),
 }
 
 impl Refused for Refusal {

@@ -212,7 +212,7 @@ pub const TOPICS: &[TopicSpec] = &[
         type_name: "diagnostic_msgs/msg/DiagnosticArray",
         qos: QosClass::LatchedLast,
         publisher: "swarm_sim, crazyflie_bridge",
-        subscribers: "operator, external tools",
+        subscribers: "task_allocator (with `adaptive.reallocation`), operator, external tools",
     },
     TopicSpec {
         name: "/robot_N/density_patch",

@@ -48,6 +48,9 @@ pub struct AllocatorCore {
     map_interval_s: f64,
     last_map_t: Option<f64>,
     pending_map: Option<Vec<coverage_core::geom::GridCell>>,
+    /// Robots the backend's operator state says leave the mission (0-based): taken out of the
+    /// plan at once, their statuses not heard while they are listed.
+    leaving: Vec<bool>,
     pub counters: AllocatorCounters,
 }
 
@@ -75,6 +78,7 @@ impl AllocatorCore {
             map_interval_s: c.adaptive.reallocation.min_interval_s,
             last_map_t: None,
             pending_map: None,
+            leaving: vec![false; s.robots],
             counters: AllocatorCounters::default(),
         }
     }
@@ -100,8 +104,28 @@ impl AllocatorCore {
             return Err(Refusal::RobotId { id: s.robot_id, n });
         };
         self.counters.statuses += 1;
+        if self.leaving[i] {
+            return Ok(());
+        }
         let t = self.secs(now);
         self.re.heard(i, t);
+        Ok(())
+    }
+
+    /// The backend's operator state (`/swarm/operator_state`): a robot going home or out of
+    /// service leaves the plan at once (the next tick after `min_interval_s` re-allocates
+    /// without it), and is not heard while it is listed.
+    pub fn on_operator_state(&mut self, m: &coverage_msgs::diagnostic_msgs::DiagnosticArray) -> Result<(), Refusal> {
+        let n = self.leaving.len();
+        let listed = crate::operator::leaving_of_msg(m, n)?;
+        for i in 0..n {
+            let now_listed = listed.contains(&(i + 1));
+            if now_listed && !self.leaving[i] {
+                log::warn!("robot {}: leaves the mission (operator state): re-allocating without it", i + 1);
+                self.re.leave(i);
+            }
+            self.leaving[i] = now_listed;
+        }
         Ok(())
     }
 
@@ -194,6 +218,40 @@ mod tests {
 
     fn status(id: u32) -> ControllerStatus {
         ControllerStatus { robot_id: id, ..Default::default() }
+    }
+
+    #[test]
+    fn a_robot_the_backend_takes_out_is_reallocated_though_its_controller_reports() {
+        let p = plan();
+        let cfg = p.selection.config.adaptive.reallocation.clone();
+        let t0 = Moment::ZERO;
+        let mut c = AllocatorCore::new(&p, t0);
+        let at = |s: f64| t0 + Duration::from_secs_f64(s);
+        let mut state = crate::operator::OperatorState::new(6);
+        let mut v2 = None;
+        let mut t = 0.0;
+        while t < 10.0 {
+            // Every controller reports, robot 2's too.
+            for id in 1..=6 {
+                c.on_status(&status(id), at(t)).unwrap();
+            }
+            if t == 3.0 {
+                state.take_out(2);
+                c.on_operator_state(&state.to_msg(Default::default())).unwrap();
+            }
+            if let Some(pl) = c.on_tick(at(t)) {
+                v2.get_or_insert((t, pl));
+            }
+            t += 0.5;
+        }
+        let (t2, pl) = v2.expect("a re-allocation");
+        assert!(t2 >= 3.0 && t2 <= 3.0_f64.max(cfg.min_interval_s) + 0.5, "at {t2}");
+        assert_eq!(pl.region_of_robot[1], UNASSIGNED, "robot 2 is out");
+        assert!((0..6).filter(|&i| i != 1).all(|i| pl.region_of_robot[i] < 3));
+        assert_eq!(c.counters.reallocations, 1, "its statuses do not take it back");
+        let mut bad = state.to_msg(Default::default());
+        bad.status.clear();
+        assert!(c.on_operator_state(&bad).is_err());
     }
 
     #[test]

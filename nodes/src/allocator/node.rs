@@ -20,6 +20,8 @@ pub enum AllocatorInput {
     Status(ControllerStatus),
     Poses(PoseArray),
     Map(OccupancyGrid),
+    /// The backend's `/swarm/operator_state` (robots going home or out of service).
+    OperatorState(coverage_msgs::diagnostic_msgs::DiagnosticArray),
 }
 
 /// What the allocator published.
@@ -93,6 +95,7 @@ impl NodeCore for AllocatorNode<'_> {
             for i in 1..=plan.selection.robots {
                 io.subscribe(&topics::controller_status(i), 1, Check::Validate, AllocatorInput::Status);
             }
+            io.subscribe(crate::operator::STATE_TOPIC, 1, Check::Validate, AllocatorInput::OperatorState);
             log::info!(
                 "adaptive re-allocation on: a robot silent for {} s is lost, one heard for {} s is back, at most one change per {} s",
                 cfg.lost_after_s,
@@ -113,6 +116,7 @@ impl NodeCore for AllocatorNode<'_> {
         match input {
             AllocatorInput::Status(s) => core.on_status(&s, io.now()),
             AllocatorInput::Poses(p) => core.on_poses(&p),
+            AllocatorInput::OperatorState(m) => core.on_operator_state(&m),
             AllocatorInput::Map(m) => match core.on_map(&m, io.now())? {
                 Some(p) => {
                     let why = format!("new targets map ({} grids)", core.targets().len());

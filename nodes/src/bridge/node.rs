@@ -433,8 +433,22 @@ impl BridgeNode {
         let covering = self.phase == Phase::Covering;
         let cmds: Vec<Command> = (0..self.flight.n()).map(|i| self.command(i, now)).collect();
         let (sps, events) = self.flight.tick(now, covering, |i| cmds[i]);
+        let mut out_changed = false;
         for e in events {
             log_event(&e, &self.opts.crazyflies);
+            // A robot landing before the mission's end leaves it: the allocator re-plans
+            // without it (with adaptive.reallocation).
+            if let FlightEvent::Landing { robot, why } = e {
+                if why != "mission end" && why != "home" {
+                    out_changed |= self.operator.take_out(robot);
+                }
+            }
+        }
+        if out_changed {
+            log::warn!("{}", self.operator.describe());
+            if let Some(p) = &self.pubs {
+                io.publish(p.operator_state, self.operator.to_msg(io.stamp()));
+            }
         }
         if let Some(p) = &self.pubs {
             let stamp = io.stamp();
@@ -1081,5 +1095,30 @@ mod tests {
         let b = plan.bases[1];
         assert!((p.x - b.x).abs() <= 0.05 + 1e-9 && (p.y - b.y).abs() <= 0.05 + 1e-9 && p.z < 1e-3, "{p:?}");
         assert_eq!(h.io.calls.len(), 3, "notify_setpoints_stop per robot: {:?}", h.io.calls);
+    }
+
+    #[test]
+    fn a_robot_landed_by_a_monitor_is_listed_out_of_service_on_the_state_topic() {
+        let (_, _, plan) = crate::test_support::arena();
+        let mut h = planned(BridgeOptions { duration_s: 60.0, ..options(&plan) }, &plan);
+        let mut t = covering(&mut h, &plan);
+        h.io.take::<DiagnosticArray>(operator::STATE_TOPIC);
+        // Robot 1's poses stop: it hovers, lands after hover_before_land_s, and is out.
+        while t < 5.0 + 2.0 {
+            t += 0.02;
+            for (i, b) in plan.bases.iter().enumerate().skip(1) {
+                let z = h.core.opts.flight.altitude_of(i);
+                h.input(tf(&[(i, b.x, b.y, z)], "world"), at(t)).unwrap();
+            }
+            let k = h.core.core.as_ref().map(|c| c.clock.stamp(c.k)).unwrap();
+            for i in 0..plan.robots() {
+                let _ = h.input(BridgeInput::Cmd(i, twist_stamped(v2(0.0, 0.0), k), Gid::default()), at(t));
+            }
+            h.run_until(at(t));
+        }
+        let st = h.io.take::<DiagnosticArray>(operator::STATE_TOPIC);
+        let last = st.last().expect("the state changed");
+        assert_eq!(operator::leaving_of_msg(last, 3).unwrap(), std::collections::BTreeSet::from([1]), "{last:?}");
+        assert_eq!(h.core.phase(), Phase::Covering, "the others cover on");
     }
 }
