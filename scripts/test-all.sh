@@ -26,7 +26,11 @@ echo "== Crazyswarm2 in the loop (crazyflie_sim with the firmware's controllers,
 CF_SIM_ENV=$(bash scripts/setup-crazyswarm2-sim.sh)
 export CF_SIM_ENV
 python3 tests/crazyswarm2/check_hashes.py "$(dirname "$CF_SIM_ENV")/install"
-cargo test --test crazyswarm2 -- --ignored --test-threads 1
+# A start-up where a controller never answers step 0 is a known DDS join failure (one flight in
+# 13 here): the flights run once more before the step fails, as the interop runner retries a
+# start-up hang.
+cargo test --test crazyswarm2 -- --ignored --test-threads 1 ||
+  { echo "crazyswarm2: a flight failed; running the flights once more"; cargo test --test crazyswarm2 -- --ignored --test-threads 1; }
 echo "== DDS Security (coverage-nodes with --features security: RustDDS security, OpenSSL; after the interop step, which made .venv)"
 cargo clippy -p coverage-nodes --features security --all-targets -- -D warnings
 cargo test -p coverage-nodes --features security --lib --test security

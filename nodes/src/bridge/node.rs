@@ -101,6 +101,7 @@ pub struct BridgeNode {
     cover_t0: Moment,
     warn_close: RateLimited,
     warn_frame: RateLimited,
+    warn_start: RateLimited,
     too_close_ticks: u64,
     last_progress: Moment,
     started_at: Option<Moment>,
@@ -143,6 +144,7 @@ impl BridgeNode {
             cover_t0: Moment::ZERO,
             warn_close: RateLimited::default(),
             warn_frame: RateLimited::default(),
+            warn_start: RateLimited::default(),
             too_close_ticks: 0,
             last_progress: Moment::ZERO,
             started_at: None,
@@ -759,6 +761,16 @@ impl NodeCore for BridgeNode {
             // see a shutdown request).
             if self.phase == Phase::Starting {
                 self.publish_step(io);
+                let (robots, _) = self.core.as_ref().map(|c| c.missing()).unwrap_or_default();
+                let held = self.gate.holding();
+                if let Some(l) = self.warn_start.warn(now, || {
+                    format!(
+                        "start-up: step 0 re-sent; no answer yet from the controllers of robots {robots:?} (commands \
+                         held for a writer not yet announced in ros_discovery_info: robots {held:?})"
+                    )
+                }) {
+                    log::info!("{l}");
+                }
             }
         }
         let deadline = matches!(self.phase, Phase::WaitingForPlan | Phase::Starting | Phase::Landing | Phase::Stopped);
