@@ -23,7 +23,7 @@ use crate::error::NodeError;
 use crate::inbox::{Inbox, RateLimited};
 use crate::operator::{self, OperatorState, Request};
 use crate::refusal::Refusal;
-use crate::sim::gate::{CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
+use crate::sim::gate::{self, CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
 use crate::sim::{Mode, SimCore};
 use crate::time::{earliest, Every, Moment};
 use crate::topics;
@@ -254,7 +254,9 @@ impl BridgeNode {
                 });
             }
         }
-        io.subscribe_with_writer(topics::ROS_DISCOVERY_INFO, 64, TopicKind::Dds, Check::DecodeOnly, |m, _| {
+        // Every participant's newest announcement must survive the others' start-up bursts.
+        let gate_depth = gate::discovery_info_depth(n + plan.l() + 8);
+        io.subscribe_with_writer(topics::ROS_DISCOVERY_INFO, gate_depth, TopicKind::Dds, Check::DecodeOnly, |m, _| {
             BridgeInput::Discovery(m)
         });
         if !self.opts.cmd_from_controller_only {

@@ -20,6 +20,20 @@ pub const MAX_NODES_PER_PARTICIPANT: usize = 4096;
 /// Writers one node may announce before the announcement is refused.
 pub const MAX_WRITERS_PER_NODE: usize = 65_536;
 
+/// Announcements one participant may make in a burst before the gate reads them (one per
+/// entity it creates: a node announces itself again for every reader, writer and service).
+pub const ANNOUNCEMENTS_PER_PARTICIPANT: usize = 64;
+
+/// Depth of the gate's `ros_discovery_info` reader in a graph of about `participants`
+/// participants (at least 16). RustDDS keeps one sample cache per topic in a participant, shared
+/// by every reader of the topic (ros2-client's own graph reader too) and bounded by the largest
+/// reader depth, across all writers of this keyless topic. A participant's last announcement
+/// must outlive every other participant's start-up burst until the gate drains the reader:
+/// evicted, it never comes again, and that robot's commands are held for good.
+pub fn discovery_info_depth(participants: usize) -> usize {
+    ANNOUNCEMENTS_PER_PARTICIPANT * participants.max(16)
+}
+
 /// Why an announcement was not taken.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum InfoRefused {

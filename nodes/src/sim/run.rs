@@ -20,7 +20,7 @@
 //! so the record is written.
 
 use super::core::{SimCore, SimOutcome, Wait};
-use super::gate::{CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
+use super::gate::{self, CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
 use super::{Mode, SimOptions};
 use crate::assignment::plan_from;
 use crate::bag::recorder::SimBag;
@@ -294,7 +294,9 @@ impl SimNode {
                 SimInput::ControllerStatus(i, m)
             });
         }
-        io.subscribe_with_writer(topics::ROS_DISCOVERY_INFO, 64, TopicKind::Dds, Check::DecodeOnly, |m, _| {
+        // Every participant's newest announcement must survive the others' start-up bursts.
+        let gate_depth = gate::discovery_info_depth(n + l + 8);
+        io.subscribe_with_writer(topics::ROS_DISCOVERY_INFO, gate_depth, TopicKind::Dds, Check::DecodeOnly, |m, _| {
             SimInput::Discovery(m)
         });
         io.serve::<Trigger>(operator::EMERGENCY_STOP, |c, _| SimInput::Operator(c, Request::EmergencyStop));
