@@ -266,7 +266,7 @@ fn a_mission_takes_off_covers_like_swarm_sim_and_lands() {
 
 #[test]
 #[ignore = "needs crazyflie_sim (CF_SIM_ENV from scripts/setup-crazyswarm2-sim.sh); scripts/test-all.sh runs it"]
-fn a_killed_controller_a_pose_dropout_and_a_geofence_breach_each_hover_then_land() {
+fn a_killed_controller_a_pose_dropout_and_a_geofence_breach_each_hover_then_land_and_leave_the_plan() {
     let (dir, domain) = (out_dir("faults"), 82);
     let _sim = start_sim(&dir, domain);
     // Poses from a relay of /tf to /cfK/pose (the hardware server's topics), with two faults:
@@ -278,7 +278,9 @@ fn a_killed_controller_a_pose_dropout_and_a_geofence_breach_each_hover_then_land
         ),
         &dir.join("relay.log"),
     );
-    let mut l = Launch::start(&args(&dir, &["pose_source:=pose"]), domain);
+    // With online re-allocation: each robot the bridge lands leaves the plan.
+    let mut l =
+        Launch::start(&args(&dir, &["pose_source:=pose", "config:=tests/fixtures/valid/arena-adaptive.yaml"]), domain);
     let controller_1 = l.pid_of("coverage_controller");
     l.wait_for("every robot answered step 0: covering", Duration::from_secs(300));
     // Robot 1's controller dies mid-flight (not respawned): its robot hovers, then lands.
@@ -290,6 +292,9 @@ fn a_killed_controller_a_pose_dropout_and_a_geofence_breach_each_hover_then_land
     // Every robot left the mission for its fault: the bridge lands them all and fails the mission.
     assert!(!st.success(), "{all}");
     assert!(all.contains("every robot left the mission"), "{all}");
+    // Robot 1 landed first: the allocator re-planned for robots 2 and 3 (the operator state).
+    assert!(all.contains("robot 1: leaves the mission (operator state)"), "{all}");
+    assert!(all.contains("re-allocation: plan version 2 with") && all.contains("for robots [2, 3]"), "{all}");
     let r = report(&dir.join("report.json"));
     let robots = r["robots"].as_array().unwrap();
     let hovers = |i: usize| {
