@@ -37,6 +37,7 @@ pub mod keystore;
 pub mod operator;
 pub mod params;
 pub mod plan;
+pub mod plan_collector;
 pub mod qos;
 pub mod refusal;
 pub mod ros;

@@ -16,12 +16,12 @@
 
 use super::flight::{Command, Flight, FlightEvent, Setpoint, P3};
 use super::{BridgeOptions, BridgeOutcome, PoseSource};
-use crate::assignment::plan_from;
 use crate::conv::{pose_array, pose_stamped};
 use crate::driver::{CallId, Check, ClientId, Io, NodeCore, Out, TopicKind};
 use crate::error::NodeError;
 use crate::inbox::{Inbox, RateLimited};
 use crate::operator::{self, OperatorState, Request};
+use crate::plan_collector::{PlanCollector, PlanRefused};
 use crate::refusal::Refusal;
 use crate::sim::gate::{self, CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
 use crate::sim::{Mode, SimCore};
@@ -84,7 +84,7 @@ struct Pubs {
 pub struct BridgeNode {
     opts: BridgeOptions,
     phase: Phase,
-    by_version: BTreeMap<u32, BTreeMap<u32, RegionAssignment>>,
+    plans: PlanCollector,
     plan: Option<Layer1Plan>,
     flight: Flight,
     core: Option<SimCore>,
@@ -128,7 +128,7 @@ impl BridgeNode {
         BridgeNode {
             flight: Flight::new(opts.flight.clone(), &opts.field, &names),
             phase: Phase::WaitingForPlan,
-            by_version: BTreeMap::new(),
+            plans: PlanCollector::new(opts.expect.clone().map(Into::into)),
             plan: None,
             core: None,
             pubs: None,
@@ -169,36 +169,15 @@ impl BridgeNode {
         if self.phase != Phase::WaitingForPlan || self.plan.is_some() {
             return Ok(());
         }
-        let set = self.by_version.entry(a.plan_version).or_default();
-        set.insert(a.region_index, a.clone());
-        if set.len() != a.region_count as usize {
-            return Ok(());
-        }
-        let msgs: Vec<RegionAssignment> = set.values().cloned().collect();
-        let plan = match plan_from(&msgs) {
-            Ok(p) => p,
-            Err(e) => {
-                self.by_version.remove(&a.plan_version);
-                return Err(e.into());
-            }
-        };
-        self.by_version.clear();
-        if let Some((scenario, l, start)) = &self.opts.expect {
-            if plan.scenario != *scenario || plan.l() != *l || plan.start != *start {
-                self.fail(
-                    io,
-                    format!(
-                        "the assignments on {} are for scenario '{}', ℓ = {}, start {}, not the '{scenario}', ℓ = {l}, \
-                         start {start} this mission was started with (another allocator on this ROS_DOMAIN_ID?)",
-                        topics::ASSIGNMENTS,
-                        plan.scenario,
-                        plan.l(),
-                        plan.start
-                    ),
-                );
+        let plan = match self.plans.take(&a) {
+            Ok(Some(plan)) => plan,
+            Ok(None) => return Ok(()),
+            Err(PlanRefused::Assignment(e)) => return Err(e.into()),
+            Err(e @ PlanRefused::NotExpected { .. }) => {
+                self.fail(io, e.to_string());
                 return Ok(());
             }
-        }
+        };
         if let Err(e) =
             super::crazyflies::check_against(&self.opts.crazyflies, &plan.bases, plan.start, &self.opts.crazyflies_path)
         {

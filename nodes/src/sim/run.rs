@@ -22,7 +22,6 @@
 use super::core::{SimCore, SimOutcome, Wait};
 use super::gate::{self, CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
 use super::{Mode, SimOptions};
-use crate::assignment::plan_from;
 use crate::bag::recorder::SimBag;
 use crate::conv::{battery_state, pose_array, pose_stamped};
 use crate::diagnostics::Diagnostics;
@@ -31,6 +30,7 @@ use crate::error::NodeError;
 use crate::inbox::{DropKind, Inbox};
 use crate::operator::{self, Request};
 use crate::params::{as_bool, as_f64, as_i64};
+use crate::plan_collector::{PlanCollector, PlanRefused};
 use crate::refusal::Refusal;
 use crate::time::{earliest, Every, Moment};
 use crate::topics;
@@ -43,7 +43,6 @@ use coverage_msgs::rosgraph_msgs::Clock;
 use coverage_msgs::sensor_msgs::BatteryState;
 use coverage_msgs::std_srvs::{SetBool, SetBoolRequest, Trigger};
 use ros2_client::ParameterValue;
-use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -108,7 +107,7 @@ impl Ticker {
 pub struct SimNode {
     opts: SimOptions,
     phase: Phase,
-    by_version: BTreeMap<u32, BTreeMap<u32, RegionAssignment>>,
+    plans: PlanCollector,
     core: Option<SimCore>,
     pubs: Option<Pubs>,
     writers: NodeWriters,
@@ -162,7 +161,7 @@ impl SimNode {
     pub fn new(opts: SimOptions) -> SimNode {
         SimNode {
             phase: Phase::WaitingForPlan,
-            by_version: BTreeMap::new(),
+            plans: PlanCollector::new(opts.expect.clone().map(Into::into)),
             core: None,
             pubs: None,
             writers: NodeWriters::default(),
@@ -205,41 +204,18 @@ impl SimNode {
         if self.phase != Phase::WaitingForPlan {
             return Ok(());
         }
-        let set = self.by_version.entry(a.plan_version).or_default();
-        set.insert(a.region_index, a.clone());
-        if set.len() != a.region_count as usize {
-            return Ok(());
+        match self.plans.take(&a) {
+            Ok(Some(plan)) => self.begin(plan, &a, io),
+            Ok(None) => {}
+            Err(PlanRefused::Assignment(e)) => return Err(e.into()),
+            Err(e @ PlanRefused::NotExpected { .. }) => io.fail(NodeError::Usage(e.to_string())),
         }
-        let msgs: Vec<RegionAssignment> = set.values().cloned().collect();
-        match plan_from(&msgs) {
-            Ok(plan) => {
-                self.by_version.clear();
-                self.begin(plan, &a, io);
-                Ok(())
-            }
-            Err(e) => {
-                self.by_version.remove(&a.plan_version);
-                Err(e.into())
-            }
-        }
+        Ok(())
     }
 
-    /// The plan is complete: checks it, makes the simulator, its endpoints, and publishes step 0.
+    /// The plan is complete (and the one expected): makes the simulator, its endpoints, and publishes step 0.
     fn begin(&mut self, plan: Layer1Plan, first: &RegionAssignment, io: &mut Io<'_, SimInput>) {
         let now = io.now();
-        if let Some((scenario, l, start)) = &self.opts.expect {
-            if plan.scenario != *scenario || plan.l() != *l || plan.start != *start {
-                io.fail(NodeError::Usage(format!(
-                    "the assignments on {} are for scenario '{}', ℓ = {}, start {}, not the '{scenario}', ℓ = {l}, \
-                     start {start} this run was started with (another allocator on this ROS_DOMAIN_ID?)",
-                    topics::ASSIGNMENTS,
-                    plan.scenario,
-                    plan.l(),
-                    plan.start
-                )));
-                return;
-            }
-        }
         io.learn_plan(first);
         io.learn("max_speed_mps", ParameterValue::Double(plan.control.cbf.max_speed_mps));
         io.learn("robots", ParameterValue::Integer(plan.robots() as i64));
