@@ -14,13 +14,37 @@
 use crate::conv::{index_of, positions, targets_of_map, FRAME};
 use crate::plan::Plan;
 use crate::refusal::Refusal;
-use crate::time::Moment;
+use crate::time::{Every, Moment};
 use coverage_core::adaptive::{Layer1Inputs, Reallocator, TargetsError};
 use coverage_core::geom::{Field, Vec2};
 use coverage_core::layer1::Layer1Plan;
-use coverage_msgs::coverage_swarm_msgs::ControllerStatus;
+use coverage_msgs::coverage_swarm_msgs::{ControllerStatus, RegionAssignment};
 use coverage_msgs::geometry_msgs::PoseArray;
 use coverage_msgs::nav_msgs::OccupancyGrid;
+use std::time::Duration;
+
+/// One received sample of the allocator.
+pub enum AllocatorInput {
+    Status(ControllerStatus),
+    Poses(PoseArray),
+    Map(OccupancyGrid),
+    /// The backend's `/swarm/operator_state` (robots going home or out of service).
+    OperatorState(coverage_msgs::diagnostic_msgs::DiagnosticArray),
+}
+
+/// What the allocator published.
+#[derive(Clone, Debug)]
+pub struct AllocatorOutcome {
+    /// The samples of the newest version.
+    pub assignments: Vec<RegionAssignment>,
+    /// The online part's counters.
+    pub counters: AllocatorCounters,
+    /// Targets maps dropped (undecodable or refused; each warned about, rate-limited).
+    pub maps_dropped: u64,
+}
+
+/// How often membership (and a held map) is checked.
+pub const TICK: Duration = Duration::from_millis(100);
 
 /// Counters of the allocator's online part.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -38,6 +62,47 @@ pub struct AllocatorCounters {
     pub maps_deferred: u64,
 }
 
+/// A plan version to publish and why it was made (the head of its log line,
+/// [`super::report::version_line`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct NewVersion {
+    pub plan: Layer1Plan,
+    pub why: String,
+}
+
+/// What a targets map did ([`AllocatorCore::map_outcome`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum MapOutcome {
+    /// Taken: the next plan version.
+    Taken(Box<NewVersion>),
+    /// Sooner than `min_interval_s` after the last map taken: held for a later tick.
+    Held,
+    /// The current targets again.
+    Unchanged,
+}
+
+impl MapOutcome {
+    /// The new version, if the map made one; otherwise [`MapOutcome::note`] is logged (debug).
+    pub fn version(self) -> Option<NewVersion> {
+        match self {
+            MapOutcome::Taken(v) => Some(*v),
+            other => {
+                log::debug!("{}: {}", crate::topics::TARGETS, other.note());
+                None
+            }
+        }
+    }
+
+    /// What the map did, for the debug line of a map that made no version.
+    pub fn note(&self) -> &'static str {
+        match self {
+            MapOutcome::Taken(_) => "taken",
+            MapOutcome::Held => "a map sooner than min_interval_s after the last one taken; held",
+            MapOutcome::Unchanged => "the current targets again; nothing changes",
+        }
+    }
+}
+
 pub struct AllocatorCore {
     re: Reallocator,
     field: Field,
@@ -51,6 +116,8 @@ pub struct AllocatorCore {
     /// Robots the backend's operator state says leave the mission (0-based): taken out of the
     /// plan at once, their statuses not heard while they are listed.
     leaving: Vec<bool>,
+    /// The periodic check ([`TICK`]).
+    ticker: Every,
     pub counters: AllocatorCounters,
 }
 
@@ -79,6 +146,7 @@ impl AllocatorCore {
             last_map_t: None,
             pending_map: None,
             leaving: vec![false; s.robots],
+            ticker: Every::starting(now, TICK),
             counters: AllocatorCounters::default(),
         }
     }
@@ -95,6 +163,27 @@ impl AllocatorCore {
     /// Which robots are members now.
     pub fn members(&self) -> &[bool] {
         self.re.liveness().members()
+    }
+
+    /// One sample (a controller status, poses, the operator state, a targets map): the plan
+    /// version it made, if any.
+    pub fn on_input(&mut self, input: AllocatorInput, now: Moment) -> Result<Option<NewVersion>, Refusal> {
+        match input {
+            AllocatorInput::Status(s) => self.on_status(&s, now).map(|()| None),
+            AllocatorInput::Poses(p) => self.on_poses(&p).map(|()| None),
+            AllocatorInput::OperatorState(m) => self.on_operator_state(&m).map(|()| None),
+            AllocatorInput::Map(m) => Ok(self.map_outcome(&m, now)?.version()),
+        }
+    }
+
+    /// When the periodic check is due next.
+    pub fn next_wake(&self) -> Moment {
+        self.ticker.next()
+    }
+
+    /// A wake-up at `now`: the periodic check ([`AllocatorCore::tick`]) if it is due.
+    pub fn on_wake(&mut self, now: Moment) -> Option<NewVersion> {
+        self.ticker.fire(now).then(|| self.tick(now)).flatten()
     }
 
     /// A validated controller status.
@@ -166,6 +255,19 @@ impl AllocatorCore {
         Ok(Some(self.take_map(t, &targets)?))
     }
 
+    /// [`AllocatorCore::on_map`] as the node reports it: the new version with its reason, or
+    /// why there is none.
+    pub fn map_outcome(&mut self, m: &OccupancyGrid, now: Moment) -> Result<MapOutcome, Refusal> {
+        Ok(match self.on_map(m, now)? {
+            Some(plan) => {
+                let why = format!("new targets map ({} grids)", self.targets().len());
+                MapOutcome::Taken(Box::new(NewVersion { why, plan }))
+            }
+            None if self.map_pending() => MapOutcome::Held,
+            None => MapOutcome::Unchanged,
+        })
+    }
+
     fn take_map(&mut self, t: f64, targets: &[coverage_core::geom::GridCell]) -> Result<Layer1Plan, TargetsError> {
         self.pending_map = None;
         self.last_map_t = Some(t);
@@ -184,6 +286,19 @@ impl AllocatorCore {
     /// The current targeted grids (the scenario's order until the first map, then map order).
     pub fn targets(&self) -> &[coverage_core::geom::GridCell] {
         self.re.targets()
+    }
+
+    /// [`AllocatorCore::on_tick`] with the new version's reason: a held map now taken, or a
+    /// change of membership.
+    pub fn tick(&mut self, now: Moment) -> Option<NewVersion> {
+        let held_map = self.map_pending();
+        let plan = self.on_tick(now)?;
+        let why = if held_map && !self.map_pending() {
+            format!("new targets map ({} grids, held for min_interval_s)", self.targets().len())
+        } else {
+            "re-allocation".to_string()
+        };
+        Some(NewVersion { plan, why })
     }
 
     /// The periodic check: a new plan version to publish, if membership changed.
@@ -379,5 +494,81 @@ mod tests {
         assert_eq!(c.on_map(&map(&b), later).unwrap(), None);
         assert!(!c.map_pending());
         assert!(c.on_tick(t0 + interval * 3).is_none());
+    }
+
+    /// The reasons the node logs with a new version: a map taken at once, a held map taken by a
+    /// tick, a change of membership; and the notes of maps that made none.
+    #[test]
+    fn each_new_version_says_why_it_was_made() {
+        use crate::conv::targets_map;
+        use coverage_msgs::builtin_interfaces::Time;
+        let p = plan();
+        let c0 = &p.selection.config;
+        let interval = Duration::from_secs_f64(c0.adaptive.reallocation.min_interval_s);
+        let (f, t0) = (c0.field(), Moment::ZERO);
+        let mut c = AllocatorCore::new(&p, t0);
+        let a = c0.targets("uniform").unwrap();
+        let b = a[1..].to_vec();
+        let map = |g: &[coverage_core::geom::GridCell]| targets_map(&f, g, Time::ZERO);
+        let MapOutcome::Taken(v) = c.map_outcome(&map(&a), t0).unwrap() else { panic!("taken at once") };
+        assert_eq!((v.plan.version, v.why), (2, format!("new targets map ({} grids)", a.len())));
+        assert_eq!(c.map_outcome(&map(&a), t0).unwrap(), MapOutcome::Unchanged);
+        let held = c.map_outcome(&map(&b), t0 + interval / 4).unwrap();
+        assert_eq!(held, MapOutcome::Held);
+        assert!(held.note().ends_with("held") && MapOutcome::Unchanged.note().contains("nothing changes"));
+        // Every robot reports, so only the held map makes the next version.
+        for id in 1..=6 {
+            c.on_status(&status(id), t0 + interval).unwrap();
+        }
+        let v = c.tick(t0 + interval).expect("the held map");
+        assert_eq!(
+            (v.plan.version, v.why),
+            (3, format!("new targets map ({} grids, held for min_interval_s)", b.len()))
+        );
+        // Robot 4 falls silent: a re-allocation.
+        let cfg = &c0.adaptive.reallocation;
+        let mut t = interval.as_secs_f64();
+        let got = loop {
+            t += 0.5;
+            assert!(t < 60.0, "no re-allocation");
+            let now = t0 + Duration::from_secs_f64(t);
+            for id in [1, 2, 3, 5, 6] {
+                c.on_status(&status(id), now).unwrap();
+            }
+            if let Some(v) = c.tick(now) {
+                break v;
+            }
+        };
+        assert_eq!((got.plan.version, got.why.as_str()), (4, "re-allocation"));
+        assert_eq!(got.plan.region_of_robot[3], UNASSIGNED);
+        assert!(t > cfg.lost_after_s);
+    }
+
+    /// Samples go to their handler and a map's version comes back; the periodic check runs
+    /// only when due.
+    #[test]
+    fn inputs_are_dispatched_and_the_check_runs_every_tick() {
+        use crate::conv::targets_map;
+        use coverage_msgs::builtin_interfaces::Time;
+        let p = plan();
+        let (f, t0) = (p.selection.config.field(), Moment::ZERO);
+        let mut c = AllocatorCore::new(&p, t0);
+        assert_eq!(c.on_input(AllocatorInput::Status(status(2)), t0).unwrap(), None);
+        assert_eq!(c.counters.statuses, 1);
+        assert!(c.on_input(AllocatorInput::Status(status(9)), t0).is_err());
+        let pos = crate::conv::pose_array(&c.plan().bases.clone(), Time::ZERO);
+        assert_eq!(c.on_input(AllocatorInput::Poses(pos), t0).unwrap(), None);
+        assert_eq!(c.counters.poses, 1);
+        let same = targets_map(&f, &p.prepared.targets, Time::ZERO);
+        assert_eq!(c.on_input(AllocatorInput::Map(same), t0).unwrap(), None);
+        let new = targets_map(&f, &p.selection.config.targets("uniform").unwrap(), Time::ZERO);
+        let v = c.on_input(AllocatorInput::Map(new), t0).unwrap().expect("a new version");
+        assert_eq!(v.plan.version, 2);
+        assert_eq!(c.next_wake(), t0 + TICK);
+        let before = c.ticker;
+        assert_eq!(c.on_wake(t0 + TICK / 2), None);
+        assert_eq!(c.ticker, before, "not due: not run");
+        assert_eq!(c.on_wake(t0 + TICK), None, "due: run, nothing changed");
+        assert_eq!(c.next_wake(), t0 + TICK * 2);
     }
 }

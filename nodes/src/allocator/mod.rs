@@ -11,11 +11,13 @@
 
 pub mod core;
 pub mod node;
+pub mod report;
 
-pub use self::node::{AllocatorInput, AllocatorNode, AllocatorOutcome};
+pub use self::core::{AllocatorInput, AllocatorOutcome};
+pub use self::node::AllocatorNode;
 
 use crate::cli::RosArgs;
-use crate::driver::{drive, NodeDecl};
+use crate::driver::{declare_params, drive, NodeDecl};
 use crate::error::NodeError;
 use crate::params::{selection_specs, ParamSpec, ParamTable};
 use crate::plan::Plan;
@@ -45,9 +47,7 @@ pub fn allocator_param_table(plan: &Plan, opts: &AllocatorOptions) -> Result<Par
         ),
     ];
     specs.extend(selection_specs(&plan.selection));
-    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
-    t.apply_overrides(&opts.ros.params)?;
-    Ok(t)
+    declare_params(specs, &opts.ros)
 }
 
 /// Publishes the plan's assignments, re-plans as robots are lost, return or a targets map

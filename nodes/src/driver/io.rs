@@ -258,6 +258,28 @@ impl<'a, In: Send + 'static> Io<'a, In> {
         self.backend.subscribe(Box::new(TypedSub::new(topic, qos, TopicKind::Ros, check, move |m, _| f(m))))
     }
 
+    /// One [`Io::subscribe`] per robot or region: `topic(k)` for k = 1..=`count` (topic names
+    /// count from 1), each sample the core's input `f(k - 1, m)` (the index counts from 0, as
+    /// coverage-core does).
+    pub fn subscribe_each<M>(
+        &mut self,
+        count: usize,
+        topic: impl Fn(usize) -> String,
+        depth: usize,
+        check: Check,
+        f: impl Fn(usize, M) -> In + Clone + Send + Sync + 'static,
+    ) -> Vec<InputId>
+    where
+        M: RosMessage + DeserializeOwned + Validate + Send + Sync + 'static,
+    {
+        (0..count)
+            .map(|i| {
+                let f = f.clone();
+                self.subscribe(&topic(i + 1), depth, check, move |m| f(i, m))
+            })
+            .collect()
+    }
+
     /// As [`Io::subscribe`], the input also carries the GID of the writer that sent it.
     pub fn subscribe_with_writer<M>(
         &mut self,
@@ -307,11 +329,16 @@ impl<'a, In: Send + 'static> Io<'a, In> {
         self.backend.learn(name, value)
     }
 
-    /// The plan fields of an assignment as the learned values of [`crate::params::plan_specs`].
-    pub fn learn_plan(&mut self, a: &coverage_msgs::coverage_swarm_msgs::RegionAssignment) {
-        for (name, value) in crate::params::plan_values(a) {
+    /// Several read-only parameters' values learned at once, in order.
+    pub fn learn_all<'n>(&mut self, values: impl IntoIterator<Item = (&'n str, ParameterValue)>) {
+        for (name, value) in values {
             self.learn(name, value);
         }
+    }
+
+    /// The plan fields of an assignment as the learned values of [`crate::params::plan_specs`].
+    pub fn learn_plan(&mut self, a: &coverage_msgs::coverage_swarm_msgs::RegionAssignment) {
+        self.learn_all(crate::params::plan_values(a))
     }
 
     pub fn subscription_count(&self, topic: &str) -> usize {

@@ -7,12 +7,16 @@
 //! shutdown in the documented order.
 //!
 //! A node's own shell is then its options, its parameter table and a [`NodeDecl`]; its core is
-//! unit-tested with [`testing::TestBackend`], no DDS involved.
+//! unit-tested with [`testing::TestBackend`], no DDS involved. What several shells do alike
+//! (declaring the parameters, waiting for the assignment, counting malformed samples) is in
+//! [`glue`] once.
 
 pub mod endpoint;
+pub mod glue;
 pub mod io;
 pub mod testing;
 
+pub use glue::{declare_params, malformed, AssignmentWait, OutMap};
 pub use io::{CallId, Check, ClientId, InputId, Io, Out, Refused, TopicKind};
 
 use self::endpoint::{
