@@ -360,6 +360,16 @@ impl ControllerCore {
         }
     }
 
+    /// Robot N (1-based).
+    pub fn robot(&self) -> u32 {
+        self.id
+    }
+
+    /// Where its positions come from.
+    pub fn pose_source(&self) -> PoseSource {
+        self.pose_source
+    }
+
     /// Whether the robot has its assignment.
     pub fn assigned(&self) -> bool {
         self.task.is_some()

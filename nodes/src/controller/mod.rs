@@ -12,13 +12,16 @@
 //! a robot localised by something that publishes only its own pose.
 
 pub mod core;
+pub mod input;
+pub mod live;
 pub mod node;
 
 pub use self::core::{Accepted, ControllerCore, ControllerOutcome, ControllerOutput, GainOverrides, HardwareFacts};
-pub use self::node::{ControllerInput, ControllerNode};
+pub use self::input::{ControllerInput, Reaction};
+pub use self::node::ControllerNode;
 
 use crate::cli::RosArgs;
-use crate::driver::{drive, NodeDecl};
+use crate::driver::{declare_params, drive, NodeDecl};
 use crate::error::NodeError;
 use crate::params::{as_f64, as_i64, plan_specs, ParamSpec, ParamTable, Rule};
 use crate::topics;
@@ -122,9 +125,7 @@ pub fn controller_param_table(opts: &ControllerOptions) -> Result<ParamTable, No
         ),
     ];
     specs.extend(plan_specs());
-    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
-    t.apply_overrides(&opts.ros.params)?;
-    Ok(t)
+    declare_params(specs, &opts.ros)
 }
 
 /// A double parameter's value if set (not the NaN placeholder).
@@ -172,5 +173,5 @@ pub async fn run_coverage_controller(
         gains,
     );
     let decl = NodeDecl::new(&opts.ros, topics::controller_node_name(opts.robot), table);
-    drive(ctx, decl, ControllerNode::new(core, opts.robot, opts.pose_source), shutdown).await
+    drive(ctx, decl, ControllerNode::new(core), shutdown).await
 }
