@@ -48,6 +48,19 @@ pub struct DensityOutcome {
     pub grids: u64,
 }
 
+/// One received sample of the density server.
+pub enum DensityInput {
+    Assignment(Box<RegionAssignment>),
+    Poses(PoseArray),
+}
+
+/// The read-only parameters a served assignment sets: the plan's and the raster cell.
+pub fn learned(a: &RegionAssignment) -> Vec<(&'static str, ros2_client::ParameterValue)> {
+    let mut v = crate::params::plan_values(a).to_vec();
+    v.push(("resolution_m", ros2_client::ParameterValue::Double(a.resolution_m)));
+    v
+}
+
 /// What one step of poses produced, for the shell to publish.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepOutput {
@@ -644,5 +657,16 @@ mod tests {
             }
         }
         assert!(kept > 0 && fresh > 0, "kept cells {kept}, fresh cells {fresh}");
+    }
+
+    #[test]
+    fn a_served_assignment_teaches_the_plan_and_the_raster_cell() {
+        let (_, _, plan) = setup();
+        let a = assignment_messages(&plan, Time::ZERO).remove(0);
+        let got = learned(&a);
+        let plan_names: Vec<&str> = crate::params::plan_values(&a).iter().map(|(n, _)| *n).collect();
+        let names: Vec<&str> = got.iter().map(|(n, _)| *n).collect();
+        assert_eq!(names[..plan_names.len()], plan_names[..]);
+        assert_eq!(got.last(), Some(&("resolution_m", ros2_client::ParameterValue::Double(a.resolution_m))));
     }
 }

@@ -9,13 +9,16 @@
 //! error for a writer that never matched).
 
 pub mod core;
+pub mod grid;
 pub mod node;
 
+pub use self::core::DensityInput;
 pub use self::core::{DensityCore, DensityOutcome, StepOutput, PATCH_LIMIT_BYTES};
-pub use self::node::{DensityInput, DensityNode};
+pub use self::grid::GridSchedule;
+pub use self::node::DensityNode;
 
 use crate::cli::RosArgs;
-use crate::driver::{drive, NodeDecl};
+use crate::driver::{declare_params, drive, NodeDecl};
 use crate::error::NodeError;
 use crate::params::{as_f64, plan_specs, ParamSpec, ParamTable, Rule};
 use crate::topics;
@@ -64,9 +67,7 @@ pub fn density_param_table(opts: &DensityOptions) -> Result<ParamTable, NodeErro
         ParamSpec::fixed("resolution_m", ParameterValue::Double(f64::NAN), "raster cell size, m (from the assignment)"),
     ];
     specs.extend(plan_specs());
-    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
-    t.apply_overrides(&opts.ros.params)?;
-    Ok(t)
+    declare_params(specs, &opts.ros)
 }
 
 /// Runs the density server of region `opts.region` until `shutdown`.
@@ -85,6 +86,6 @@ pub async fn run_density_server(
     let grid_rate_hz = table.value("grid_rate_hz").and_then(as_f64).unwrap_or(opts.grid_rate_hz);
     let core = DensityCore::new(opts.region as u32, StepWindow::new(opts.max_ahead_steps, DEFAULT_RESYNC_AFTER));
     let decl = NodeDecl::new(&opts.ros, topics::density_server_node(opts.region), table);
-    let node = DensityNode::new(core, grid_rate_hz).grids_on_steps(opts.ros.use_sim_time);
+    let node = DensityNode::new(core, GridSchedule::new(grid_rate_hz).on_steps(opts.ros.use_sim_time));
     drive(ctx, decl, node, shutdown).await
 }
