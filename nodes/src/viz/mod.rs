@@ -7,14 +7,16 @@
 //! (`Node::subscription_count`, a look-up in the participant's discovery data; ros2-client's
 //! per-writer `Publisher::get_subscription_count` logs an error until the first match).
 
+pub mod core;
 pub mod markers;
 pub mod node;
 
+pub use self::core::{VizCore, VizEvent, VizOutcome};
 pub use self::markers::*;
-pub use self::node::{VizNode, VizOutcome};
+pub use self::node::VizNode;
 
 use crate::cli::RosArgs;
-use crate::driver::{drive, NodeDecl};
+use crate::driver::{declare_params, drive, NodeDecl};
 use crate::error::NodeError;
 use crate::params::{as_f64, plan_specs, ParamSpec, ParamTable, Rule};
 use crate::topics;
@@ -53,9 +55,7 @@ pub fn viz_param_table(opts: &VizOptions) -> Result<ParamTable, NodeError> {
         ),
     ];
     specs.extend(plan_specs());
-    let mut t = ParamTable::new(specs, opts.ros.use_sim_time);
-    t.apply_overrides(&opts.ros.params)?;
-    Ok(t)
+    declare_params(specs, &opts.ros)
 }
 
 /// Runs `swarm_viz` until `shutdown`.
