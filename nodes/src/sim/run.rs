@@ -286,14 +286,8 @@ impl SimNode {
                 SimInput::Cmd(i, m, w)
             });
         }
-        for j in 0..l {
-            io.subscribe(&topics::region_status(j + 1), q, Check::Validate, move |m| SimInput::RegionStatus(j, m));
-        }
-        for i in 0..n {
-            io.subscribe(&topics::controller_status(i + 1), q, Check::Validate, move |m| {
-                SimInput::ControllerStatus(i, m)
-            });
-        }
+        io.subscribe_each(l, topics::region_status, q, Check::Validate, SimInput::RegionStatus);
+        io.subscribe_each(n, topics::controller_status, q, Check::Validate, SimInput::ControllerStatus);
         io.subscribe_with_writer(topics::ROS_DISCOVERY_INFO, 64, TopicKind::Dds, Check::DecodeOnly, |m, _| {
             SimInput::Discovery(m)
         });
