@@ -18,16 +18,18 @@
 //! `MissedTickBehavior::Skip`: a late tick is not bursted to catch up; the missed ticks are
 //! counted and sim time falls behind wall time) using the latest command per robot.
 
+pub mod bag;
 pub mod core;
 pub mod gate;
 pub mod options;
 pub mod record;
 pub mod run;
 
+pub use self::bag::BagHook;
 pub use self::core::{SimCore, SimOutcome, SimSetupError, Suspect, Wait};
 pub use self::options::{sim_param_table, Mode, SimOptions};
 pub use self::record::write_record;
-pub use self::run::{BagHook, Phase, SimInput, SimNode};
+pub use self::run::{Phase, SimInput, SimNode};
 
 use crate::driver::{drive, NodeDecl};
 use crate::error::NodeError;
@@ -46,25 +48,14 @@ pub async fn run_swarm_sim(
     let record = opts.record.clone();
     // swarm_sim is the /clock source: it runs on wall time.
     let decl = NodeDecl::new(&opts.ros, topics::node_name(topics::SWARM_SIM_NODE), table).on_wall_time();
-    if let Some(dir) = opts.bag.as_ref().filter(|d| d.exists()) {
-        return Err(NodeError::Usage(format!(
-            "--bag {}: already exists (a bag directory is never overwritten); choose another or remove it",
-            dir.display()
-        )));
-    }
-    let hook = opts.bag.clone().map(|dir| BagHook { ctx: ctx.clone(), dir, handed: Default::default() });
+    let hook = opts.bag.clone().map(|dir| BagHook::new(ctx, dir)).transpose()?;
     let mut node = SimNode::new(opts);
     if let Some(h) = &hook {
         node = node.with_bag(h.clone());
     }
     let out = drive(ctx, decl, node, shutdown).await.and_then(|r| r);
-    // The bag ends whatever the run's outcome: after a complete run once it has all of it.
-    let bag = hook.and_then(|h| h.handed.lock().unwrap_or_else(|e| e.into_inner()).take());
-    let recorded = match bag {
-        Some(b) => {
-            let (completed, steps) = out.as_ref().map_or((false, 0), |o| (o.completed, o.steps));
-            b.finish(completed, steps).await.map(|_| ())
-        }
+    let recorded = match hook {
+        Some(h) => h.end(&out).await,
         None => Ok(()),
     };
     let out = out?;

@@ -19,6 +19,7 @@
 //! lockstep: the step being waited for, once complete). The run goes on to its end either way,
 //! so the record is written.
 
+use super::bag::BagHook;
 use super::core::{SimCore, SimOutcome, Wait};
 use super::gate::{CmdGate, Gated, Gid, NodeWriters, ParticipantInfo};
 use super::{Mode, SimOptions};
@@ -44,7 +45,6 @@ use coverage_msgs::sensor_msgs::BatteryState;
 use coverage_msgs::std_srvs::{SetBool, SetBoolRequest, Trigger};
 use ros2_client::ParameterValue;
 use std::collections::BTreeMap;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 pub enum SimInput {
@@ -143,15 +143,6 @@ const BAG_POLL: Duration = Duration::from_millis(5);
 
 /// How often `--bag` sends `/clock` at time 0 while waiting for the plan.
 pub const CLOCK_ZERO_EVERY: Duration = Duration::from_millis(250);
-
-/// What `--bag` needs beside the options: the context the recorder's node joins, and the slot the
-/// recorder is handed back in when the run ends (success or failure), to end the bag.
-#[derive(Clone)]
-pub struct BagHook {
-    pub ctx: ros2_client::Context,
-    pub dir: std::path::PathBuf,
-    pub handed: Arc<Mutex<Option<SimBag>>>,
-}
 
 /// The `/diagnostics` timer's period (a rate of 0 keeps a slow timer whose firings are ignored).
 fn diagnostics_period(rate_hz: f64) -> Duration {
