@@ -274,7 +274,7 @@ where
                 n,
             )?;
             let shard = match shard {
-                Some(s) => Shard::parse(&s).map_err(anyhow::Error::msg)?,
+                Some(s) => Shard::parse(&s)?,
                 None => Shard::ALL,
             };
             if let Some(t) = threads {

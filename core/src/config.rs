@@ -221,16 +221,33 @@ fn leaf_mut<'v>(v: &'v mut serde_norway::Value, path: &str) -> Option<&'v mut se
     Some(cur)
 }
 
+/// Why a config with a sweep's values applied is not a config.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepValueError {
+    #[error("{path}: no such field in the config")]
+    NoField { path: String },
+    #[error("{path}: not a numeric field of the config")]
+    NotNumeric { path: String },
+    #[error("{path}: {value}: this field takes an integer")]
+    NotInteger { path: String, value: f64 },
+    /// The config did not survive serializing, setting the values and reading it back.
+    #[error(transparent)]
+    Yaml(#[from] serde_norway::Error),
+    /// The config with the values is not valid.
+    #[error(transparent)]
+    Invalid(#[from] ConfigError),
+}
+
 /// Sets the numeric leaf at `path` of a serialized config to `value`.
-fn set_leaf(v: &mut serde_norway::Value, path: &str, value: SweepValue) -> Result<(), String> {
-    let leaf = leaf_mut(v, path).ok_or_else(|| "no such field in the config".to_string())?;
+fn set_leaf(v: &mut serde_norway::Value, path: &str, value: SweepValue) -> Result<(), SweepValueError> {
+    let leaf = leaf_mut(v, path).ok_or_else(|| SweepValueError::NoField { path: path.into() })?;
     let serde_norway::Value::Number(old) = leaf else {
-        return Err("not a numeric field of the config".into());
+        return Err(SweepValueError::NotNumeric { path: path.into() });
     };
     *leaf = match (old.is_f64(), value) {
         (true, v) => serde_norway::Value::from(v.as_f64()),
         (false, SweepValue::Int(i)) => serde_norway::Value::from(i),
-        (false, SweepValue::Float(x)) => return Err(format!("{x}: this field takes an integer")),
+        (false, SweepValue::Float(x)) => return Err(SweepValueError::NotInteger { path: path.into(), value: x }),
     };
     Ok(())
 }
@@ -251,18 +268,18 @@ impl Config {
 
 impl Config {
     /// This config with `values` applied (and no sweep of its own), validated.
-    fn with_values(&self, values: &BTreeMap<String, SweepValue>) -> Result<Config, String> {
+    fn with_values(&self, values: &BTreeMap<String, SweepValue>) -> Result<Config, SweepValueError> {
         let mut base = self.clone();
         base.experiment.sweep.clear();
         if values.is_empty() {
             return Ok(base);
         }
-        let mut v = serde_norway::to_value(&base).map_err(|e| e.to_string())?;
+        let mut v = serde_norway::to_value(&base)?;
         for (path, value) in values {
-            set_leaf(&mut v, path, *value).map_err(|e| format!("{path}: {e}"))?;
+            set_leaf(&mut v, path, *value)?;
         }
-        let c: Config = serde_norway::from_value(v).map_err(|e| e.to_string())?;
-        c.validate().map_err(|e| e.to_string())?;
+        let c: Config = serde_norway::from_value(v)?;
+        c.validate()?;
         Ok(c)
     }
 
@@ -332,7 +349,7 @@ impl Config {
                 check(v.as_f64().is_finite(), format!("{p}[{i}]"), format!("must be a finite number, got {v}"))?;
                 check(!values[..i].contains(v), format!("{p}[{i}]"), format!("duplicate value {v}"))?;
                 let one = BTreeMap::from([(path.clone(), *v)]);
-                self.with_values(&one).map_err(|e| ConfigError::new(format!("{p}[{i}]"), e))?;
+                self.with_values(&one).map_err(|e| ConfigError::new(format!("{p}[{i}]"), e.to_string()))?;
             }
         }
         Ok(())
@@ -806,7 +823,7 @@ impl Config {
             for (i, c) in centres.iter().enumerate() {
                 let q = format!("{p}.centres_m[{i}]");
                 check(c[0].is_finite() && c[1].is_finite(), &q, "must be finite")?;
-                let g = centre_to_cell(field, *c).map_err(|r| ConfigError::new(&q, r))?;
+                let g = centre_to_cell(field, *c).map_err(|r| ConfigError::new(&q, r.to_string()))?;
                 check(seen.insert(g), &q, format!("duplicate grid {c:?}"))?;
             }
         }
@@ -826,16 +843,25 @@ fn target_count(t: &TargetSetConfig) -> usize {
     }
 }
 
+/// Why a point in metres is not the centre of a grid of the field.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum CentreError {
+    #[error("{centre:?} is not the centre of a grid of width {grid_size}")]
+    OffGrid { centre: [f64; 2], grid_size: f64 },
+    #[error("{centre:?} lies outside the field")]
+    OutsideField { centre: [f64; 2] },
+}
+
 /// Maps a grid centre in metres to its grid, or says why it is not one.
-fn centre_to_cell(field: &Field, c: [f64; 2]) -> Result<GridCell, String> {
+fn centre_to_cell(field: &Field, c: [f64; 2]) -> Result<GridCell, CentreError> {
     let fx = (c[0] - field.min.x) / field.grid_size - 0.5;
     let fy = (c[1] - field.min.y) / field.grid_size - 0.5;
     if (fx - fx.round()).abs() > 1e-6 || (fy - fy.round()).abs() > 1e-6 {
-        return Err(format!("{c:?} is not the centre of a grid of width {}", field.grid_size));
+        return Err(CentreError::OffGrid { centre: c, grid_size: field.grid_size });
     }
     let g = GridCell { ix: fx.round() as i32, iy: fy.round() as i32 };
     if !field.contains_cell(g) {
-        return Err(format!("{c:?} lies outside the field"));
+        return Err(CentreError::OutsideField { centre: c });
     }
     Ok(g)
 }

@@ -21,6 +21,9 @@ pub enum ExperimentError {
     /// A [`RunTap`] failed (its error names what failed).
     #[error("{0}")]
     Tap(Box<dyn std::error::Error + Send + Sync>),
+    /// The preparation of a scenario failed; every run of the scenario reports the one error.
+    #[error(transparent)]
+    Prepare(Arc<ExperimentError>),
 }
 
 type Result<T> = std::result::Result<T, ExperimentError>;
@@ -319,8 +322,8 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 1, count: 1 };
 
     /// Parses `K/N` with 1 ≤ K ≤ N.
-    pub fn parse(s: &str) -> std::result::Result<Shard, String> {
-        let bad = || format!("--shard '{s}': expected K/N with 1 ≤ K ≤ N, for example 2/8");
+    pub fn parse(s: &str) -> std::result::Result<Shard, ShardParseError> {
+        let bad = || ShardParseError { input: s.into() };
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
         let index: usize = k.trim().parse().map_err(|_| bad())?;
         let count: usize = n.trim().parse().map_err(|_| bad())?;
@@ -334,6 +337,13 @@ impl Shard {
     pub fn contains(&self, i: usize) -> bool {
         i % self.count == self.index - 1
     }
+}
+
+/// A `--shard` argument that is not `K/N` with 1 ≤ K ≤ N.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("--shard '{input}': expected K/N with 1 ≤ K ≤ N, for example 2/8")]
+pub struct ShardParseError {
+    pub input: String,
 }
 
 impl std::fmt::Display for Shard {
@@ -497,7 +507,7 @@ impl PreparedExperiment {
         tap: &T,
         sink: &mut dyn FnMut(RunId, RunRecord) -> std::result::Result<(), E>,
     ) -> std::result::Result<(), E> {
-        type Cell = Arc<OnceLock<std::result::Result<PreparedScenario, String>>>;
+        type Cell = Arc<OnceLock<std::result::Result<PreparedScenario, Arc<ExperimentError>>>>;
         let mut current: Option<((usize, usize), Cell)> = None;
         // Runs in order share one cell per (point, scenario); the cell is dropped with its last run.
         let jobs = runs.map(move |id| {
@@ -515,11 +525,11 @@ impl PreparedExperiment {
         let work = |(id, cell): (RunId, Cell)| -> Result<(RunId, RunRecord)> {
             let sc = cell.get_or_init(|| {
                 prepare(&self.points[id.point].config, &self.plan.scenarios[id.scenario], &self.plan.regions)
-                    .map_err(|e| e.to_string())
+                    .map_err(Arc::new)
             });
             match sc {
                 Ok(sc) => Ok((id, self.run_tapped(id, sc, tap)?)),
-                Err(e) => Err(ExperimentError::Invalid(e.clone())),
+                Err(e) => Err(ExperimentError::Prepare(e.clone())),
             }
         };
         let threads = threads.max(1);
