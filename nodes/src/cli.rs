@@ -128,7 +128,7 @@ pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, NodeError> {
             "-e" | "--enclave" => {
                 let Some(e) = it.next() else { return usage(format!("{a} needs an enclave name")) };
                 if let Err(m) = crate::keystore::check_enclave_name(e) {
-                    return usage(m);
+                    return usage(m.to_string());
                 }
                 out.enclave = Some(e.clone());
             }

@@ -291,17 +291,50 @@ pub fn permissions_xml(enclave: &str, grants: &Grants, validity: &Validity) -> S
     )
 }
 
+/// An enclave name that is not absolute with non-empty segments of `[A-Za-z0-9_]`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum EnclaveNameError {
+    #[error("enclave '{name}': must start with '/'")]
+    NotAbsolute { name: String },
+    #[error("enclave '{name}': segments must be non-empty and of [A-Za-z0-9_]")]
+    BadSegment { name: String },
+}
+
+/// Making a keystore or an enclave in it failed.
+#[derive(Debug, thiserror::Error)]
+pub enum KeystoreError {
+    #[error(transparent)]
+    EnclaveName(#[from] EnclaveNameError),
+    #[error("{}: a keystore is already there (private/ca.key.pem exists)", root.display())]
+    AlreadyThere { root: PathBuf },
+    #[error("{}: no keystore there (private/ca.key.pem missing)", root.display())]
+    NoKeystore { root: PathBuf },
+    #[error("robots and regions must both be at least 1")]
+    EmptySwarm,
+    /// `what` is the step (`CA key`, `signing`, ...).
+    #[error("{what}: cannot run openssl ({error}); install it (apt-get install openssl)")]
+    NoOpenssl { what: &'static str, error: std::io::Error },
+    #[error("{what}: openssl {command} failed: {stderr}")]
+    Openssl { what: &'static str, command: String, stderr: String },
+    #[error("writing {}: {error}", path.display())]
+    Write { path: PathBuf, error: std::io::Error },
+    #[error("creating {}: {error}", path.display())]
+    CreateDir { path: PathBuf, error: std::io::Error },
+    #[error("copying {} to {}: {error}", from.display(), to.display())]
+    Copy { from: PathBuf, to: PathBuf, error: std::io::Error },
+}
+
 /// Checks an enclave name: absolute, segments of `[A-Za-z0-9_]`, no empty segment.
-pub fn check_enclave_name(name: &str) -> Result<(), String> {
+pub fn check_enclave_name(name: &str) -> Result<(), EnclaveNameError> {
     let Some(rest) = name.strip_prefix('/') else {
-        return Err(format!("enclave '{name}': must start with '/'"));
+        return Err(EnclaveNameError::NotAbsolute { name: name.into() });
     };
     if rest.is_empty() {
         return Ok(());
     }
     for seg in rest.split('/') {
         if seg.is_empty() || !seg.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(format!("enclave '{name}': segments must be non-empty and of [A-Za-z0-9_]"));
+            return Err(EnclaveNameError::BadSegment { name: name.into() });
         }
     }
     Ok(())
@@ -339,28 +372,29 @@ pub struct Keystore {
     pub root: PathBuf,
 }
 
-fn openssl(args: &[&str], what: &str) -> Result<(), String> {
-    let out = Command::new("openssl")
-        .args(args)
-        .output()
-        .map_err(|e| format!("{what}: cannot run openssl ({e}); install it (apt-get install openssl)"))?;
+fn openssl(args: &[&str], what: &'static str) -> Result<(), KeystoreError> {
+    let out = Command::new("openssl").args(args).output().map_err(|error| KeystoreError::NoOpenssl { what, error })?;
     if out.status.success() {
         Ok(())
     } else {
-        Err(format!("{what}: openssl {} failed: {}", args[0], String::from_utf8_lossy(&out.stderr).trim()))
+        Err(KeystoreError::Openssl {
+            what,
+            command: args.first().copied().unwrap_or_default().to_owned(),
+            stderr: String::from_utf8_lossy(&out.stderr).trim().to_owned(),
+        })
     }
 }
 
-fn write(path: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("writing {}: {e}", path.display()))
+fn write(path: &Path, text: &str) -> Result<(), KeystoreError> {
+    std::fs::write(path, text).map_err(|error| KeystoreError::Write { path: path.into(), error })
 }
 
-fn mkdir(path: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(path).map_err(|e| format!("creating {}: {e}", path.display()))
+fn mkdir(path: &Path) -> Result<(), KeystoreError> {
+    std::fs::create_dir_all(path).map_err(|error| KeystoreError::CreateDir { path: path.into(), error })
 }
 
-fn copy(from: &Path, to: &Path) -> Result<(), String> {
-    std::fs::copy(from, to).map(|_| ()).map_err(|e| format!("copying {} to {}: {e}", from.display(), to.display()))
+fn copy(from: &Path, to: &Path) -> Result<(), KeystoreError> {
+    std::fs::copy(from, to).map(|_| ()).map_err(|error| KeystoreError::Copy { from: from.into(), to: to.into(), error })
 }
 
 fn s(p: &Path) -> &str {
@@ -402,9 +436,9 @@ impl Keystore {
 
     /// Creates the CA (an ECDSA P-256 key and a self-signed certificate valid `period`) and the
     /// signed governance document. Refuses to overwrite an existing CA.
-    pub fn create(&self, period: Period) -> Result<(), String> {
+    pub fn create(&self, period: Period) -> Result<(), KeystoreError> {
         if self.ca_key().exists() {
-            return Err(format!("{}: a keystore is already there (private/ca.key.pem exists)", self.root.display()));
+            return Err(KeystoreError::AlreadyThere { root: self.root.clone() });
         }
         for d in ["private", "public", "enclaves"] {
             mkdir(&self.root.join(d))?;
@@ -449,7 +483,7 @@ impl Keystore {
     }
 
     /// `openssl ca`'s configuration and database under `private/`.
-    fn ca_config(&self) -> Result<PathBuf, String> {
+    fn ca_config(&self) -> Result<PathBuf, KeystoreError> {
         let dir = self.root.join("private/ca");
         mkdir(&dir.join("newcerts"))?;
         let index = dir.join("index.txt");
@@ -473,12 +507,12 @@ impl Keystore {
     }
 
     /// Signs `doc` with the CA (S/MIME, as the DDS Security spec and SROS2 want) into `out`.
-    pub fn sign(&self, doc: &Path, out: &Path) -> Result<(), String> {
+    pub fn sign(&self, doc: &Path, out: &Path) -> Result<(), KeystoreError> {
         self.sign_with(doc, out, &self.ca_cert(), &self.ca_key())
     }
 
     /// Signs `doc` with another certificate and key (for tests of wrongly signed documents).
-    pub fn sign_with(&self, doc: &Path, out: &Path, cert: &Path, key: &Path) -> Result<(), String> {
+    pub fn sign_with(&self, doc: &Path, out: &Path, cert: &Path, key: &Path) -> Result<(), KeystoreError> {
         openssl(
             &[
                 "smime",
@@ -508,10 +542,10 @@ impl Keystore {
         grants: &Grants,
         cert_period: Period,
         permissions_period: Period,
-    ) -> Result<PathBuf, String> {
+    ) -> Result<PathBuf, KeystoreError> {
         check_enclave_name(name)?;
         if !self.ca_key().exists() {
-            return Err(format!("{}: no keystore there (private/ca.key.pem missing)", self.root.display()));
+            return Err(KeystoreError::NoKeystore { root: self.root.clone() });
         }
         let dir = enclave_dir(&self.root, name);
         mkdir(&dir)?;
@@ -566,9 +600,9 @@ impl Keystore {
 
     /// Creates the keystore and every enclave of a swarm of `robots` robots and `regions`
     /// regions (and the operator), each with [`grants`].
-    pub fn create_swarm(&self, robots: usize, regions: usize, period: Period) -> Result<Vec<String>, String> {
+    pub fn create_swarm(&self, robots: usize, regions: usize, period: Period) -> Result<Vec<String>, KeystoreError> {
         if robots == 0 || regions == 0 {
-            return Err("robots and regions must both be at least 1".into());
+            return Err(KeystoreError::EmptySwarm);
         }
         if !self.ca_key().exists() {
             self.create(period)?;

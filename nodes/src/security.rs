@@ -77,7 +77,7 @@ pub fn decide(
         return Ok(Decision::Plain(None));
     }
     let enclave = env.enclave_override.as_deref().filter(|s| !s.is_empty()).or(enclave_arg).unwrap_or("/").to_owned();
-    check_enclave_name(&enclave).map_err(NodeError::Usage)?;
+    check_enclave_name(&enclave).map_err(|e| NodeError::Usage(e.to_string()))?;
     let problem = if !built_with_security {
         Some("this binary was built without DDS Security (build with `--features security`)".to_owned())
     } else {

@@ -58,34 +58,36 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let r = match cli.cmd {
-        Cmd::CreateKeystore { keystore, days } => Keystore::new(&keystore)
-            .create(Period { start_days: 0, days })
-            .map(|_| println!("keystore {}", keystore.display())),
-        Cmd::CreateEnclave { keystore, enclave, robots, regions, days, start_days } => {
-            match Role::from_enclave(&enclave) {
-                None => Err(format!(
-                    "enclave '{enclave}': not a node of the swarm (/task_allocator, /swarm_sim, /swarm_viz, /operator, \
-                     /region_J/density_server, /robot_N/coverage_controller)"
-                )),
-                Some(role) => {
-                    let p = Period { start_days, days };
-                    Keystore::new(&keystore)
-                        .create_enclave(&enclave, &grants(&role, robots, regions), p, p)
-                        .map(|d| println!("enclave {enclave}: {}", d.display()))
-                }
-            }
-        }
-        Cmd::CreateSwarm { keystore, robots, regions, days } => Keystore::new(&keystore)
-            .create_swarm(robots, regions, Period { start_days: 0, days })
-            .map(|names| println!("keystore {}: {} enclaves ({})", keystore.display(), names.len(), names.join(", "))),
-    };
-    match r {
+    match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("swarm_keystore: error: {e}");
+            eprintln!("swarm_keystore: error: {e:#}");
             ExitCode::from(2)
         }
     }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.cmd {
+        Cmd::CreateKeystore { keystore, days } => {
+            Keystore::new(&keystore).create(Period { start_days: 0, days })?;
+            println!("keystore {}", keystore.display());
+        }
+        Cmd::CreateEnclave { keystore, enclave, robots, regions, days, start_days } => {
+            let Some(role) = Role::from_enclave(&enclave) else {
+                anyhow::bail!(
+                    "enclave '{enclave}': not a node of the swarm (/task_allocator, /swarm_sim, /swarm_viz, /operator, \
+                     /region_J/density_server, /robot_N/coverage_controller)"
+                );
+            };
+            let p = Period { start_days, days };
+            let d = Keystore::new(&keystore).create_enclave(&enclave, &grants(&role, robots, regions), p, p)?;
+            println!("enclave {enclave}: {}", d.display());
+        }
+        Cmd::CreateSwarm { keystore, robots, regions, days } => {
+            let names = Keystore::new(&keystore).create_swarm(robots, regions, Period { start_days: 0, days })?;
+            println!("keystore {}: {} enclaves ({})", keystore.display(), names.len(), names.join(", "));
+        }
+    }
+    Ok(())
 }
