@@ -189,9 +189,9 @@ impl ParamTable {
                     "--ros-args -p {name}:={text}: unknown parameter '{name}' (this node has: {names})"
                 )));
             };
-            let value = parse_as(&spec.value, text)
-                .and_then(|v| check_rule(spec.name, spec.rule, &v).map(|()| v))
-                .map_err(|e| NodeError::Usage(format!("--ros-args -p {name}:={text}: {e}")))?;
+            let usage = |e: &dyn std::fmt::Display| NodeError::Usage(format!("--ros-args -p {name}:={text}: {e}"));
+            let value = parse_as(&spec.value, text).map_err(|e| usage(&e))?;
+            check_rule(spec.name, spec.rule, &value).map_err(|e| usage(&e))?;
             spec.value = value;
             self.overridden.insert(name.clone());
         }
@@ -205,12 +205,16 @@ impl ParamTable {
 
     /// Whether a set of `name` to `value` is accepted while running; the error is the reason
     /// `ros2 param set` shows.
-    pub fn check_set(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
+    pub fn check_set(&self, name: &str, value: &ParameterValue) -> Result<(), ParamError> {
         let Some(spec) = self.spec(name) else {
-            return Err(format!("'{name}' is not a parameter of this node"));
+            return Err(ParamError::Unknown { name: name.into() });
         };
         if std::mem::discriminant(value) != std::mem::discriminant(&spec.value) {
-            return Err(format!("{name}: expected {}, got {}", type_name(&spec.value), describe(value)));
+            return Err(ParamError::WrongType {
+                name: name.into(),
+                expected: type_name(&spec.value),
+                got: value.clone(),
+            });
         }
         if !spec.live {
             let learned = self.learned.lock().unwrap_or_else(|p| p.into_inner()).get(name).cloned();
@@ -218,11 +222,7 @@ impl ParamTable {
             return if same_value(value, current) {
                 Ok(())
             } else {
-                Err(format!(
-                    "{name} is read-only after start (it is {}); set it in the config or with --ros-args -p {name}:=... \
-                     and restart the node",
-                    describe(current)
-                ))
+                Err(ParamError::ReadOnly { name: name.into(), current: current.clone() })
             };
         }
         check_rule(name, spec.rule, value)
@@ -250,7 +250,7 @@ impl ParamTable {
             self.specs.iter().map(|s| (s.name.to_owned(), s.value.clone())).collect();
         let forward = Forward { current: Mutex::new(current), tx };
         let opts = opts
-            .parameter_validator(Box::new(move |name, value| table.check_set(name, value)))
+            .parameter_validator(Box::new(move |name, value| table.check_set(name, value).map_err(|e| e.to_string())))
             .parameter_set_action(Box::new(move |name, value| {
                 forward.send(name, value);
                 Ok(())
@@ -286,7 +286,34 @@ fn same_value(a: &ParameterValue, b: &ParameterValue) -> bool {
     }
 }
 
-fn check_rule(name: &str, rule: Rule, value: &ParameterValue) -> Result<(), String> {
+/// Why a value of a parameter is refused: it breaks the parameter's rule, or (a set while
+/// running) it is of another type, of no parameter, or for a read-only one.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("'{name}' is not a parameter of this node")]
+    Unknown { name: String },
+    /// `expected` is the declared type ("a double").
+    #[error("{name}: expected {expected}, got {}", describe(got))]
+    WrongType { name: String, expected: &'static str, got: ParameterValue },
+    #[error(
+        "{name} is read-only after start (it is {}); set it in the config or with --ros-args -p {name}:=... \
+         and restart the node",
+        describe(current)
+    )]
+    ReadOnly { name: String, current: ParameterValue },
+    #[error("{name} = {value:?}: must be a finite number in {}{min}, {max}]", if *min_inclusive { "[" } else { "(" })]
+    DoubleOutOfRange { name: String, value: f64, min: f64, max: f64, min_inclusive: bool },
+    #[error("{name} = {value:?}: must be 0 (off) or a finite number in [{min}, {max}]")]
+    NotZeroOrInRange { name: String, value: f64, min: f64, max: f64 },
+    #[error("{name} = {value}: must be an integer from {min} to {max}")]
+    IntegerOutOfRange { name: String, value: i64, min: i64, max: i64 },
+    /// A value of a type the rule does not take.
+    #[error("{name}: unexpected value {}", describe(value))]
+    Unexpected { name: String, value: ParameterValue },
+}
+
+fn check_rule(name: &str, rule: Rule, value: &ParameterValue) -> Result<(), ParamError> {
+    let name = || name.to_owned();
     match (rule, value) {
         (Rule::Any, _) => Ok(()),
         (Rule::Double { min, max, min_inclusive }, ParameterValue::Double(v)) => {
@@ -294,41 +321,54 @@ fn check_rule(name: &str, rule: Rule, value: &ParameterValue) -> Result<(), Stri
             if v.is_finite() && lower_ok && *v <= max {
                 Ok(())
             } else {
-                let lo = if min_inclusive { "[" } else { "(" };
-                Err(format!("{name} = {v:?}: must be a finite number in {lo}{min}, {max}]"))
+                Err(ParamError::DoubleOutOfRange { name: name(), value: *v, min, max, min_inclusive })
             }
         }
         (Rule::ZeroOr { min, max }, ParameterValue::Double(v)) => {
             if *v == 0.0 || (v.is_finite() && *v >= min && *v <= max) {
                 Ok(())
             } else {
-                Err(format!("{name} = {v:?}: must be 0 (off) or a finite number in [{min}, {max}]"))
+                Err(ParamError::NotZeroOrInRange { name: name(), value: *v, min, max })
             }
         }
         (Rule::Integer { min, max }, ParameterValue::Integer(v)) => {
             if (min..=max).contains(v) {
                 Ok(())
             } else {
-                Err(format!("{name} = {v}: must be an integer from {min} to {max}"))
+                Err(ParamError::IntegerOutOfRange { name: name(), value: *v, min, max })
             }
         }
-        (_, v) => Err(format!("{name}: unexpected value {}", describe(v))),
+        (_, v) => Err(ParamError::Unexpected { name: name(), value: v.clone() }),
     }
 }
 
+/// Why command-line text is not a value of a parameter's type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ParseValueError {
+    #[error("expected true or false")]
+    NotBoolean,
+    #[error("expected an integer")]
+    NotInteger,
+    #[error("expected a number")]
+    NotNumber,
+    /// `type_name` is the declared type ("a byte array").
+    #[error("{type_name} parameters cannot be set on the command line")]
+    NotSettable { type_name: &'static str },
+}
+
 /// Parses command-line text as the type of `like` (an integer is accepted for a double).
-fn parse_as(like: &ParameterValue, text: &str) -> Result<ParameterValue, String> {
+fn parse_as(like: &ParameterValue, text: &str) -> Result<ParameterValue, ParseValueError> {
     let t = text.trim();
     match like {
         ParameterValue::Boolean(_) => match t {
             "true" | "True" | "TRUE" => Ok(ParameterValue::Boolean(true)),
             "false" | "False" | "FALSE" => Ok(ParameterValue::Boolean(false)),
-            _ => Err("expected true or false".into()),
+            _ => Err(ParseValueError::NotBoolean),
         },
-        ParameterValue::Integer(_) => t.parse().map(ParameterValue::Integer).map_err(|_| "expected an integer".into()),
-        ParameterValue::Double(_) => t.parse().map(ParameterValue::Double).map_err(|_| "expected a number".into()),
+        ParameterValue::Integer(_) => t.parse().map(ParameterValue::Integer).map_err(|_| ParseValueError::NotInteger),
+        ParameterValue::Double(_) => t.parse().map(ParameterValue::Double).map_err(|_| ParseValueError::NotNumber),
         ParameterValue::String(_) => Ok(ParameterValue::String(t.trim_matches(|c| c == '"' || c == '\'').to_owned())),
-        other => Err(format!("{} parameters cannot be set on the command line", type_name(other))),
+        other => Err(ParseValueError::NotSettable { type_name: type_name(other) }),
     }
 }
 
@@ -455,13 +495,13 @@ mod tests {
         let t = table();
         assert!(t.check_set("gain", &V::Double(2.5)).is_ok());
         assert!(t.check_set("gain", &V::Double(10.0)).is_ok());
-        let e = t.check_set("gain", &V::Double(0.0)).unwrap_err();
+        let e = t.check_set("gain", &V::Double(0.0)).unwrap_err().to_string();
         assert!(e.contains("gain = 0") && e.contains("(0, 10]"), "{e}");
         assert!(t.check_set("gain", &V::Double(f64::NAN)).is_err());
         assert!(t.check_set("rate_hz", &V::Double(0.0)).is_ok(), "inclusive minimum");
-        let e = t.check_set("timeout_ms", &V::Integer(0)).unwrap_err();
+        let e = t.check_set("timeout_ms", &V::Integer(0)).unwrap_err().to_string();
         assert!(e.contains("from 1 to 1000"), "{e}");
-        let e = t.check_set("gain", &V::Integer(2)).unwrap_err();
+        let e = t.check_set("gain", &V::Integer(2)).unwrap_err().to_string();
         assert!(e.contains("expected a double, got an integer 2"), "{e}");
     }
 
@@ -469,11 +509,11 @@ mod tests {
     fn read_only_values_accept_only_their_start_value() {
         let t = table();
         assert!(t.check_set("robot", &V::Integer(3)).is_ok());
-        let e = t.check_set("robot", &V::Integer(4)).unwrap_err();
+        let e = t.check_set("robot", &V::Integer(4)).unwrap_err().to_string();
         assert!(e.contains("robot is read-only after start") && e.contains("an integer 3"), "{e}");
         assert!(t.check_set("use_sim_time", &V::Boolean(false)).is_ok());
-        assert!(t.check_set("use_sim_time", &V::Boolean(true)).unwrap_err().contains("read-only"));
-        assert!(t.check_set("nope", &V::Integer(1)).unwrap_err().contains("not a parameter"));
+        assert!(t.check_set("use_sim_time", &V::Boolean(true)).unwrap_err().to_string().contains("read-only"));
+        assert!(t.check_set("nope", &V::Integer(1)).unwrap_err().to_string().contains("not a parameter"));
     }
 
     #[test]
@@ -506,11 +546,11 @@ mod tests {
         );
         // The values that panicked `Duration::from_secs_f64(1 / hz)` are refused by the rule.
         for bad in [1e-300, 5e-324, 0.009, -1.0, f64::NAN, f64::INFINITY, 1000.5] {
-            let e = t.check_set("rate_hz", &V::Double(bad)).unwrap_err();
+            let e = t.check_set("rate_hz", &V::Double(bad)).unwrap_err().to_string();
             assert!(e.contains("[0.01, 1000]"), "{bad}: {e}");
         }
         for bad in [1e-300, 5e-324, -0.0001, f64::NAN, 100.5] {
-            let e = t.check_set("diag_hz", &V::Double(bad)).unwrap_err();
+            let e = t.check_set("diag_hz", &V::Double(bad)).unwrap_err().to_string();
             assert!(e.contains("0 (off) or a finite number in [0.01, 100]"), "{bad}: {e}");
         }
         assert!(t.check_set("rate_hz", &V::Double(MIN_RATE_HZ)).is_ok());
@@ -542,7 +582,7 @@ mod tests {
         let e = t.apply_overrides(&o("trail_s", "1e300")).unwrap_err().to_string();
         assert!(e.contains("-p trail_s:=1e300") && e.contains("(0, 3600]"), "{e}");
         t.apply_overrides(&o("trail_s", "60")).unwrap();
-        assert!(t.check_set("trail_s", &V::Double(61.0)).unwrap_err().contains("read-only"));
+        assert!(t.check_set("trail_s", &V::Double(61.0)).unwrap_err().to_string().contains("read-only"));
     }
 
     #[test]
