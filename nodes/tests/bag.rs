@@ -81,8 +81,8 @@ fn round_trips<M: DeserializeOwned + Serialize>(data: &[u8]) -> Result<(), Strin
     if data.get(..4) != Some(&CDR_LE_HEADER[..]) {
         return Err(format!("encapsulation header {:?}", data.get(..4)));
     }
-    let m: M = decode(data)?;
-    let again = cdr(&m)?;
+    let m: M = decode(data).map_err(|e| e.to_string())?;
+    let again = cdr(&m).map_err(|e| e.to_string())?;
     if again != data[4..] {
         return Err(format!("re-encoded to {} bytes, recorded {} after the header", again.len(), data.len() - 4));
     }

@@ -86,9 +86,14 @@ impl RunTap for BagTap {
     }
 }
 
+/// A message that does not serialize as CDR.
+#[derive(Debug, thiserror::Error)]
+#[error("CDR: {0}")]
+pub struct CdrError(pub ros2_client::dds::rustdds::cdr_encoding::Error);
+
 /// The CDR payload of a message, as ros2-client serializes it (no encapsulation header).
-pub fn cdr<M: Serialize>(m: &M) -> Result<Vec<u8>, String> {
-    CDRSerializerAdapter::<M>::to_bytes(m).map(|b| b.to_vec()).map_err(|e| format!("CDR: {e}"))
+pub fn cdr<M: Serialize>(m: &M) -> Result<Vec<u8>, CdrError> {
+    CDRSerializerAdapter::<M>::to_bytes(m).map(|b| b.to_vec()).map_err(CdrError)
 }
 
 /// Writes a bag from a headless run it observes.
@@ -143,7 +148,7 @@ impl HeadlessBag {
             .iter()
             .map(|m| viz::grid_factor(m.geom.nx, m.geom.ny, viz::SAMPLE_LIMIT_BYTES))
             .collect();
-        let bad = |e: String| BagError::Mcap { path: opts.dir.clone(), message: e };
+        let bad = |e: CdrError| BagError::Mcap { path: opts.dir.clone(), message: e.to_string() };
         let pending_assignments = crate::assignment::assignment_messages(&plan, Time::ZERO)
             .iter()
             .map(cdr)
@@ -191,9 +196,9 @@ impl HeadlessBag {
                 let out = self.sorter.push(rec, Some(k), p);
                 self.emit(out);
             }
-            Err(message) => {
+            Err(e) => {
                 let path = self.writer.as_ref().map(|w| w.dir().to_owned()).unwrap_or_default();
-                self.error.get_or_insert(BagError::Mcap { path, message });
+                self.error.get_or_insert(BagError::Mcap { path, message: e.to_string() });
             }
         }
     }

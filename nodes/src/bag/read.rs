@@ -8,7 +8,7 @@
 
 use super::writer::CDR_LE_HEADER;
 use super::Rec;
-use crate::assignment::plan_from;
+use crate::assignment::{plan_from, AssignmentError};
 use crate::conv::{positions, velocity, StepClock};
 use crate::topics;
 use coverage_core::cbf::CbfStats;
@@ -103,11 +103,47 @@ pub fn rec_of(topic: &str) -> Option<Rec> {
     })
 }
 
+/// Why a message of a bag does not decode.
+#[derive(Debug, thiserror::Error)]
+pub enum DecodeError {
+    #[error("not little-endian plain CDR")]
+    NotCdrLe,
+    #[error("no CDR payload")]
+    NoPayload,
+    /// The payload is not a message of the type.
+    #[error("{0:?}")]
+    Cdr(ros2_client::dds::rustdds::cdr_encoding::Error),
+}
+
 /// A message of the bag decoded as `M` (CDR, little endian, after the encapsulation header).
-pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M, String> {
-    let payload = data.strip_prefix(&CDR_LE_HEADER[..2]).ok_or("not little-endian plain CDR")?;
-    let payload = payload.get(2..).ok_or("no CDR payload")?;
-    CDRDeserializerAdapter::<M>::from_bytes(payload, RepresentationIdentifier::CDR_LE).map_err(|e| format!("{e:?}"))
+pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M, DecodeError> {
+    let payload = data.strip_prefix(&CDR_LE_HEADER[..2]).ok_or(DecodeError::NotCdrLe)?;
+    let payload = payload.get(2..).ok_or(DecodeError::NoPayload)?;
+    CDRDeserializerAdapter::<M>::from_bytes(payload, RepresentationIdentifier::CDR_LE).map_err(DecodeError::Cdr)
+}
+
+/// Why the messages of a bag do not make a run record.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("no {} of plan version 1", topics::ASSIGNMENTS)]
+    NoPlan,
+    #[error("{}: {error}", topics::ASSIGNMENTS)]
+    Plan {
+        #[from]
+        error: AssignmentError,
+    },
+    #[error("no {}", topics::POSES)]
+    NoPoses,
+    #[error("{}: step {step} is missing", topics::POSES)]
+    MissingStep { step: u64 },
+    #[error("{} of step {step}: {poses} poses for {robots} robots", topics::POSES)]
+    PoseCount { step: u64, poses: usize, robots: usize },
+    /// `region` is 0-based; the message names the topic (1-based).
+    #[error("no /region_{}/status of step {step}", region + 1)]
+    NoStatus { region: usize, step: u64 },
+    /// `robot` is 0-based; the message names the topic (1-based).
+    #[error("no /robot_{}/cmd_vel of step {step}", robot + 1)]
+    NoCommand { robot: usize, step: u64 },
 }
 
 /// What the record needs, gathered from the messages.
@@ -139,7 +175,7 @@ pub fn read_run(path: &Path) -> Result<BagRun, ReadError> {
         };
         messages += 1;
         let Some(rec) = rec_of(&m.channel.topic) else { continue };
-        let what = |e: String| bad(format!("{} at {} ns: {e}", m.channel.topic, m.log_time));
+        let what = |e: DecodeError| bad(format!("{} at {} ns: {e}", m.channel.topic, m.log_time));
         match rec {
             Rec::Assignments => {
                 let a: RegionAssignment = decode(&m.data).map_err(what)?;
@@ -180,7 +216,7 @@ pub fn read_run(path: &Path) -> Result<BagRun, ReadError> {
             _ => {}
         }
     }
-    let record = record_of(&mut g, truncated.is_some()).map_err(bad)?;
+    let record = record_of(&mut g, truncated.is_some()).map_err(|e| bad(e.to_string()))?;
     Ok(BagRun { record, file, messages, truncated })
 }
 
@@ -200,10 +236,10 @@ fn qp_of(d: &DiagnosticArray, robot: usize) -> Option<CbfStats> {
     })
 }
 
-fn record_of(g: &mut Gathered, truncated: bool) -> Result<RunRecord, String> {
-    let first = g.assignments.get(&1).ok_or_else(|| format!("no {} of plan version 1", topics::ASSIGNMENTS))?;
+fn record_of(g: &mut Gathered, truncated: bool) -> Result<RunRecord, RecordError> {
+    let first = g.assignments.get(&1).ok_or(RecordError::NoPlan)?;
     let msgs: Vec<RegionAssignment> = first.values().cloned().collect();
-    let plan = plan_from(&msgs).map_err(|e| format!("{}: {e}", topics::ASSIGNMENTS))?;
+    let plan = plan_from(&msgs)?;
     let (n, l) = (plan.robots(), plan.l());
     let dt = plan.dt_s;
     let every = plan.record_every.max(1);
@@ -217,9 +253,9 @@ fn record_of(g: &mut Gathered, truncated: bool) -> Result<RunRecord, String> {
             g.poses.remove(&k);
         }
     }
-    let steps = *g.poses.keys().next_back().ok_or_else(|| format!("no {}", topics::POSES))?;
-    if let Some(k) = (0..=steps).find(|k| !g.poses.contains_key(k)) {
-        return Err(format!("{}: step {k} is missing", topics::POSES));
+    let steps = *g.poses.keys().next_back().ok_or(RecordError::NoPoses)?;
+    if let Some(step) = (0..=steps).find(|k| !g.poses.contains_key(k)) {
+        return Err(RecordError::MissingStep { step });
     }
     let mut r = plan.record_skeleton(steps as f64 * dt);
     let schedule = StepPlan { steps, record_every: every };
@@ -230,12 +266,12 @@ fn record_of(g: &mut Gathered, truncated: bool) -> Result<RunRecord, String> {
     let mut min_d = f64::INFINITY;
     for (&k, pos) in &g.poses {
         if pos.len() != n {
-            return Err(format!("{} of step {k}: {} poses for {n} robots", topics::POSES, pos.len()));
+            return Err(RecordError::PoseCount { step: k, poses: pos.len(), robots: n });
         }
         min_d = min_d.min(min_pairwise_distance(pos));
         if k.is_multiple_of(every) {
             for (j, p) in parts.iter_mut().enumerate() {
-                *p = *g.status.get(&(k, j)).ok_or_else(|| format!("no /region_{}/status of step {k}", j + 1))?;
+                *p = *g.status.get(&(k, j)).ok_or(RecordError::NoStatus { region: j, step: k })?;
             }
         }
         if schedule.records(k) {
@@ -244,7 +280,7 @@ fn record_of(g: &mut Gathered, truncated: bool) -> Result<RunRecord, String> {
         }
         if k < steps {
             for (i, t) in travel.iter_mut().enumerate() {
-                let u = *g.cmds.get(&(k, i)).ok_or_else(|| format!("no /robot_{}/cmd_vel of step {k}", i + 1))?;
+                let u = *g.cmds.get(&(k, i)).ok_or(RecordError::NoCommand { robot: i, step: k })?;
                 let mut p = v2(0.0, 0.0);
                 integrate(&mut p, t, v2(u.x.clamp(-umax, umax), u.y.clamp(-umax, umax)), dt);
             }

@@ -106,8 +106,17 @@ impl Stamped for Clock {
     }
 }
 
+/// Why a received sample has no payload to record.
+#[derive(Debug, thiserror::Error)]
+enum SampleError {
+    #[error("{0:?}")]
+    Read(ros2_client::ReadError),
+    #[error(transparent)]
+    Cdr(#[from] super::headless::CdrError),
+}
+
 /// One received sample: its topic, the step of its stamp and its CDR payload.
-type Sample = (Rec, Result<(Time, Vec<u8>), String>);
+type Sample = (Rec, Result<(Time, Vec<u8>), SampleError>);
 
 fn sample_stream<'a, M>(rec: Rec, sub: &'a Subscription<M>) -> BoxStream<'a, Sample>
 where
@@ -115,7 +124,9 @@ where
 {
     sub.async_stream()
         .map(move |r| {
-            let v = r.map_err(|e| format!("{e:?}")).and_then(|(m, _)| super::headless::cdr(&m).map(|p| (m.stamp(), p)));
+            let v = r
+                .map_err(SampleError::Read)
+                .and_then(|(m, _)| super::headless::cdr(&m).map(|p| (m.stamp(), p)).map_err(SampleError::from));
             (rec, v)
         })
         .boxed()
