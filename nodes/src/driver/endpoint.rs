@@ -16,8 +16,17 @@ use std::fmt::Debug;
 use std::marker::PhantomData;
 use std::sync::Arc;
 
+/// Why a received sample or request is no input of the core: its kind (warnings are limited by
+/// it) and the reason (the warning's text).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{reason}")]
+pub struct Dropped {
+    pub kind: DropKind,
+    pub reason: String,
+}
+
 /// A received sample as the driver hands it on: the core's input, or why it was dropped.
-pub type Received<In> = Result<In, (DropKind, String)>;
+pub type Received<In> = Result<In, Dropped>;
 
 /// A publisher to create.
 pub trait MakePublisher: Send {
@@ -127,10 +136,10 @@ fn convert<M: Validate, In>(
     f: &impl Fn(M, Gid) -> In,
 ) -> Received<In> {
     match r {
-        Err(e) => Err((DropKind::Undecodable, format!("{e:?}"))),
+        Err(e) => Err(Dropped { kind: DropKind::Undecodable, reason: format!("{e:?}") }),
         Ok((m, info)) => {
             if check == Check::Validate {
-                m.validate().map_err(|e| (DropKind::Invalid, e.to_string()))?;
+                m.validate().map_err(|e| Dropped { kind: DropKind::Invalid, reason: e.to_string() })?;
             }
             Ok(f(m, gid_of(&info)))
         }
@@ -204,7 +213,7 @@ where
             };
             match convert(r, self.check, &self.f) {
                 Ok(i) => out.push(i),
-                Err((kind, why)) => inbox.drop(topic, kind, &why),
+                Err(d) => inbox.drop(topic, d.kind, &d.reason),
             }
         }
         out
@@ -340,9 +349,11 @@ impl ErrorReply for coverage_msgs::std_srvs::EmptyResponse {
     }
 }
 
-/// A request the check refused: its kind, the reason, and the error reply (boxed response) if
-/// the type has one.
-pub type RefusedCall = (DropKind, String, Option<Box<dyn Any + Send>>);
+/// A request the check refused: why, and the error reply (boxed response) if the type has one.
+pub struct RefusedCall {
+    pub dropped: Dropped,
+    pub reply: Option<Box<dyn Any + Send>>,
+}
 
 /// A service server to create: `name` of the service type `S`, each request the core's input.
 pub trait MakeServer<In>: Send {
@@ -388,9 +399,9 @@ fn check_request<Req: Validate, Resp: ErrorReply + Send + 'static, In>(
     match req.validate() {
         Ok(()) => Ok(f(call, req)),
         Err(e) => {
-            let why = e.to_string();
-            let reply = Resp::refusal(&why).map(|r| Box::new(r) as Box<dyn Any + Send>);
-            Err((DropKind::Invalid, why, reply))
+            let reason = e.to_string();
+            let reply = Resp::refusal(&reason).map(|r| Box::new(r) as Box<dyn Any + Send>);
+            Err(RefusedCall { dropped: Dropped { kind: DropKind::Invalid, reason }, reply })
         }
     }
 }
@@ -482,15 +493,15 @@ where
         })
         .map(move |r| {
             let received = match r {
-                Err(e) => Err((DropKind::Undecodable, format!("{e:?}"))),
+                Err(e) => Err(Dropped { kind: DropKind::Undecodable, reason: format!("{e:?}") }),
                 Ok((request, Wire(req))) => {
                     match check_request::<_, S::Response, _>(CallId { server, request }, req, &*f) {
                         Ok(input) => Ok(input),
-                        Err((kind, why, reply)) => {
+                        Err(RefusedCall { dropped, reply }) => {
                             if let Some(reply) = reply {
                                 send_response::<S>(&replier, &service, request, reply);
                             }
-                            Err((kind, why))
+                            Err(dropped)
                         }
                     }
                 }
@@ -502,7 +513,8 @@ where
 
     fn input(&self, call: CallId, req: &mut dyn Any) -> Result<In, RefusedCall> {
         let Some(r) = req.downcast_mut::<Option<S::Request>>().and_then(Option::take) else {
-            return Err((DropKind::Undecodable, format!("not a {}", S::REQUEST_TYPE_NAME), None));
+            let reason = format!("not a {}", S::REQUEST_TYPE_NAME);
+            return Err(RefusedCall { dropped: Dropped { kind: DropKind::Undecodable, reason }, reply: None });
         };
         check_request::<_, S::Response, _>(call, r, &self.f)
     }

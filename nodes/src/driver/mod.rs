@@ -16,7 +16,7 @@ pub mod testing;
 pub use io::{CallId, Check, ClientId, InputId, Io, Out, Refused, TopicKind};
 
 use self::endpoint::{
-    Drain, ErasedClient, ErasedPub, ErasedServer, MakeClient, MakePublisher, MakeServer, MakeSubscription,
+    Drain, Dropped, ErasedClient, ErasedPub, ErasedServer, MakeClient, MakePublisher, MakeServer, MakeSubscription,
     PolledSubscription, Received,
 };
 use self::io::Backend;
@@ -363,12 +363,12 @@ pub async fn drive<C: NodeCore>(
             Some((id, r)) = be.streams.next() => {
                 let mut io = clock.io(&mut be);
                 let refused = match r {
-                    Ok(input) => core.on_input(input, &mut io).err().map(|e| (e.kind(), e.to_string())),
+                    Ok(input) => core.on_input(input, &mut io).err().map(|e| Dropped { kind: e.kind(), reason: e.to_string() }),
                     Err(drop) => Some(drop),
                 };
-                if let Some((kind, why)) = refused {
+                if let Some(d) = refused {
                     let topic = be.topics.get(id.0).map_or("?", |t| t.0.as_str());
-                    be.inbox.drop(topic, kind, &why);
+                    be.inbox.drop(topic, d.kind, &d.reason);
                 }
             }
             _ = tokio::time::sleep_until(wall_wake.unwrap_or_else(tokio::time::Instant::now)), if wall_wake.is_some() => {

@@ -3,7 +3,9 @@
 //! the stop, serves polled inputs from queues the test fills, and records the services a core
 //! serves and every response it sends ([`Harness::call`] makes a request).
 
-use super::endpoint::{MakeClient, MakePublisher, MakeServer, MakeSubscription, PolledSubscription};
+use super::endpoint::{
+    Dropped, MakeClient, MakePublisher, MakeServer, MakeSubscription, PolledSubscription, RefusedCall,
+};
 use super::io::{Backend, CallId, InputId, Io};
 use super::{NodeCore, Refused};
 use crate::error::NodeError;
@@ -125,19 +127,23 @@ impl<In: 'static> TestBackend<In> {
 
     /// A request of `service` as the driver would deliver it: the core's input, or (refused by
     /// the check: counted, its error reply recorded) the reason.
-    fn request<R: 'static>(&mut self, service: &str, req: R) -> Result<(CallId, In), String> {
-        let server = self.served.iter().position(|s| s == service).ok_or_else(|| format!("{service} is not served"))?;
+    fn request<R: 'static>(&mut self, service: &str, req: R) -> Result<(CallId, In), CallError> {
+        let server = self
+            .served
+            .iter()
+            .position(|s| s == service)
+            .ok_or_else(|| CallError::NotServed { service: service.to_owned() })?;
         self.next_call += 1;
         let request = ros2_client::RmwRequestId { sequence_number: self.next_call, ..Default::default() };
         let call = CallId { server, request };
         match self.servers[server].input(call, &mut Some(req)) {
             Ok(input) => Ok((call, input)),
-            Err((kind, why, reply)) => {
-                self.drops.drop(service, kind, &why);
+            Err(RefusedCall { dropped, reply }) => {
+                self.drops.drop(service, dropped.kind, &dropped.reason);
                 if let Some(r) = reply {
                     self.responses.push((service.to_owned(), call, r));
                 }
-                Err(why)
+                Err(CallError::Refused(dropped))
             }
         }
     }
@@ -223,6 +229,16 @@ pub struct Harness<C: NodeCore> {
     pub io: TestBackend<C::Input>,
 }
 
+/// Why [`Harness::call`] delivered no call to the core.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum CallError {
+    #[error("{service} is not served")]
+    NotServed { service: String },
+    /// Refused by the check (counted, its error reply recorded) or by the core.
+    #[error(transparent)]
+    Refused(#[from] Dropped),
+}
+
 impl<C: NodeCore> Harness<C> {
     /// Starts `core` at `now`.
     pub fn start(mut core: C, now: Moment) -> Harness<C> {
@@ -232,12 +248,12 @@ impl<C: NodeCore> Harness<C> {
     }
 
     /// Delivers one input at `now`; a refusal is counted as the driver counts it.
-    pub fn input(&mut self, input: C::Input, now: Moment) -> Result<(), String> {
+    pub fn input(&mut self, input: C::Input, now: Moment) -> Result<(), Dropped> {
         let r = self.core.on_input(input, &mut Io::new(now, Time::ZERO, &mut self.io));
         r.map_err(|e| {
-            let why = e.to_string();
-            self.io.drops.drop("test", e.kind(), &why);
-            why
+            let d = Dropped { kind: e.kind(), reason: e.to_string() };
+            self.io.drops.drop("test", d.kind, &d.reason);
+            d
         })
     }
 
@@ -249,7 +265,7 @@ impl<C: NodeCore> Harness<C> {
         service: &str,
         req: S::Request,
         now: Moment,
-    ) -> Result<Option<S::Response>, String>
+    ) -> Result<Option<S::Response>, CallError>
     where
         S::Request: 'static,
         S::Response: 'static,
@@ -369,7 +385,7 @@ mod tests {
         assert_eq!(h.io.take_responses::<TriggerResponse>("/probe"), vec![TriggerResponse::new(true, "3")]);
         // Refused by the check: counted, answered with the error reply, never seen by the core.
         let e = h.call::<Probe>("/probe", ProbeRequest { value: f64::NAN }, Moment::ZERO).unwrap_err();
-        assert!(e.contains("value"), "{e}");
+        assert!(e.to_string().contains("value"), "{e}");
         assert_eq!(h.io.dropped(Some(DropKind::Invalid)), 1);
         let replies = h.io.take_responses::<TriggerResponse>("/probe");
         assert_eq!(replies.len(), 1);
