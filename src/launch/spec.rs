@@ -1,7 +1,7 @@
 //! The spec walker: YAML → validated [`LaunchPlan`](super::LaunchPlan). Every entry is checked, every
 //! substitution evaluated, before anything is started.
 
-use super::subst::{subst_text, subst_words, Lookup, MAX_VALUE_BYTES};
+use super::subst::{subst_text, subst_words, ConfigLookupError, Lookup, SubstError, MAX_VALUE_BYTES};
 use super::supervise::{OnExit, Policy};
 use super::{LaunchPlan, NodeProc, MAX_CONFIG_BYTES, MAX_ENTRIES, MAX_EXPANDED_BYTES, MAX_FOR_EACH_VALUES, MAX_NODES};
 use anyhow::{anyhow, bail, Result};
@@ -13,6 +13,7 @@ use std::cell::{Cell, RefCell};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::rc::Rc;
+use std::sync::Arc;
 use std::time::Duration;
 
 /// A scalar read as text (YAML `3`, `true` and `"x"` are all accepted where a string is expected).
@@ -149,7 +150,7 @@ struct Scope {
 }
 
 /// Config files read by `$(scenario_robots ...)` / `$(allocation_regions ...)`, by path as written.
-type Configs = RefCell<BTreeMap<String, Result<Rc<Config>, String>>>;
+type Configs = RefCell<BTreeMap<String, Result<Rc<Config>, ConfigLookupError>>>;
 
 struct Ctx<'a> {
     scope: &'a Scope,
@@ -161,17 +162,16 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// Loads (once) and validates a config file; a path that is not a regular file, or one above
     /// [`MAX_CONFIG_BYTES`], is refused before it is read.
-    fn config(&self, path: &str) -> Result<Rc<Config>, String> {
+    fn config(&self, path: &str) -> Result<Rc<Config>, ConfigLookupError> {
         if let Some(c) = self.configs.borrow().get(path) {
             return c.clone();
         }
+        let config = || path.to_string();
         let r = match std::fs::metadata(path) {
-            Err(e) => Err(format!("cannot read config {path}: {e}")),
-            Ok(m) if !m.is_file() => Err(format!("config {path} is not a regular file")),
-            Ok(m) if m.len() > MAX_CONFIG_BYTES => {
-                Err(format!("config {path} is {} bytes, above the limit of {MAX_CONFIG_BYTES}", m.len()))
-            }
-            Ok(_) => Config::load(Path::new(path)).map(Rc::new).map_err(|e| e.to_string()),
+            Err(e) => Err(ConfigLookupError::Unreadable { config: config(), error: Arc::new(e) }),
+            Ok(m) if !m.is_file() => Err(ConfigLookupError::NotAFile { config: config() }),
+            Ok(m) if m.len() > MAX_CONFIG_BYTES => Err(ConfigLookupError::TooBig { config: config(), bytes: m.len() }),
+            Ok(_) => Config::load(Path::new(path)).map(Rc::new).map_err(|e| ConfigLookupError::Load(Arc::new(e))),
         };
         self.configs.borrow_mut().insert(path.to_string(), r.clone());
         r
@@ -194,23 +194,22 @@ impl Lookup for Ctx<'_> {
     fn dirname(&self) -> String {
         self.dir.to_string()
     }
-    fn scenario_robots(&self, config: &str, scenario: &str) -> Result<usize, String> {
+    fn scenario_robots(&self, config: &str, scenario: &str) -> Result<usize, ConfigLookupError> {
         let cfg = self.config(config)?;
-        let sc = cfg.scenario(scenario).ok_or_else(|| {
-            let names: Vec<&str> = cfg.scenarios.iter().map(|s| s.name.as_str()).collect();
-            format!("config {config} has no scenario '{scenario}' (it has: {})", names.join(", "))
+        let sc = cfg.scenario(scenario).ok_or_else(|| ConfigLookupError::NoScenario {
+            config: config.into(),
+            scenario: scenario.into(),
+            known: cfg.scenarios.iter().map(|s| s.name.clone()).collect(),
         })?;
         cfg.robot_sets
             .get(&sc.robots)
             .map(|r| r.radii_m.len())
-            .ok_or_else(|| format!("config {config}: scenario '{scenario}' names no robot set"))
+            .ok_or_else(|| ConfigLookupError::NoRobotSet { config: config.into(), scenario: scenario.into() })
     }
-    fn allocation_regions(&self, config: &str) -> Result<usize, String> {
+    fn allocation_regions(&self, config: &str) -> Result<usize, ConfigLookupError> {
         let l = self.config(config)?.allocation.regions;
         if l == coverage_core::auto_l::AUTO {
-            return Err(format!(
-                "{config}: allocation.regions is auto (chosen per scenario and start): pass regions:=L to the launch spec"
-            ));
+            return Err(ConfigLookupError::AutoRegions { config: config.into() });
         }
         Ok(l)
     }
@@ -268,13 +267,21 @@ fn entry_count(entries: &[Value]) -> usize {
         .fold(0, usize::saturating_add)
 }
 
-/// Checks that `v` nests at most `max` maps / lists below the top-level map; on failure returns the
-/// path of the first collection found deeper (`launch[3].node.param[0]`).
-pub(super) fn check_depth(v: &Value, max: usize) -> Result<(), String> {
-    fn go(v: &Value, depth: usize, max: usize, path: &mut String) -> Result<(), String> {
+/// A YAML document nested deeper than allowed: `path` is the first collection found deeper
+/// (`launch[3].node.param[0]`).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{path}: YAML nested more than {max} levels deep")]
+pub struct TooDeep {
+    pub path: String,
+    pub max: usize,
+}
+
+/// Checks that `v` nests at most `max` maps / lists below the top-level map.
+pub(super) fn check_depth(v: &Value, max: usize) -> Result<(), TooDeep> {
+    fn go(v: &Value, depth: usize, max: usize, path: &mut String) -> Result<(), TooDeep> {
         let collection = matches!(v, Value::Sequence(_) | Value::Mapping(_) | Value::Tagged(_));
         if collection && depth > max {
-            return Err(format!("{path}: YAML nested more than {max} levels deep"));
+            return Err(TooDeep { path: path.trim_start_matches('.').to_string(), max });
         }
         let len = path.len();
         match v {
@@ -300,7 +307,7 @@ pub(super) fn check_depth(v: &Value, max: usize) -> Result<(), String> {
         Ok(())
     }
     let mut path = String::new();
-    go(v, 0, max, &mut path).map_err(|e| e.trim_start_matches('.').to_string())
+    go(v, 0, max, &mut path)
 }
 
 /// A `group` / `for_each` body split into its head (every key but `children`) and its children.
@@ -327,16 +334,23 @@ fn valid_name(n: &str) -> bool {
     !n.is_empty() && !n.chars().any(|c| c.is_whitespace() || "=:$()".contains(c))
 }
 
+/// A `for_each` range that is not `FIRST..LAST` with integers, or has too many values.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RangeError {
+    #[error("range: expected FIRST..LAST with integers (e.g. 1..6), got '{text}'")]
+    NotARange { text: String },
+    #[error("range {first}..{last} has {count} values, above the limit of {MAX_FOR_EACH_VALUES} per for_each")]
+    TooMany { first: i64, last: i64, count: u128 },
+}
+
 /// `FIRST..LAST` (integers, inclusive) → the values, at most [`MAX_FOR_EACH_VALUES`].
-fn parse_range(s: &str) -> Result<Vec<String>, String> {
-    let bad = || format!("range: expected FIRST..LAST with integers (e.g. 1..6), got '{s}'");
+fn parse_range(s: &str) -> Result<Vec<String>, RangeError> {
+    let bad = || RangeError::NotARange { text: s.to_string() };
     let (a, b) = s.trim().split_once("..").ok_or_else(bad)?;
     let (a, b): (i64, i64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
     let count = if b < a { 0 } else { (b as i128 - a as i128 + 1) as u128 };
     if count > MAX_FOR_EACH_VALUES as u128 {
-        return Err(format!(
-            "range {a}..{b} has {count} values, above the limit of {MAX_FOR_EACH_VALUES} per for_each"
-        ));
+        return Err(RangeError::TooMany { first: a, last: b, count });
     }
     Ok((a..=b).take(count as usize).map(|i| i.to_string()).collect())
 }
@@ -358,17 +372,32 @@ fn single_key(v: &Value) -> Option<(&str, &Value)> {
     }
 }
 
+/// Why a `param` value cannot be passed as `-p name:=VALUE`.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum ParamValueError {
+    #[error(transparent)]
+    Subst(#[from] SubstError),
+    #[error("nested lists/maps are not supported")]
+    Nested,
+    /// The rendering passed the limit at item `item` (0-based) of `items`.
+    #[error("the list is longer than {MAX_VALUE_BYTES} bytes (at item {item} of {items})")]
+    TooLong { item: usize, items: usize },
+    /// `found` is the YAML kind ("a map").
+    #[error("a parameter value must be a boolean, number, string or list, found {found}")]
+    NotScalar { found: &'static str },
+}
+
 /// Renders a parameter value as `ros2 run ... -p name:=VALUE` expects it.
-fn render_param(v: &Value, ctx: &Ctx) -> Result<String, String> {
+fn render_param(v: &Value, ctx: &Ctx) -> Result<String, ParamValueError> {
     match v {
         Value::Bool(b) => Ok(b.to_string()),
         Value::Number(n) => Ok(n.to_string()),
-        Value::String(s) => subst_text(s, ctx),
+        Value::String(s) => Ok(subst_text(s, ctx)?),
         Value::Sequence(items) => {
             let mut out = String::from("[");
             for (k, i) in items.iter().enumerate() {
                 let part = match i {
-                    Value::Sequence(_) | Value::Mapping(_) => Err("nested lists/maps are not supported".to_string()),
+                    Value::Sequence(_) | Value::Mapping(_) => Err(ParamValueError::Nested),
                     other => render_param(other, ctx),
                 }?;
                 if k > 0 {
@@ -376,24 +405,29 @@ fn render_param(v: &Value, ctx: &Ctx) -> Result<String, String> {
                 }
                 out.push_str(&part);
                 if out.len() > MAX_VALUE_BYTES {
-                    return Err(format!(
-                        "the list is longer than {MAX_VALUE_BYTES} bytes (at item {k} of {})",
-                        items.len()
-                    ));
+                    return Err(ParamValueError::TooLong { item: k, items: items.len() });
                 }
             }
             out.push(']');
             Ok(out)
         }
-        other => Err(format!("a parameter value must be a boolean, number, string or list, found {}", kind(other))),
+        other => Err(ParamValueError::NotScalar { found: kind(other) }),
     }
 }
 
-fn parse_bool(field: &str, s: &str) -> Result<bool, String> {
+/// A boolean field that is not true/false/1/0; `value` is the text trimmed and lowercased.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: expected true/false/1/0, got '{value}'")]
+pub struct BoolError {
+    pub field: String,
+    pub value: String,
+}
+
+fn parse_bool(field: &str, s: &str) -> Result<bool, BoolError> {
     match s.trim().to_ascii_lowercase().as_str() {
         "true" | "1" => Ok(true),
         "false" | "0" => Ok(false),
-        other => Err(format!("{field}: expected true/false/1/0, got '{other}'")),
+        other => Err(BoolError { field: field.to_string(), value: other.to_string() }),
     }
 }
 
@@ -876,7 +910,7 @@ mod tests {
         let v: serde_norway::Value = serde_norway::from_str("launch:\n- node: { param: [[1]] }\n").unwrap();
         assert_eq!(super::check_depth(&v, 5), Ok(()));
         assert_eq!(
-            super::check_depth(&v, 4).unwrap_err(),
+            super::check_depth(&v, 4).unwrap_err().to_string(),
             "launch[0].node.param[0]: YAML nested more than 4 levels deep"
         );
     }

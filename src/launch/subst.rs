@@ -17,6 +17,9 @@
 //! together) is at most [`MAX_VALUE_BYTES`]: evaluation stops as soon as a result would exceed it and
 //! reports the full size, measured without building it.
 
+use coverage_core::config::LoadError;
+use std::sync::Arc;
+
 /// One piece of a word: literal text or a substitution.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Piece {
@@ -43,9 +46,86 @@ pub trait Lookup {
     /// The directory of the spec file.
     fn dirname(&self) -> String;
     /// The number of robots of scenario `scenario` in the config file `config`.
-    fn scenario_robots(&self, config: &str, scenario: &str) -> Result<usize, String>;
+    fn scenario_robots(&self, config: &str, scenario: &str) -> Result<usize, ConfigLookupError>;
     /// `allocation.regions` of the config file `config`.
-    fn allocation_regions(&self, config: &str) -> Result<usize, String>;
+    fn allocation_regions(&self, config: &str) -> Result<usize, ConfigLookupError>;
+}
+
+/// Why `$(scenario_robots ...)` or `$(allocation_regions ...)` has no value; `config` is the
+/// path as written. Clone, so that a config read once answers every later lookup the same.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum ConfigLookupError {
+    #[error("cannot read config {config}: {error}")]
+    Unreadable { config: String, error: Arc<std::io::Error> },
+    #[error("config {config} is not a regular file")]
+    NotAFile { config: String },
+    #[error("config {config} is {bytes} bytes, above the limit of {}", super::MAX_CONFIG_BYTES)]
+    TooBig { config: String, bytes: u64 },
+    /// The file is not a valid config (the error names the file and the field).
+    #[error(transparent)]
+    Load(Arc<LoadError>),
+    /// `known` are the config's scenario names.
+    #[error("config {config} has no scenario '{scenario}' (it has: {})", known.join(", "))]
+    NoScenario { config: String, scenario: String, known: Vec<String> },
+    #[error("config {config}: scenario '{scenario}' names no robot set")]
+    NoRobotSet { config: String, scenario: String },
+    #[error(
+        "{config}: allocation.regions is auto (chosen per scenario and start): pass regions:=L to the launch spec"
+    )]
+    AutoRegions { config: String },
+}
+
+/// Why a field does not parse or evaluate.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum SubstError {
+    /// `at` is the character index of the `$(` (0-based), `depth` its depth.
+    #[error("substitutions nested more than {MAX_SUBST_DEPTH} deep (`$(` at character {at} is at depth {depth})")]
+    TooDeep { at: usize, depth: usize },
+    #[error("empty substitution `$()`")]
+    Empty,
+    /// `text` is what stands between `$(` and `)`.
+    #[error("the kind of substitution `$({text})` must be a plain word ({SUPPORTED})")]
+    KindNotPlain { text: String },
+    #[error("unterminated `$(` (missing `)`)")]
+    UnterminatedSub,
+    #[error("unterminated single quote")]
+    UnterminatedSingleQuote,
+    #[error("unterminated double quote")]
+    UnterminatedDoubleQuote,
+    /// One evaluated value is `bytes` long (measured, not built).
+    #[error("expands to {bytes} bytes, above the limit of {MAX_VALUE_BYTES} bytes per value")]
+    ValueTooBig { bytes: u64 },
+    /// The words of a command line together are `bytes` long.
+    #[error("the words expand to {bytes} bytes, above the limit of {MAX_VALUE_BYTES} bytes per value")]
+    WordsTooBig { bytes: u64 },
+    /// Word `word` (1-based) of a command line failed.
+    #[error("word {word}: {error}")]
+    InWord { word: usize, error: Box<SubstError> },
+    /// `defined` are the launch configurations defined at this point.
+    #[error(
+        "undefined launch argument '{name}' in `$(var {name})` (defined at this point: {})",
+        if defined.is_empty() { "none".to_string() } else { defined.join(", ") }
+    )]
+    UndefinedVar { name: String, defined: Vec<String> },
+    #[error("`$(var ...)` takes exactly one name, got {got}")]
+    VarArgs { got: usize },
+    #[error("environment variable '{name}' is not set (use `$(env {name} DEFAULT)` for a fallback)")]
+    EnvUnset { name: String },
+    #[error("`$(env ...)` takes a name and an optional default, got {got} words")]
+    EnvArgs { got: usize },
+    #[error("`$(dirname)` takes no arguments")]
+    DirnameArgs,
+    #[error("`$(scenario_robots CONFIG SCENARIO)` takes a config file and a scenario name, got {got} words")]
+    ScenarioRobotsArgs { got: usize },
+    #[error("`$(allocation_regions CONFIG)` takes a config file, got {got} words")]
+    AllocationRegionsArgs { got: usize },
+    /// `kind` is `scenario_robots` or `allocation_regions`.
+    #[error("`$({kind} ...)`: {error}")]
+    Config { kind: &'static str, error: ConfigLookupError },
+    #[error("`$(eval ...)` is not supported by swarm launch ({SUPPORTED})")]
+    Eval,
+    #[error("unsupported substitution `$({kind} ...)` ({SUPPORTED})")]
+    Unsupported { kind: String },
 }
 
 const SUPPORTED: &str = "supported: $(var NAME), $(env NAME), $(env NAME DEFAULT), $(dirname), \
@@ -67,34 +147,30 @@ impl Parser {
     }
 
     /// After `$(`: reads the kind and the arguments up to the matching `)`.
-    fn sub(&mut self) -> Result<Piece, String> {
+    fn sub(&mut self) -> Result<Piece, SubstError> {
         let start = self.i;
         if self.depth >= MAX_SUBST_DEPTH {
-            return Err(format!(
-                "substitutions nested more than {MAX_SUBST_DEPTH} deep (`$(` at character {} is at depth {})",
-                start.saturating_sub(2),
-                self.depth + 1
-            ));
+            return Err(SubstError::TooDeep { at: start.saturating_sub(2), depth: self.depth + 1 });
         }
         self.depth += 1;
         let words = self.words(true);
         self.depth -= 1;
         let mut words = words?;
         if words.is_empty() {
-            return Err("empty substitution `$()`".into());
+            return Err(SubstError::Empty);
         }
         let kind = match words.remove(0).as_slice() {
             [Piece::Lit(k)] => k.clone(),
             _ => {
-                let raw: String = self.c[start..self.i - 1].iter().collect();
-                return Err(format!("the kind of substitution `$({raw})` must be a plain word ({SUPPORTED})"));
+                let text: String = self.c[start..self.i - 1].iter().collect();
+                return Err(SubstError::KindNotPlain { text });
             }
         };
         Ok(Piece::Sub { kind, args: words })
     }
 
     /// Whitespace-separated words with quoting; `in_sub` ends at an unquoted `)`.
-    fn words(&mut self, in_sub: bool) -> Result<Vec<Word>, String> {
+    fn words(&mut self, in_sub: bool) -> Result<Vec<Word>, SubstError> {
         let mut words = Vec::new();
         let mut cur: Word = Vec::new();
         let mut lit = String::new();
@@ -107,7 +183,7 @@ impl Parser {
         loop {
             let Some(ch) = self.peek() else {
                 if in_sub {
-                    return Err("unterminated `$(` (missing `)`)".into());
+                    return Err(SubstError::UnterminatedSub);
                 }
                 break;
             };
@@ -135,7 +211,7 @@ impl Parser {
             match ch {
                 '\'' => loop {
                     match self.peek() {
-                        None => return Err("unterminated single quote".into()),
+                        None => return Err(SubstError::UnterminatedSingleQuote),
                         Some('\'') => {
                             self.i += 1;
                             break;
@@ -154,7 +230,7 @@ impl Parser {
                         continue;
                     }
                     match self.peek() {
-                        None => return Err("unterminated double quote".into()),
+                        None => return Err(SubstError::UnterminatedDoubleQuote),
                         Some('"') => {
                             self.i += 1;
                             break;
@@ -188,7 +264,7 @@ impl Parser {
 }
 
 /// Parses a plain field: literal text and `$(...)` substitutions.
-pub fn parse_text(s: &str) -> Result<Word, String> {
+pub fn parse_text(s: &str) -> Result<Word, SubstError> {
     let mut p = Parser { c: s.chars().collect(), i: 0, depth: 0 };
     let mut out = Vec::new();
     let mut lit = String::new();
@@ -211,16 +287,12 @@ pub fn parse_text(s: &str) -> Result<Word, String> {
 }
 
 /// Splits a command line into words (see the module docs for the quoting rules).
-pub fn split_words(s: &str) -> Result<Vec<Word>, String> {
+pub fn split_words(s: &str) -> Result<Vec<Word>, SubstError> {
     Parser { c: s.chars().collect(), i: 0, depth: 0 }.words(false)
 }
 
-fn too_big(bytes: u64) -> String {
-    format!("{bytes} bytes, above the limit of {MAX_VALUE_BYTES} bytes per value")
-}
-
 /// Evaluates a word; a result above [`MAX_VALUE_BYTES`] is an error giving its full size.
-pub fn eval(word: &[Piece], ctx: &dyn Lookup) -> Result<String, String> {
+pub fn eval(word: &[Piece], ctx: &dyn Lookup) -> Result<String, SubstError> {
     let mut out = String::new();
     for (k, p) in word.iter().enumerate() {
         let s = match p {
@@ -229,7 +301,7 @@ pub fn eval(word: &[Piece], ctx: &dyn Lookup) -> Result<String, String> {
         };
         if out.len() + s.len() > MAX_VALUE_BYTES {
             let rest = measure(&word[k + 1..], ctx);
-            return Err(format!("expands to {}", too_big((out.len() + s.len()) as u64 + rest)));
+            return Err(SubstError::ValueTooBig { bytes: ((out.len() + s.len()) as u64).saturating_add(rest) });
         }
         out.push_str(&s);
     }
@@ -250,58 +322,49 @@ fn measure(word: &[Piece], ctx: &dyn Lookup) -> u64 {
         .fold(0u64, u64::saturating_add)
 }
 
-fn count(kind: &str, v: Result<usize, String>) -> Result<String, String> {
-    v.map(|n| n.to_string()).map_err(|e| format!("`$({kind} ...)`: {e}"))
+fn count(kind: &'static str, v: Result<usize, ConfigLookupError>) -> Result<String, SubstError> {
+    v.map(|n| n.to_string()).map_err(|error| SubstError::Config { kind, error })
 }
 
-fn eval_sub(kind: &str, args: &[Word], ctx: &dyn Lookup) -> Result<String, String> {
+fn eval_sub(kind: &str, args: &[Word], ctx: &dyn Lookup) -> Result<String, SubstError> {
     let vals = args.iter().map(|a| eval(a, ctx)).collect::<Result<Vec<_>, _>>()?;
+    let got = vals.len();
     match (kind, vals.as_slice()) {
-        ("var", [name]) => ctx.var(name).map(str::to_string).ok_or_else(|| {
-            let known = ctx.var_names();
-            format!(
-                "undefined launch argument '{name}' in `$(var {name})` (defined at this point: {})",
-                if known.is_empty() { "none".to_string() } else { known.join(", ") }
-            )
-        }),
-        ("var", _) => Err(format!("`$(var ...)` takes exactly one name, got {}", vals.len())),
-        ("env", [name]) => ctx.env(name).ok_or_else(|| {
-            format!("environment variable '{name}' is not set (use `$(env {name} DEFAULT)` for a fallback)")
-        }),
+        ("var", [name]) => ctx
+            .var(name)
+            .map(str::to_string)
+            .ok_or_else(|| SubstError::UndefinedVar { name: name.clone(), defined: ctx.var_names() }),
+        ("var", _) => Err(SubstError::VarArgs { got }),
+        ("env", [name]) => ctx.env(name).ok_or_else(|| SubstError::EnvUnset { name: name.clone() }),
         ("env", [name, default]) => Ok(ctx.env(name).unwrap_or_else(|| default.clone())),
-        ("env", _) => Err(format!("`$(env ...)` takes a name and an optional default, got {} words", vals.len())),
+        ("env", _) => Err(SubstError::EnvArgs { got }),
         ("dirname", []) => Ok(ctx.dirname()),
-        ("dirname", _) => Err("`$(dirname)` takes no arguments".into()),
-        ("scenario_robots", [config, scenario]) => count(kind, ctx.scenario_robots(config, scenario)),
-        ("scenario_robots", _) => Err(format!(
-            "`$(scenario_robots CONFIG SCENARIO)` takes a config file and a scenario name, got {} words",
-            vals.len()
-        )),
-        ("allocation_regions", [config]) => count(kind, ctx.allocation_regions(config)),
-        ("allocation_regions", _) => {
-            Err(format!("`$(allocation_regions CONFIG)` takes a config file, got {} words", vals.len()))
-        }
-        ("eval", _) => Err(format!("`$(eval ...)` is not supported by swarm launch ({SUPPORTED})")),
-        (k, _) => Err(format!("unsupported substitution `$({k} ...)` ({SUPPORTED})")),
+        ("dirname", _) => Err(SubstError::DirnameArgs),
+        ("scenario_robots", [config, scenario]) => count("scenario_robots", ctx.scenario_robots(config, scenario)),
+        ("scenario_robots", _) => Err(SubstError::ScenarioRobotsArgs { got }),
+        ("allocation_regions", [config]) => count("allocation_regions", ctx.allocation_regions(config)),
+        ("allocation_regions", _) => Err(SubstError::AllocationRegionsArgs { got }),
+        ("eval", _) => Err(SubstError::Eval),
+        (k, _) => Err(SubstError::Unsupported { kind: k.to_string() }),
     }
 }
 
 /// Evaluates a plain field.
-pub fn subst_text(s: &str, ctx: &dyn Lookup) -> Result<String, String> {
+pub fn subst_text(s: &str, ctx: &dyn Lookup) -> Result<String, SubstError> {
     eval(&parse_text(s)?, ctx)
 }
 
 /// Splits and evaluates a command line; all its words together are at most [`MAX_VALUE_BYTES`].
-pub fn subst_words(s: &str, ctx: &dyn Lookup) -> Result<Vec<String>, String> {
+pub fn subst_words(s: &str, ctx: &dyn Lookup) -> Result<Vec<String>, SubstError> {
     let words = split_words(s)?;
     let mut out = Vec::with_capacity(words.len());
     let mut total = 0usize;
     for (k, w) in words.iter().enumerate() {
-        let v = eval(w, ctx).map_err(|e| format!("word {}: {e}", k + 1))?;
+        let v = eval(w, ctx).map_err(|e| SubstError::InWord { word: k + 1, error: Box::new(e) })?;
         total += v.len();
         if total > MAX_VALUE_BYTES {
             let rest: u64 = words[k + 1..].iter().map(|w| measure(w, ctx)).fold(0, u64::saturating_add);
-            return Err(format!("the words expand to {}", too_big(total as u64 + rest)));
+            return Err(SubstError::WordsTooBig { bytes: (total as u64).saturating_add(rest) });
         }
         out.push(v);
     }
@@ -337,11 +400,15 @@ mod tests {
         fn dirname(&self) -> String {
             "/specs".into()
         }
-        fn scenario_robots(&self, config: &str, scenario: &str) -> Result<usize, String> {
-            (config, scenario).eq(&("c.yaml", "s")).then_some(6).ok_or_else(|| "no such scenario".to_string())
+        fn scenario_robots(&self, config: &str, scenario: &str) -> Result<usize, ConfigLookupError> {
+            (config, scenario).eq(&("c.yaml", "s")).then_some(6).ok_or_else(|| ConfigLookupError::NoScenario {
+                config: config.into(),
+                scenario: scenario.into(),
+                known: vec!["s".into()],
+            })
         }
-        fn allocation_regions(&self, config: &str) -> Result<usize, String> {
-            (config == "c.yaml").then_some(3).ok_or_else(|| "no such config".to_string())
+        fn allocation_regions(&self, config: &str) -> Result<usize, ConfigLookupError> {
+            (config == "c.yaml").then_some(3).ok_or_else(|| ConfigLookupError::NotAFile { config: config.into() })
         }
     }
 
@@ -365,27 +432,28 @@ mod tests {
     #[test]
     fn env_and_dirname() {
         assert_eq!(subst_text("$(env HOME)/$(env NOPE 'd e')|$(dirname)", &ctx()).unwrap(), "/home/u/d e|/specs");
-        assert!(subst_text("$(env NOPE)", &ctx()).unwrap_err().contains("'NOPE' is not set"));
+        assert!(subst_text("$(env NOPE)", &ctx()).unwrap_err().to_string().contains("'NOPE' is not set"));
     }
 
     #[test]
     fn errors() {
-        assert!(subst_text("$(var zz)", &ctx()).unwrap_err().contains("undefined launch argument 'zz'"));
-        assert!(subst_text("$(eval 1+1)", &ctx()).unwrap_err().contains("not supported"));
-        assert!(subst_text("$(find-pkg-share x)", &ctx()).unwrap_err().contains("unsupported substitution"));
-        assert!(subst_text("$(var a", &ctx()).unwrap_err().contains("unterminated"));
-        assert!(split_words("'abc").unwrap_err().contains("unterminated single quote"));
-        assert!(split_words("\"abc").unwrap_err().contains("unterminated double quote"));
-        assert!(subst_text("$()", &ctx()).unwrap_err().contains("empty"));
+        let err = |s: &str| subst_text(s, &ctx()).unwrap_err().to_string();
+        assert!(err("$(var zz)").contains("undefined launch argument 'zz'"));
+        assert!(err("$(eval 1+1)").contains("not supported"));
+        assert!(err("$(find-pkg-share x)").contains("unsupported substitution"));
+        assert!(err("$(var a").contains("unterminated"));
+        assert!(split_words("'abc").unwrap_err().to_string().contains("unterminated single quote"));
+        assert!(split_words("\"abc").unwrap_err().to_string().contains("unterminated double quote"));
+        assert!(subst_text("$()", &ctx()).unwrap_err().to_string().contains("empty"));
     }
 
     #[test]
     fn config_substitutions() {
         assert_eq!(subst_text("$(scenario_robots c.yaml s)/$(allocation_regions c.yaml)", &ctx()).unwrap(), "6/3");
-        let e = subst_text("$(scenario_robots c.yaml x)", &ctx()).unwrap_err();
-        assert!(e.contains("`$(scenario_robots ...)`: no such scenario"), "{e}");
-        assert!(subst_text("$(scenario_robots c.yaml)", &ctx()).unwrap_err().contains("got 1 words"));
-        assert!(subst_text("$(allocation_regions)", &ctx()).unwrap_err().contains("got 0 words"));
+        let e = subst_text("$(scenario_robots c.yaml x)", &ctx()).unwrap_err().to_string();
+        assert!(e.contains("`$(scenario_robots ...)`: config c.yaml has no scenario 'x' (it has: s)"), "{e}");
+        assert!(subst_text("$(scenario_robots c.yaml)", &ctx()).unwrap_err().to_string().contains("got 1 words"));
+        assert!(subst_text("$(allocation_regions)", &ctx()).unwrap_err().to_string().contains("got 0 words"));
     }
 
     #[test]
@@ -393,10 +461,11 @@ mod tests {
         let nest = |d: usize| format!("{}which{}", "$(var ".repeat(d), ")".repeat(d));
         // $(var which) = a, $(var a) = "x y": depth 2 evaluates; depth 16 is parsed (then fails on a name).
         assert_eq!(subst_text(&nest(2), &ctx()).unwrap(), "x y");
-        assert!(subst_text(&nest(MAX_SUBST_DEPTH), &ctx()).unwrap_err().contains("undefined launch argument"));
-        let e = subst_text(&nest(MAX_SUBST_DEPTH + 1), &ctx()).unwrap_err();
+        let e = subst_text(&nest(MAX_SUBST_DEPTH), &ctx()).unwrap_err().to_string();
+        assert!(e.contains("undefined launch argument"), "{e}");
+        let e = subst_text(&nest(MAX_SUBST_DEPTH + 1), &ctx()).unwrap_err().to_string();
         assert!(e.contains("nested more than 16 deep"), "{e}");
-        let e = split_words(&format!("a {}", nest(200_000))).unwrap_err();
+        let e = split_words(&format!("a {}", nest(200_000))).unwrap_err().to_string();
         assert!(e.contains("at depth 17"), "{e}");
     }
 
@@ -417,10 +486,10 @@ mod tests {
             fn dirname(&self) -> String {
                 String::new()
             }
-            fn scenario_robots(&self, _: &str, _: &str) -> Result<usize, String> {
+            fn scenario_robots(&self, _: &str, _: &str) -> Result<usize, ConfigLookupError> {
                 Ok(0)
             }
-            fn allocation_regions(&self, _: &str) -> Result<usize, String> {
+            fn allocation_regions(&self, _: &str) -> Result<usize, ConfigLookupError> {
                 Ok(0)
             }
         }
@@ -428,9 +497,9 @@ mod tests {
         assert_eq!(subst_text("$(var b)", &c).unwrap().len(), MAX_VALUE_BYTES);
         // 1000 copies: the size is computed (1000 × 65536 + 999 commas), not built.
         let text = vec!["$(var b)"; 1000].join(",");
-        let e = subst_text(&text, &c).unwrap_err();
+        let e = subst_text(&text, &c).unwrap_err().to_string();
         assert!(e.contains(&format!("expands to {} bytes", 1000 * MAX_VALUE_BYTES + 999)), "{e}");
-        let e = subst_words("$(var b) $(var b) x", &c).unwrap_err();
+        let e = subst_words("$(var b) $(var b) x", &c).unwrap_err().to_string();
         assert!(e.contains(&format!("the words expand to {} bytes", 2 * MAX_VALUE_BYTES + 1)), "{e}");
     }
 
