@@ -145,6 +145,27 @@ enum Why {
     Failed,
 }
 
+/// Why a node makes the launch fail; `node` is its label.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum Failure {
+    /// `error` is what the launcher's start of `cmd` reported.
+    #[error("node '{node}' could not be started ({cmd}): {error}")]
+    NotStarted { node: String, cmd: String, error: String },
+    #[error("node '{node}': waiting for it failed: {error}")]
+    WaitFailed { node: String, error: String },
+    /// Exited other than with 0 (on its own), or other than as asked (`after_sigint`).
+    #[error("node '{node}' exited with {}{}", exit.describe(), if *after_sigint { " after SIGINT" } else { "" })]
+    Exited { node: String, exit: Exit, after_sigint: bool },
+}
+
+/// The launch failed: its first failure, and how many more there were.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{first}{}", if *more > 0 { format!(" (and {more} more failure(s) above)") } else { String::new() })]
+pub struct LaunchFailed {
+    pub first: Failure,
+    pub more: usize,
+}
+
 /// The launch's supervision state.
 pub struct Supervisor {
     nodes: Vec<Node>,
@@ -153,8 +174,8 @@ pub struct Supervisor {
     /// When the stragglers get SIGKILL (while stopping, until they did).
     kill_at: Option<Instant>,
     killed: bool,
-    /// Failure messages in order; the first is the reason the launch failed.
-    failures: Vec<String>,
+    /// Failures in order; the first is the reason the launch failed.
+    failures: Vec<Failure>,
     actions: Vec<Action>,
 }
 
@@ -222,9 +243,9 @@ impl Supervisor {
     /// Node `i` could not be started: the launch fails.
     pub fn spawn_failed(&mut self, i: usize, cmd: &str, err: &str, now: Instant) -> Vec<Action> {
         self.nodes[i].state = State::Gone;
-        let m = format!("node '{}' could not be started ({cmd}): {err}", self.nodes[i].label);
-        self.say(m.clone());
-        self.failures.push(m);
+        let f = Failure::NotStarted { node: self.nodes[i].label.clone(), cmd: cmd.to_string(), error: err.to_string() };
+        self.say(f.to_string());
+        self.failures.push(f);
         self.stop(Why::Failed, now);
         self.take()
     }
@@ -293,7 +314,7 @@ impl Supervisor {
     /// Waiting for node `i` failed (the process is lost to the launcher): the launch fails.
     pub fn wait_failed(&mut self, i: usize, err: &str, now: Instant) -> Vec<Action> {
         self.nodes[i].state = State::Gone;
-        self.failures.push(format!("node '{}': waiting for it failed: {err}", self.nodes[i].label));
+        self.failures.push(Failure::WaitFailed { node: self.nodes[i].label.clone(), error: err.to_string() });
         self.stop(Why::Failed, now);
         self.take()
     }
@@ -311,9 +332,9 @@ impl Supervisor {
             if ok {
                 self.say(format!("node '{label}' stopped ({desc})"));
             } else {
-                let m = format!("node '{label}' exited with {desc} after SIGINT");
-                self.say(m.clone());
-                self.failures.push(m);
+                let f = Failure::Exited { node: label, exit, after_sigint: true };
+                self.say(f.to_string());
+                self.failures.push(f);
             }
             return self.take();
         }
@@ -323,12 +344,12 @@ impl Supervisor {
             // Exited on its own while the others are being stopped: no respawn.
             self.say(format!("node '{label}' {how}"));
             if !exit.success() {
-                self.failures.push(format!("node '{label}' exited with {desc}"));
+                self.failures.push(Failure::Exited { node: label, exit, after_sigint: false });
             }
         } else if policy.on_exit == OnExit::Shutdown {
             self.say(format!("node '{label}' {how}; it is on_exit: shutdown, so the launch ends"));
             if !exit.success() {
-                self.failures.push(format!("node '{label}' exited with {desc}"));
+                self.failures.push(Failure::Exited { node: label.clone(), exit, after_sigint: false });
             }
             self.stop(Why::Shutdown(label, exit.success()), now);
         } else if policy.respawn && policy.respawn_max_retries.is_none_or(|m| self.nodes[i].restarts < m) {
@@ -351,7 +372,7 @@ impl Supervisor {
                 self.say(format!("node '{label}' {how}{limit}"));
             } else {
                 self.say(format!("node '{label}' {how}{limit}; the launch goes on and will fail"));
-                self.failures.push(format!("node '{label}' exited with {desc}"));
+                self.failures.push(Failure::Exited { node: label, exit, after_sigint: false });
             }
         }
         self.take()
@@ -395,13 +416,10 @@ impl Supervisor {
     }
 
     /// The launch's result once [`Supervisor::finished`]: the first failure, and how many more.
-    pub fn outcome(&self) -> Result<(), String> {
+    pub fn outcome(&self) -> Result<(), LaunchFailed> {
         match self.failures.first() {
             None => Ok(()),
-            Some(f) => {
-                let more = self.failures.len() - 1;
-                Err(if more > 0 { format!("{f} (and {more} more failure(s) above)") } else { f.clone() })
-            }
+            Some(f) => Err(LaunchFailed { first: f.clone(), more: self.failures.len() - 1 }),
         }
     }
 }
@@ -448,7 +466,7 @@ mod tests {
         assert_eq!(signals(&a), [(0, libc::SIGINT)]);
         s.exited(0, Exit::Signal(libc::SIGINT), t);
         assert!(s.finished());
-        assert_eq!(s.outcome(), Err("node 'n1' exited with exit code 3".to_string()));
+        assert_eq!(s.outcome().map_err(|e| e.to_string()), Err("node 'n1' exited with exit code 3".to_string()));
     }
 
     #[test]
@@ -534,7 +552,10 @@ mod tests {
         let a = s.exited(1, Exit::Code(4), t);
         assert!(says(&a, "node 'n1' exited with exit code 4 after SIGINT"), "{a:?}");
         assert!(s.finished());
-        assert_eq!(s.outcome(), Err("node 'n1' exited with exit code 4 after SIGINT".to_string()));
+        assert_eq!(
+            s.outcome().map_err(|e| e.to_string()),
+            Err("node 'n1' exited with exit code 4 after SIGINT".to_string())
+        );
     }
 
     #[test]
@@ -549,7 +570,7 @@ mod tests {
         assert_eq!(signals(&a), [(0, libc::SIGINT)]);
         s.exited(0, Exit::Code(0), t);
         assert!(s.finished());
-        assert!(s.outcome().unwrap_err().starts_with("node 'b' could not be started"));
+        assert!(s.outcome().unwrap_err().to_string().starts_with("node 'b' could not be started"));
     }
 
     #[test]
