@@ -682,7 +682,7 @@ fn aggregate(
     for r in &mut reps {
         r.sort_by_key(|r| r.regions);
     }
-    Ok(Aggregated { results: agg.finish().map_err(anyhow::Error::msg)?, reps, safety })
+    Ok(Aggregated { results: agg.finish()?, reps, safety })
 }
 
 /// What [`aggregate`] found: per group, the summary and confidence intervals, the first record of

@@ -321,22 +321,22 @@ impl LAcc {
     }
 
     /// Whether `r` has what this ℓ's sums index, named if not.
-    fn check(&self, r: &RecordStats) -> Result<(), String> {
-        let (t, z) = (r.samples.t_s.len(), r.samples.zeta.len());
-        if t != z {
-            return Err(format!("samples.t_s has {t} values but samples.zeta {z}"));
+    fn check(&self, r: &RecordStats) -> Result<(), AggregateError> {
+        let (times, zetas) = (r.samples.t_s.len(), r.samples.zeta.len());
+        if times != zetas {
+            return Err(AggregateError::Samples { times, zetas });
         }
-        if r.occupancy.len() < self.occupancy.len() {
-            return Err(format!("occupancy has {} values for ℓ = {}", r.occupancy.len(), self.occupancy.len()));
+        let regions = self.occupancy.len();
+        if r.occupancy.len() < regions {
+            return Err(AggregateError::Occupancy { values: r.occupancy.len(), regions });
         }
         if r.robots.len() < self.robots || r.travel_m.len() < self.robots {
-            return Err(format!(
-                "{} robots and {} travel distances, where the first record of ℓ = {} has {} robots",
-                r.robots.len(),
-                r.travel_m.len(),
-                self.occupancy.len(),
-                self.robots
-            ));
+            return Err(AggregateError::Robots {
+                robots: r.robots.len(),
+                travel: r.travel_m.len(),
+                regions,
+                first_robots: self.robots,
+            });
         }
         Ok(())
     }
@@ -351,7 +351,7 @@ impl LAcc {
         ]
     }
 
-    fn add_first(&mut self, r: &RecordStats) -> Result<(), String> {
+    fn add_first(&mut self, r: &RecordStats) -> Result<(), AggregateError> {
         self.check(r)?;
         self.n += 1;
         self.zeta_sum.truncate(r.samples.zeta.len());
@@ -395,7 +395,7 @@ impl LAcc {
         all.chain(std::iter::once(&mut self.steady)).chain(&mut self.ci).for_each(Moment::second_pass);
     }
 
-    fn add_second(&mut self, r: &RecordStats) -> Result<(), String> {
+    fn add_second(&mut self, r: &RecordStats) -> Result<(), AggregateError> {
         self.check(r)?;
         self.n_second += 1;
         for ((d, m), z) in self.zeta_dev.iter_mut().zip(&self.zeta_mean).zip(&r.samples.zeta) {
@@ -461,6 +461,22 @@ impl LAcc {
     }
 }
 
+/// A record that does not fit its group of an [`Aggregate`], or passes that disagree.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum AggregateError {
+    #[error("samples.t_s has {times} values but samples.zeta {zetas}")]
+    Samples { times: usize, zetas: usize },
+    #[error("occupancy has {values} values for ℓ = {regions}")]
+    Occupancy { values: usize, regions: usize },
+    /// Fewer robots or travel distances than the group's first record with ℓ = `regions`.
+    #[error("{robots} robots and {travel} travel distances, where the first record of ℓ = {regions} has {first_robots} robots")]
+    Robots { robots: usize, travel: usize, regions: usize, first_robots: usize },
+    #[error("ℓ = {regions} appears only in the second reading")]
+    OnlyInSecondReading { regions: usize },
+    #[error("{group} ℓ = {regions}: {first} records in the first reading but {second} in the second (did the files change?)")]
+    PassesDiffer { group: String, regions: usize, first: usize, second: usize },
+}
+
 /// One group's results: its summary and confidence intervals (both under the group's name).
 pub struct GroupResult {
     pub records: usize,
@@ -492,11 +508,11 @@ impl Aggregate {
 
     /// Adds a record of group `g` in the current pass; an error names what in the record does
     /// not fit its group (its samples, or fewer regions or robots than the group's first record).
-    pub fn add(&mut self, g: usize, r: &RecordStats) -> Result<(), String> {
+    pub fn add(&mut self, g: usize, r: &RecordStats) -> Result<(), AggregateError> {
         let l = r.regions;
         let per_l = &mut self.groups[g].2;
         if self.second {
-            per_l.get_mut(&l).ok_or_else(|| format!("ℓ = {l} appears only in the second reading"))?.add_second(r)
+            per_l.get_mut(&l).ok_or(AggregateError::OnlyInSecondReading { regions: l })?.add_second(r)
         } else {
             per_l.entry(l).or_insert_with(|| LAcc::new(l, r)).add_first(r)
         }
@@ -510,7 +526,7 @@ impl Aggregate {
 
     /// The results per group, in the order given to [`Aggregate::new`] (`None`: no records); an
     /// error if the passes saw different numbers of records.
-    pub fn finish(self) -> Result<Vec<Option<GroupResult>>, String> {
+    pub fn finish(self) -> Result<Vec<Option<GroupResult>>, AggregateError> {
         self.groups
             .into_iter()
             .map(|(name, paper, per_l)| {
@@ -522,10 +538,12 @@ impl Aggregate {
                 let mut cis = Vec::new();
                 for (l, a) in per_l {
                     if a.n_second != a.n {
-                        return Err(format!(
-                            "{name} ℓ = {l}: {} records in the first reading but {} in the second (did the files change?)",
-                            a.n, a.n_second
-                        ));
+                        return Err(AggregateError::PassesDiffer {
+                            group: name,
+                            regions: l,
+                            first: a.n,
+                            second: a.n_second,
+                        });
                     }
                     let (s, c) = a.finish(l);
                     ls.push(s);
