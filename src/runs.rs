@@ -152,6 +152,19 @@ pub struct RecordHead {
     pub duration_s: f64,
 }
 
+/// Why a record belongs to no run of a sweep.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NotInSweep {
+    #[error("scenario '{name}' is not in the sweep")]
+    Scenario { name: String },
+    #[error("swept values {values:?} are not a point of the sweep")]
+    Point { values: BTreeMap<String, SweepValue> },
+    #[error("ℓ = {regions} is not in the sweep")]
+    Regions { regions: usize },
+    #[error("start {start} is not in the sweep (starts 0..{starts})")]
+    Start { start: usize, starts: usize },
+}
+
 /// Resolves records to runs of a sweep: names to indices, swept values to sweep points.
 pub struct RunIndex<'a> {
     plan: &'a ExperimentPlan,
@@ -171,24 +184,24 @@ impl<'a> RunIndex<'a> {
     }
 
     /// The run a record belongs to, or why it belongs to none of this sweep.
-    pub fn id(&self, r: &RecordHead) -> std::result::Result<RunId, String> {
+    pub fn id(&self, r: &RecordHead) -> std::result::Result<RunId, NotInSweep> {
         let scenario = self
             .plan
             .scenarios
             .iter()
             .position(|s| *s == r.scenario)
-            .ok_or_else(|| format!("scenario '{}' is not in the sweep", r.scenario))?;
+            .ok_or_else(|| NotInSweep::Scenario { name: r.scenario.clone() })?;
         let point = match self.by_label.get(&label_of(&r.sweep)) {
             Some(&i) if self.points[i].values == r.sweep => Some(i),
             // Values equal as numbers but printed differently (0 and -0).
             _ => self.points.iter().position(|p| p.values == r.sweep),
         }
-        .ok_or_else(|| format!("swept values {:?} are not a point of the sweep", r.sweep))?;
+        .ok_or_else(|| NotInSweep::Point { values: r.sweep.clone() })?;
         if !self.plan.regions.contains(&r.regions) {
-            return Err(format!("ℓ = {} is not in the sweep", r.regions));
+            return Err(NotInSweep::Regions { regions: r.regions });
         }
         if r.start >= self.plan.starts {
-            return Err(format!("start {} is not in the sweep (starts 0..{})", r.start, self.plan.starts));
+            return Err(NotInSweep::Start { start: r.start, starts: self.plan.starts });
         }
         Ok(RunId { point, scenario, regions: r.regions, start: r.start })
     }
@@ -451,8 +464,8 @@ pub fn locate(index: &RunIndex, list: &RunList, dirs: &[PathBuf]) -> Result<Loca
         for path in run_files(dir)? {
             let file = locs.files.len();
             let torn = scan_records(&path, &mut |at, _, head: RecordHead| {
-                let belongs = index.id(&head).and_then(|id| {
-                    list.position(id).ok_or_else(|| format!("{} is not in the run list", index.describe(id)))
+                let belongs = index.id(&head).map_err(anyhow::Error::from).and_then(|id| {
+                    list.position(id).ok_or_else(|| anyhow::anyhow!("{} is not in the run list", index.describe(id)))
                 });
                 let pos = belongs.map_err(|e| {
                     anyhow::anyhow!("{}:{}: the record does not belong to the sweep: {e}", path.display(), at.no)
