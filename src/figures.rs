@@ -21,7 +21,7 @@ use crate::fig8::Fig8Data;
 use crate::raster_bias::raster_note;
 use crate::record::RunRecord;
 use crate::summary::{MeanVar, ScenarioSummary, Summary};
-use anyhow::{anyhow, Context, Result};
+use anyhow::{Context, Result};
 use coverage_core::config::Config;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -29,7 +29,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 /// The TTF registered as plotters' "sans-serif".
 pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
@@ -97,23 +97,31 @@ pub fn viridis(v: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
+/// The figure font is missing or unusable. Clone (the I/O error shared), so that the one
+/// attempt per process answers every later call the same.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum FontError {
+    #[error("cannot read the figure font {path} ({error}); install the Debian package {FONT_PACKAGE}")]
+    Unreadable { path: &'static str, error: Arc<std::io::Error> },
+    #[error("{path} is not a usable TrueType font (package {FONT_PACKAGE})")]
+    NotTrueType { path: &'static str },
+}
+
 /// Reads a TTF for plotters (leaked: it is read once per process and lives to its end).
-fn read_font(path: &str) -> std::result::Result<&'static [u8], String> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| format!("cannot read the figure font {path} ({e}); install the Debian package {FONT_PACKAGE}"))?;
+fn read_font(path: &'static str) -> std::result::Result<&'static [u8], FontError> {
+    let bytes = std::fs::read(path).map_err(|e| FontError::Unreadable { path, error: Arc::new(e) })?;
     Ok(Box::leak(bytes.into_boxed_slice()))
 }
 
 /// Registers DejaVu Sans as "sans-serif" once; a clear error if the font is not installed.
-pub(crate) fn ensure_font() -> Result<()> {
-    static FONT_READY: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+pub(crate) fn ensure_font() -> std::result::Result<(), FontError> {
+    static FONT_READY: OnceLock<std::result::Result<(), FontError>> = OnceLock::new();
     FONT_READY
         .get_or_init(|| {
             plotters::style::register_font(FONT, FontStyle::Normal, read_font(FONT_PATH)?)
-                .map_err(|_| format!("{FONT_PATH} is not a usable TrueType font (package {FONT_PACKAGE})"))
+                .map_err(|_| FontError::NotTrueType { path: FONT_PATH })
         })
         .clone()
-        .map_err(|e| anyhow!(e))
 }
 
 /// Writes every figure into `dir`, returning the files written.
@@ -756,7 +764,7 @@ mod tests {
 
     #[test]
     fn a_missing_font_names_the_path_and_the_package() {
-        let e = read_font("/nonexistent/DejaVuSans.ttf").unwrap_err();
+        let e = read_font("/nonexistent/DejaVuSans.ttf").unwrap_err().to_string();
         assert!(e.contains("/nonexistent/DejaVuSans.ttf") && e.contains("fonts-dejavu-core"), "{e}");
     }
 
