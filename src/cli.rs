@@ -274,7 +274,7 @@ where
                 n,
             )?;
             let shard = match shard {
-                Some(s) => Shard::parse(&s).map_err(anyhow::Error::msg)?,
+                Some(s) => Shard::parse(&s)?,
                 None => Shard::ALL,
             };
             if let Some(t) = threads {
@@ -682,7 +682,7 @@ fn aggregate(
     for r in &mut reps {
         r.sort_by_key(|r| r.regions);
     }
-    Ok(Aggregated { results: agg.finish().map_err(anyhow::Error::msg)?, reps, safety })
+    Ok(Aggregated { results: agg.finish()?, reps, safety })
 }
 
 /// What [`aggregate`] found: per group, the summary and confidence intervals, the first record of
