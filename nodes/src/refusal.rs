@@ -5,7 +5,9 @@
 use crate::conv::FRAME;
 use crate::driver::Refused;
 use crate::inbox::DropKind;
+use crate::sim::gate::Gated;
 use coverage_msgs::builtin_interfaces::Time;
+use coverage_msgs::geometry_msgs::TwistStamped;
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum Refusal {
@@ -65,6 +67,26 @@ impl Refused for Refusal {
             }
             Refusal::ForeignWriter { .. } | Refusal::UnannouncedWriter { .. } => DropKind::ForeignWriter,
             _ => DropKind::Invalid,
+        }
+    }
+}
+
+/// The gate's verdict as the backends count it (the gate itself knows nothing of refusals).
+impl Gated {
+    /// The command to take, or why robot `robot`'s sample is refused (the backend counts it on
+    /// that robot's `cmd_vel`).
+    pub fn into_result(self) -> (usize, Result<TwistStamped, Refusal>) {
+        use crate::topics::controller_node;
+        match self {
+            Gated::Pass(i, m) => (i, Ok(m)),
+            Gated::Foreign { robot, writer, node } => (
+                robot,
+                Err(Refusal::ForeignWriter { writer: writer.to_string(), node, expected: controller_node(robot + 1) }),
+            ),
+            Gated::Displaced { robot, writer } => (
+                robot,
+                Err(Refusal::UnannouncedWriter { writer: writer.to_string(), expected: controller_node(robot + 1) }),
+            ),
         }
     }
 }

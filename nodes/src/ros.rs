@@ -180,23 +180,6 @@ impl RosNode {
         self.node.create_subscription::<M>(&t, Some(qos.clone())).map_err(NodeError::ros)
     }
 
-    /// A reader of `ros_discovery_info` (every participant's nodes and their writers), reliable
-    /// and transient-local so the announcements made before this node started arrive too.
-    pub fn discovery_info_subscription(
-        &mut self,
-        ctx: &Context,
-    ) -> Result<Subscription<crate::sim::gate::ParticipantInfo>, NodeError> {
-        let qos = crate::qos::latched(64);
-        let t = ctx
-            .create_topic(
-                crate::topics::ROS_DISCOVERY_INFO.to_owned(),
-                MessageTypeName::new("rmw_dds_common", "ParticipantEntitiesInfo"),
-                &qos,
-            )
-            .map_err(NodeError::ros)?;
-        self.node.create_subscription(&t, Some(qos)).map_err(NodeError::ros)
-    }
-
     fn topic<M: RosMessage>(
         &mut self,
         topic: &str,

@@ -114,26 +114,6 @@ pub enum Gated {
     Displaced { robot: usize, writer: Gid },
 }
 
-impl Gated {
-    /// The command to take, or why robot `robot`'s sample is refused (the backend counts it on
-    /// that robot's `cmd_vel`).
-    pub fn into_result(self) -> (usize, Result<TwistStamped, crate::refusal::Refusal>) {
-        use crate::refusal::Refusal;
-        use crate::topics::controller_node;
-        match self {
-            Gated::Pass(i, m) => (i, Ok(m)),
-            Gated::Foreign { robot, writer, node } => (
-                robot,
-                Err(Refusal::ForeignWriter { writer: writer.to_string(), node, expected: controller_node(robot + 1) }),
-            ),
-            Gated::Displaced { robot, writer } => (
-                robot,
-                Err(Refusal::UnannouncedWriter { writer: writer.to_string(), expected: controller_node(robot + 1) }),
-            ),
-        }
-    }
-}
-
 /// The per-robot gate.
 #[derive(Debug)]
 pub struct CmdGate {
